@@ -1,0 +1,1 @@
+//! noneq: a literate verification harness for the nonequilibrium identities of dissipative particles.
