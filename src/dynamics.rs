@@ -1,0 +1,90 @@
+//! The model/integrator split.
+//!
+//! A [`Model`] states *what* is simulated: its phase-space velocity Gamma-dot, its
+//! phase-space contraction Lambda(Gamma) = div Gamma-dot (paper, Sec. II) and its energy H(Gamma).
+//! A [`Split`] model additionally exposes the position-drift / momentum-kick splitting that
+//! the leapfrog integrator uses. Integrators (`crate::integrators`) are separate types and
+//! know nothing of the physics.
+
+use crate::error::SimError;
+
+/// A point of phase space that the generic integrators can combine linearly.
+pub trait PhasePoint: Clone {
+    /// `self += a * x`, coordinate by coordinate (positions unwrapped).
+    fn axpy(&mut self, a: f64, x: &Self);
+    /// Flattened coordinates (positions first, then momenta, then any extra
+    /// degrees of freedom such as the Lees-Edwards strain). Used by finite-difference
+    /// Jacobians and by convergence checks.
+    fn coordinates(&self) -> Vec<f64>;
+    /// Inverse of [`PhasePoint::coordinates`]: overwrite `self` from a flat vector.
+    fn set_coordinates(&mut self, x: &[f64]);
+}
+
+/// A deterministic dissipative dynamics Gamma-dot = v(Gamma, t).
+pub trait Model: Sync {
+    /// The phase-space point.
+    type State: PhasePoint + Send + Sync;
+
+    /// Phase-space velocity v(Gamma, t), written into `out` (same layout as the state).
+    fn velocity(&self, state: &Self::State, t: f64, out: &mut Self::State);
+
+    /// Phase-space contraction Lambda(Gamma, t) = div_Gamma v (paper, Eq. (7) [eq:17]):
+    /// the log-rate of the flow's Jacobian, |dGamma(t)/dGamma| = exp(int_0^t Lambda).
+    fn contraction(&self, state: &Self::State, t: f64) -> f64;
+
+    /// Energy H(Gamma, t) (time-dependent only for protocol models).
+    fn energy(&self, state: &Self::State, t: f64) -> f64;
+
+    /// The conjugate dynamics (zeta -> -zeta, gdot -> -gdot): the time-reversed image
+    /// of a forward path, momenta flipped, is a path of the conjugate dynamics
+    /// (PHYSICS.md Sec. 3 item 4).
+    fn conjugate(&self) -> Self
+    where
+        Self: Sized;
+
+    /// The momentum-reversal map Gamma -> Gamma^T (positions kept, momenta flipped).
+    fn time_reversal(&self, state: &Self::State) -> Self::State;
+
+    /// Map a state back into the primary cell (Lees-Edwards shift). Identity by default.
+    fn wrap(&self, _state: &mut Self::State) {}
+
+    /// Check that the state is finite; otherwise name the particle and the cause.
+    fn check_finite(&self, state: &Self::State, step: u64, t: f64) -> Result<(), SimError>;
+}
+
+/// A model whose flow splits into a position drift (momenta frozen) and a momentum kick
+/// (positions frozen), as the leapfrog of the paper (Sec. IV B) needs.
+pub trait Split: Model {
+    /// Buffer for the momentum rate dp/dt(r, p, t); kept by the integrator between steps.
+    type Rate: Clone + Send;
+
+    /// A zeroed rate buffer shaped like `state`.
+    fn new_rate(&self, state: &Self::State) -> Self::Rate;
+
+    /// Exact flow of the drift part over `dt` starting at time `t`
+    /// (momenta fixed; for SLLOD including the affine shear term and the Lees-Edwards offset).
+    fn drift(&self, state: &mut Self::State, t: f64, dt: f64);
+
+    /// The momentum rate dp/dt at (r, p, t).
+    fn rate(&self, state: &Self::State, t: f64, out: &mut Self::Rate);
+
+    /// Explicit kick p <- p + h * rate.
+    fn kick(&self, state: &mut Self::State, rate: &Self::Rate, h: f64);
+
+    /// Implicit kick: solve p' = p + h * rate(r, p', t) for p' and leave in `rate` the rate
+    /// at the new point (so the next step's explicit kick reuses it).
+    /// For velocity-independent forces this is one evaluation.
+    fn implicit_kick(
+        &self,
+        state: &mut Self::State,
+        t: f64,
+        h: f64,
+        rate: &mut Self::Rate,
+    ) -> Result<(), SimError>;
+}
+
+/// Models whose flow map is known in closed form (used to measure integrator error).
+pub trait ExactFlow: Model {
+    /// Gamma(t0 + dt) from Gamma(t0), exactly.
+    fn exact_flow(&self, state: &Self::State, t0: f64, dt: f64) -> Self::State;
+}

@@ -1,0 +1,40 @@
+//! Errors a simulation or a scene can raise. Every variant names where it happened.
+
+use thiserror::Error;
+
+/// A simulation that left the physical domain: the step, the particle and the cause.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SimError {
+    /// A coordinate or momentum became NaN or infinite.
+    #[error("blow-up at step {step} (t = {time}): particle {particle}: {cause}")]
+    BlowUp {
+        /// Integration step (counted from the start of the run) at which it was detected.
+        step: u64,
+        /// Simulation time at detection.
+        time: f64,
+        /// Index of the offending particle (0 for single-particle toy models).
+        particle: usize,
+        /// What went wrong, in words.
+        cause: String,
+    },
+}
+
+/// A scene file that cannot describe a simulation; the message names the field.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("invalid scene: field `{field}`: {reason}")]
+pub struct SceneError {
+    /// Dotted path of the offending field, e.g. `system.dt`.
+    pub field: String,
+    /// Why the value is refused.
+    pub reason: String,
+}
+
+impl SceneError {
+    /// Build an error for `field` with a reason.
+    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+}

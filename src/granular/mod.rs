@@ -1,0 +1,374 @@
+//! The paper's system (Sec. IV A): N identical frictionless spheres in 3D with linear
+//! spring-dashpot contacts, sheared by the SLLOD equations (Eq. (29)) with Lees-Edwards
+//! boundaries:
+//!
+//! ```text
+//! dr_i/dt = p_i/m + gdot y_i xhat,    dp_i/dt = F_i - gdot p_{y,i} xhat.
+//! ```
+//!
+//! The dashpot (`D`) and the shear (`S`) are type parameters ([`options`]): an elastic,
+//! unsheared scene compiles to a plain periodic elastic-sphere simulation.
+
+pub mod contact;
+pub mod lees_edwards;
+pub mod neighbors;
+pub mod options;
+pub mod phase_functions;
+
+use crate::dynamics::{Model, PhasePoint, Split};
+use crate::error::SimError;
+use contact::{contact_geometry, elastic_force, viscous_force, ContactGeometry};
+use lees_edwards::LeesEdwards;
+use nalgebra::Vector3;
+use neighbors::PairSearch;
+use options::{Dashpot, Shear};
+use serde::{Deserialize, Serialize};
+
+/// Positions, peculiar momenta and the accumulated Lees-Edwards strain.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Configuration {
+    /// Positions r_i (wrapped into the primary cell after each step).
+    pub r: Vec<Vector3<f64>>,
+    /// Peculiar momenta p_i.
+    pub p: Vec<Vector3<f64>>,
+    /// Accumulated strain s = int gdot dt (image offset s L).
+    pub strain: f64,
+}
+
+impl PhasePoint for Configuration {
+    fn axpy(&mut self, a: f64, o: &Self) {
+        for (x, y) in self.r.iter_mut().zip(&o.r) {
+            *x += a * y;
+        }
+        for (x, y) in self.p.iter_mut().zip(&o.p) {
+            *x += a * y;
+        }
+        self.strain += a * o.strain;
+    }
+    fn coordinates(&self) -> Vec<f64> {
+        let mut v: Vec<f64> = self.r.iter().chain(&self.p).flat_map(|x| x.iter().copied()).collect();
+        v.push(self.strain);
+        v
+    }
+    fn set_coordinates(&mut self, c: &[f64]) {
+        let n = self.r.len();
+        for i in 0..n {
+            self.r[i] = Vector3::new(c[3 * i], c[3 * i + 1], c[3 * i + 2]);
+            let k = 3 * (n + i);
+            self.p[i] = Vector3::new(c[k], c[k + 1], c[k + 2]);
+        }
+        self.strain = c[6 * n];
+    }
+}
+
+/// Material and cell parameters (units of the paper: m = d = k = 1 by default).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Material {
+    /// Particle mass m.
+    pub mass: f64,
+    /// Diameter d.
+    pub diameter: f64,
+    /// Spring constant k.
+    pub stiffness: f64,
+}
+
+/// One touching pair at the current positions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// First particle.
+    pub i: usize,
+    /// Second particle.
+    pub j: usize,
+    /// Minimum-image separation r_i - r_j.
+    pub rij: Vector3<f64>,
+    /// Normal and overlap.
+    pub geometry: ContactGeometry,
+}
+
+/// The sheared granular system with dashpot `D` and shear `S`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Granular<D, S> {
+    /// Number of particles.
+    pub n: usize,
+    /// Cubic cell edge L.
+    pub length: f64,
+    /// m, d, k.
+    pub material: Material,
+    /// The viscous contact law.
+    pub dashpot: D,
+    /// The imposed shear rate.
+    pub shear: S,
+    /// Pair search method.
+    pub search: PairSearch,
+}
+
+/// Momentum-rate buffer of the leapfrog, with the scratch space its implicit kick needs.
+#[derive(Debug, Clone, Default)]
+pub struct GranularRate {
+    /// dp_i/dt.
+    pub pdot: Vec<Vector3<f64>>,
+    contacts: Vec<Contact>,
+    elastic: Vec<Vector3<f64>>,
+    start: Vec<Vector3<f64>>,
+}
+
+/// Fixed-point iterations allowed for the implicit dashpot kick. The iteration contracts
+/// by ~ (dt/2) zeta z / m per sweep (z = contacts per particle), 1e-5 at the paper's
+/// parameters, so round-off is reached in 3-4 sweeps; 50 sweeps without convergence mean
+/// dt zeta / m is far too large.
+pub const IMPLICIT_MAX_SWEEPS: usize = 50;
+
+/// Cell edge L = (N pi d^3 / (6 phi))^(1/3) for volume fraction phi.
+pub fn box_length(n: usize, volume_fraction: f64, diameter: f64) -> f64 {
+    (n as f64 * std::f64::consts::PI * diameter.powi(3) / (6.0 * volume_fraction)).cbrt()
+}
+
+impl<D: Dashpot, S: Shear> Granular<D, S> {
+    /// The Lees-Edwards cell at strain `strain`.
+    #[inline]
+    pub fn cell(&self, strain: f64) -> LeesEdwards {
+        LeesEdwards {
+            length: self.length,
+            strain,
+        }
+    }
+
+    /// Volume V = L^3.
+    pub fn volume(&self) -> f64 {
+        self.length.powi(3)
+    }
+
+    /// Relative velocity g_ij = (p_i - p_j)/m + gdot y_ij xhat (Eq. (32)), y_ij minimum image.
+    #[inline]
+    pub fn relative_velocity(&self, c: &Contact, p: &[Vector3<f64>]) -> Vector3<f64> {
+        let mut g = (p[c.i] - p[c.j]) / self.material.mass;
+        g.x += self.shear.rate() * c.rij.y;
+        g
+    }
+
+    /// All touching pairs, appended to `out` (cleared first).
+    pub fn contacts_into(&self, s: &Configuration, out: &mut Vec<Contact>) {
+        out.clear();
+        let d = self.material.diameter;
+        self.search.for_each_pair(&self.cell(s.strain), &s.r, d, |i, j, rij| {
+            if let Some(geometry) = contact_geometry(&rij, d) {
+                out.push(Contact { i, j, rij, geometry });
+            }
+        });
+    }
+
+    /// All touching pairs.
+    pub fn contacts(&self, s: &Configuration) -> Vec<Contact> {
+        let mut v = Vec::new();
+        self.contacts_into(s, &mut v);
+        v
+    }
+
+    /// Forces F_i = sum_j (F_ij^el + F_ij^vis) at momenta `p` over the given contacts,
+    /// written into `out`; the elastic part is taken from `elastic`.
+    fn total_forces(
+        &self,
+        contacts: &[Contact],
+        elastic: &[Vector3<f64>],
+        p: &[Vector3<f64>],
+        out: &mut [Vector3<f64>],
+    ) {
+        out.copy_from_slice(elastic);
+        if D::ACTIVE {
+            let zeta = self.dashpot.zeta();
+            for c in contacts {
+                let f = viscous_force(&c.geometry, &self.relative_velocity(c, p), zeta);
+                out[c.i] += f;
+                out[c.j] -= f;
+            }
+        }
+    }
+
+    /// Elastic forces over the given contacts.
+    fn elastic_forces(&self, contacts: &[Contact], out: &mut Vec<Vector3<f64>>) {
+        out.clear();
+        out.resize(self.n, Vector3::zeros());
+        for c in contacts {
+            let f = elastic_force(&c.geometry, self.material.stiffness);
+            out[c.i] += f;
+            out[c.j] -= f;
+        }
+    }
+
+    /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
+    /// p'_z = p_z + h F_z. Exact for the shear term, which is triangular in (p_x, p_y).
+    /// Returns the largest change of any component relative to `previous`.
+    fn triangular_update(&self, start: &[Vector3<f64>], f: &[Vector3<f64>], h: f64, p: &mut [Vector3<f64>]) -> f64 {
+        let gdot = self.shear.rate();
+        let mut change: f64 = 0.0;
+        for ((pi, s), fi) in p.iter_mut().zip(start).zip(f) {
+            let y = s.y + h * fi.y;
+            let new = Vector3::new(s.x + h * (fi.x - gdot * y), y, s.z + h * fi.z);
+            change = change.max((new - *pi).amax());
+            *pi = new;
+        }
+        change
+    }
+}
+
+impl<D: Dashpot, S: Shear> Model for Granular<D, S> {
+    type State = Configuration;
+
+    fn velocity(&self, s: &Configuration, _t: f64, out: &mut Configuration) {
+        let gdot = self.shear.rate();
+        let contacts = self.contacts(s);
+        let mut elastic = Vec::new();
+        self.elastic_forces(&contacts, &mut elastic);
+        self.total_forces(&contacts, &elastic, &s.p, &mut out.p);
+        for i in 0..self.n {
+            out.r[i] = s.p[i] / self.material.mass;
+            out.r[i].x += gdot * s.r[i].y;
+            out.p[i].x -= gdot * s.p[i].y;
+        }
+        out.strain = gdot;
+    }
+
+    /// Lambda = sum_i d/dp_i . F_i^vis = -(2 zeta / m) n_c (Eq. (36); n_c touching pairs).
+    fn contraction(&self, s: &Configuration, _t: f64) -> f64 {
+        if D::ACTIVE {
+            -2.0 * self.dashpot.zeta() / self.material.mass * self.contacts(s).len() as f64
+        } else {
+            0.0
+        }
+    }
+
+    fn energy(&self, s: &Configuration, _t: f64) -> f64 {
+        self.phase_functions(s).energy()
+    }
+
+    fn conjugate(&self) -> Self {
+        Granular {
+            dashpot: self.dashpot.conjugate(),
+            shear: self.shear.conjugate(),
+            ..*self
+        }
+    }
+
+    fn time_reversal(&self, s: &Configuration) -> Configuration {
+        Configuration {
+            r: s.r.clone(),
+            p: s.p.iter().map(|p| -p).collect(),
+            strain: s.strain,
+        }
+    }
+
+    fn wrap(&self, s: &mut Configuration) {
+        let le = self.cell(s.strain);
+        for r in &mut s.r {
+            le.shift(r);
+        }
+    }
+
+    fn check_finite(&self, s: &Configuration, step: u64, time: f64) -> Result<(), SimError> {
+        for (i, (r, p)) in s.r.iter().zip(&s.p).enumerate() {
+            let cause = if !r.iter().all(|x| x.is_finite()) {
+                format!("non-finite position {r:?}")
+            } else if !p.iter().all(|x| x.is_finite()) {
+                format!("non-finite momentum {p:?}")
+            } else {
+                continue;
+            };
+            return Err(SimError::BlowUp {
+                step,
+                time,
+                particle: i,
+                cause: format!("{cause}; the step dt is likely too large for k/m and zeta/m"),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
+    type Rate = GranularRate;
+
+    fn new_rate(&self, _s: &Configuration) -> GranularRate {
+        GranularRate {
+            pdot: vec![Vector3::zeros(); self.n],
+            contacts: Vec::new(),
+            elastic: vec![Vector3::zeros(); self.n],
+            start: vec![Vector3::zeros(); self.n],
+        }
+    }
+
+    /// Exact drift with frozen momenta: y += dt p_y/m, z += dt p_z/m,
+    /// x += dt (p_x/m + gdot (y + dt p_y / 2m)), strain += gdot dt.
+    fn drift(&self, s: &mut Configuration, _t: f64, dt: f64) {
+        let gdot = self.shear.rate();
+        let inv_m = 1.0 / self.material.mass;
+        for (r, p) in s.r.iter_mut().zip(&s.p) {
+            let vy = p.y * inv_m;
+            r.x += dt * (p.x * inv_m + gdot * (r.y + 0.5 * dt * vy));
+            r.y += dt * vy;
+            r.z += dt * p.z * inv_m;
+        }
+        s.strain += gdot * dt;
+    }
+
+    fn rate(&self, s: &Configuration, _t: f64, out: &mut GranularRate) {
+        self.contacts_into(s, &mut out.contacts);
+        self.elastic_forces(&out.contacts, &mut out.elastic);
+        self.total_forces(&out.contacts, &out.elastic, &s.p, &mut out.pdot);
+        let gdot = self.shear.rate();
+        for (f, p) in out.pdot.iter_mut().zip(&s.p) {
+            f.x -= gdot * p.y;
+        }
+    }
+
+    fn kick(&self, s: &mut Configuration, rate: &GranularRate, h: f64) {
+        for (p, f) in s.p.iter_mut().zip(&rate.pdot) {
+            *p += h * f;
+        }
+    }
+
+    /// Solves p' = p + h [F(r, p') - gdot p'_y xhat]: the geometry is fixed, so only the
+    /// dashpot sum is iterated (fixed point, to round-off); the shear term is solved exactly.
+    fn implicit_kick(&self, s: &mut Configuration, t: f64, h: f64, rate: &mut GranularRate) -> Result<(), SimError> {
+        self.contacts_into(s, &mut rate.contacts);
+        self.elastic_forces(&rate.contacts, &mut rate.elastic);
+        rate.start.clone_from(&s.p);
+        let mut forces = std::mem::take(&mut rate.pdot);
+        let mut previous = f64::INFINITY;
+        let mut converged = false;
+        for sweep in 0..IMPLICIT_MAX_SWEEPS {
+            self.total_forces(&rate.contacts, &rate.elastic, &s.p, &mut forces);
+            let change = self.triangular_update(&rate.start, &forces, h, &mut s.p);
+            if !D::ACTIVE {
+                converged = true;
+                break;
+            }
+            let scale = s.p.iter().map(|p| p.amax()).fold(f64::MIN_POSITIVE, f64::max);
+            // Converged at round-off, or stalled at the round-off floor.
+            if change <= 4.0 * f64::EPSILON * scale || (sweep >= 2 && change >= previous && change < 1e-9 * scale) {
+                converged = true;
+                break;
+            }
+            previous = change;
+        }
+        if !converged {
+            return Err(SimError::BlowUp {
+                step: 0,
+                time: t,
+                particle: 0,
+                cause: format!(
+                    "implicit dashpot kick did not converge in {IMPLICIT_MAX_SWEEPS} sweeps: dt zeta/m = {} is too large",
+                    2.0 * h * self.dashpot.zeta().abs() / self.material.mass
+                ),
+            });
+        }
+        // The rate at the new point: forces at the converged p' (one more dashpot sum so
+        // that the cache is exactly F(r', p')), minus the shear term.
+        self.total_forces(&rate.contacts, &rate.elastic, &s.p, &mut forces);
+        let gdot = self.shear.rate();
+        for (f, p) in forces.iter_mut().zip(&s.p) {
+            f.x -= gdot * p.y;
+        }
+        rate.pdot = forces;
+        Ok(())
+    }
+}

@@ -1,0 +1,104 @@
+//! Phase functions of the granular system (paper Sec. IV A), evaluated in one pass over
+//! the contacts. Conventions (PHYSICS.md Sec. 2):
+//!
+//! - H = sum p^2/2m + sum_pairs k (d - r)^2 / 2
+//! - Lambda = -(2 zeta / m) n_c                                   (Eq. (36))
+//! - R = (zeta/2) sum_pairs (g . rhat)^2   (the paper's double sum carries 1/4, Eq. (42))
+//! - V sigma_xy = sum_i p_x p_y / m + sum_pairs y_ij (F^el_ij,x + F^vis_ij,x)
+//!   (Eq. (39) in pair form; the single-sum form with y_i is not periodic)
+//! - W = sum_pairs y_ij F^el_ij,x, so that d ln Z(beta, s)/ds = beta <W>_s
+//! - Omega_eq = beta dH/dt - Lambda = -beta V gdot sigma_xy - 2 beta R - Lambda  (Eq. (41))
+//!
+//! Exactly along the continuous dynamics, dH/dt = -2R - gdot V sigma_xy
+//! (tests/energy_balance.rs).
+
+use super::contact::{elastic_force, normal_velocity, pair_energy, viscous_force};
+use super::options::{Dashpot, Shear};
+use super::{Configuration, Granular};
+use serde::{Deserialize, Serialize};
+
+/// The phase functions at one phase point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PhaseFunctions {
+    /// Kinetic energy sum p^2/2m (peculiar momenta).
+    pub kinetic: f64,
+    /// Elastic energy sum_pairs k (d - r)^2/2.
+    pub potential: f64,
+    /// Number of touching pairs n_c.
+    pub contacts: usize,
+    /// Phase-space contraction Lambda.
+    pub contraction: f64,
+    /// Rayleigh dissipation function R.
+    pub rayleigh: f64,
+    /// Shear stress sigma_xy (pressure-tensor component; negative in steady shear, gdot > 0).
+    pub stress_xy: f64,
+    /// Tilt derivative W = sum_pairs y_ij F^el_ij,x.
+    pub tilt_derivative: f64,
+    /// Kinetic temperature 2K / (3N).
+    pub kinetic_temperature: f64,
+    /// Shear rate gdot of the dynamics the functions were evaluated with.
+    pub shear_rate: f64,
+    /// Volume V.
+    pub volume: f64,
+}
+
+impl PhaseFunctions {
+    /// H = K + U.
+    pub fn energy(&self) -> f64 {
+        self.kinetic + self.potential
+    }
+
+    /// dH/dt = -2R - gdot V sigma_xy along the flow.
+    pub fn energy_rate(&self) -> f64 {
+        -2.0 * self.rayleigh - self.shear_rate * self.volume * self.stress_xy
+    }
+
+    /// Omega_eq = beta dH/dt - Lambda (Eq. (41)): the dissipation function for a
+    /// canonical start at inverse temperature beta.
+    pub fn omega_eq(&self, beta: f64) -> f64 {
+        beta * self.energy_rate() - self.contraction
+    }
+}
+
+impl<D: Dashpot, S: Shear> Granular<D, S> {
+    /// All phase functions at `s`.
+    pub fn phase_functions(&self, s: &Configuration) -> PhaseFunctions {
+        let m = self.material.mass;
+        let k = self.material.stiffness;
+        let zeta = self.dashpot.zeta();
+        let mut kinetic = 0.0;
+        let mut kinetic_xy = 0.0;
+        for p in &s.p {
+            kinetic += 0.5 * p.norm_squared() / m;
+            kinetic_xy += p.x * p.y / m;
+        }
+        let (mut potential, mut rayleigh, mut virial_xy, mut tilt) = (0.0, 0.0, 0.0, 0.0);
+        let contacts = self.contacts(s);
+        for c in &contacts {
+            potential += pair_energy(&c.geometry, k);
+            let f_el = elastic_force(&c.geometry, k);
+            tilt += c.rij.y * f_el.x;
+            let mut fx = f_el.x;
+            if D::ACTIVE {
+                let g = self.relative_velocity(c, &s.p);
+                let gn = normal_velocity(&c.geometry, &g);
+                rayleigh += 0.5 * zeta * gn * gn;
+                fx += viscous_force(&c.geometry, &g, zeta).x;
+            }
+            virial_xy += c.rij.y * fx;
+        }
+        let volume = self.volume();
+        PhaseFunctions {
+            kinetic,
+            potential,
+            contacts: contacts.len(),
+            contraction: -2.0 * zeta / m * contacts.len() as f64,
+            rayleigh,
+            stress_xy: (kinetic_xy + virial_xy) / volume,
+            tilt_derivative: tilt,
+            kinetic_temperature: 2.0 * kinetic / (3.0 * self.n as f64),
+            shear_rate: self.shear.rate(),
+            volume,
+        }
+    }
+}

@@ -1,0 +1,59 @@
+use super::Integrator;
+use crate::dynamics::Split;
+use crate::error::SimError;
+
+/// Leapfrog (velocity-Verlet / kick-drift-kick form):
+///
+/// ```text
+/// p_{n+1/2} = p_n + (dt/2) pdot(r_n, p_n)                 explicit half kick
+/// r_{n+1}   = exact drift of r with p_{n+1/2} over dt     (SLLOD: incl. gdot y and the LE offset)
+/// p_{n+1}   = p_{n+1/2} + (dt/2) pdot(r_{n+1}, p_{n+1})   implicit half kick
+/// ```
+///
+/// The dashpot makes pdot depend on p, so the last half kick is implicit; the model solves
+/// it (in closed form, by Newton, or by fixed-point iteration to round-off). The explicit and
+/// implicit half kicks are each other's inverses under dt -> -dt, so the whole map is
+/// symmetric: its inverse is the same map with -dt. That makes it second order, exactly
+/// time-reversible without dissipation, and lets the conjugate dynamics retrace a
+/// dissipative path (tests/time_reversal.rs). With a velocity-independent force the scheme
+/// is the ordinary leapfrog.
+///
+/// The rate at the end of a step is cached and reused as the next step's first half kick,
+/// so a step costs one force evaluation.
+#[derive(Debug, Clone)]
+pub struct Leapfrog<R> {
+    cached: Option<R>,
+}
+
+impl<R> Default for Leapfrog<R> {
+    fn default() -> Self {
+        Self { cached: None }
+    }
+}
+
+impl<R> Leapfrog<R> {
+    /// A leapfrog with an empty force cache.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl<M: Split> Integrator<M> for Leapfrog<M::Rate> {
+    fn step(&mut self, model: &M, state: &mut M::State, t: f64, dt: f64) -> Result<(), SimError> {
+        let h = 0.5 * dt;
+        let rate = self.cached.get_or_insert_with(|| {
+            let mut r = model.new_rate(state);
+            model.rate(state, t, &mut r);
+            r
+        });
+        model.kick(state, rate, h);
+        model.drift(state, t, dt);
+        model.implicit_kick(state, t + dt, h, rate)?;
+        model.wrap(state);
+        Ok(())
+    }
+
+    fn reset(&mut self) {
+        self.cached = None;
+    }
+}

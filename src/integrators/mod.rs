@@ -1,0 +1,26 @@
+//! Integrators: separate types that advance any [`Model`](crate::dynamics::Model).
+//!
+//! - [`Leapfrog`]: the paper's integrator (Sec. IV B), in kick-drift-kick form, with the
+//!   velocity-dependent dashpot treated implicitly so that the map stays symmetric
+//!   (time-reversible) and second order.
+//! - [`Rk4`]: classical fourth-order Runge-Kutta on the full phase-space velocity; the
+//!   reference for convergence checks.
+
+mod leapfrog;
+mod rk4;
+
+pub use leapfrog::Leapfrog;
+pub use rk4::Rk4;
+
+use crate::dynamics::Model;
+use crate::error::SimError;
+
+/// One time step of a model.
+pub trait Integrator<M: Model> {
+    /// Advance `state` from `t` to `t + dt`.
+    fn step(&mut self, model: &M, state: &mut M::State, t: f64, dt: f64) -> Result<(), SimError>;
+
+    /// Forget anything cached from the previous step (call after the state or the
+    /// dynamics was changed from outside, e.g. at a shear-rate switch).
+    fn reset(&mut self) {}
+}
