@@ -38,3 +38,46 @@ impl SceneError {
         }
     }
 }
+
+/// Why a run did not complete.
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// The scene is invalid.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// A sample blew up.
+    #[error("sample {sample}: {error}")]
+    Sim {
+        /// Index of the sample.
+        sample: u64,
+        /// What happened.
+        error: SimError,
+    },
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+impl SimError {
+    /// The same error with the step counter set (integrators do not know the step).
+    pub fn at_step(self, n: u64) -> Self {
+        match self {
+            SimError::BlowUp {
+                time,
+                particle,
+                cause,
+                ..
+            } => SimError::BlowUp {
+                step: n,
+                time,
+                particle,
+                cause,
+            },
+        }
+    }
+}

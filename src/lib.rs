@@ -14,7 +14,14 @@
 //! - [`scene`], [`run`]: scene files and running them.
 
 pub mod dynamics;
+pub mod ensemble;
 pub mod error;
 pub mod granular;
 pub mod integrators;
+pub mod observables;
+pub mod protocol;
+pub mod report;
+pub mod run;
+pub mod scene;
+pub mod scenes;
 pub mod toy;

@@ -46,7 +46,12 @@ impl PhasePoint for Configuration {
         self.strain += a * o.strain;
     }
     fn coordinates(&self) -> Vec<f64> {
-        let mut v: Vec<f64> = self.r.iter().chain(&self.p).flat_map(|x| x.iter().copied()).collect();
+        let mut v: Vec<f64> = self
+            .r
+            .iter()
+            .chain(&self.p)
+            .flat_map(|x| x.iter().copied())
+            .collect();
         v.push(self.strain);
         v
     }
@@ -150,11 +155,17 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
     pub fn contacts_into(&self, s: &Configuration, out: &mut Vec<Contact>) {
         out.clear();
         let d = self.material.diameter;
-        self.search.for_each_pair(&self.cell(s.strain), &s.r, d, |i, j, rij| {
-            if let Some(geometry) = contact_geometry(&rij, d) {
-                out.push(Contact { i, j, rij, geometry });
-            }
-        });
+        self.search
+            .for_each_pair(&self.cell(s.strain), &s.r, d, |i, j, rij| {
+                if let Some(geometry) = contact_geometry(&rij, d) {
+                    out.push(Contact {
+                        i,
+                        j,
+                        rij,
+                        geometry,
+                    });
+                }
+            });
     }
 
     /// All touching pairs.
@@ -198,7 +209,13 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
     /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
     /// p'_z = p_z + h F_z. Exact for the shear term, which is triangular in (p_x, p_y).
     /// Returns the largest change of any component relative to `previous`.
-    fn triangular_update(&self, start: &[Vector3<f64>], f: &[Vector3<f64>], h: f64, p: &mut [Vector3<f64>]) -> f64 {
+    fn triangular_update(
+        &self,
+        start: &[Vector3<f64>],
+        f: &[Vector3<f64>],
+        h: f64,
+        p: &mut [Vector3<f64>],
+    ) -> f64 {
         let gdot = self.shear.rate();
         let mut change: f64 = 0.0;
         for ((pi, s), fi) in p.iter_mut().zip(start).zip(f) {
@@ -328,7 +345,13 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
 
     /// Solves p' = p + h [F(r, p') - gdot p'_y xhat]: the geometry is fixed, so only the
     /// dashpot sum is iterated (fixed point, to round-off); the shear term is solved exactly.
-    fn implicit_kick(&self, s: &mut Configuration, t: f64, h: f64, rate: &mut GranularRate) -> Result<(), SimError> {
+    fn implicit_kick(
+        &self,
+        s: &mut Configuration,
+        t: f64,
+        h: f64,
+        rate: &mut GranularRate,
+    ) -> Result<(), SimError> {
         self.contacts_into(s, &mut rate.contacts);
         self.elastic_forces(&rate.contacts, &mut rate.elastic);
         rate.start.clone_from(&s.p);
@@ -342,9 +365,14 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
                 converged = true;
                 break;
             }
-            let scale = s.p.iter().map(|p| p.amax()).fold(f64::MIN_POSITIVE, f64::max);
+            let scale =
+                s.p.iter()
+                    .map(|p| p.amax())
+                    .fold(f64::MIN_POSITIVE, f64::max);
             // Converged at round-off, or stalled at the round-off floor.
-            if change <= 4.0 * f64::EPSILON * scale || (sweep >= 2 && change >= previous && change < 1e-9 * scale) {
+            if change <= 4.0 * f64::EPSILON * scale
+                || (sweep >= 2 && change >= previous && change < 1e-9 * scale)
+            {
                 converged = true;
                 break;
             }

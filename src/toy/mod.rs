@@ -134,14 +134,23 @@ impl<F: Friction, K: Stiffness> Split for Oscillator<F, K> {
         s.p += h * rate;
     }
 
-    fn implicit_kick(&self, s: &mut Phase1, t: f64, h: f64, rate: &mut f64) -> Result<(), SimError> {
+    fn implicit_kick(
+        &self,
+        s: &mut Phase1,
+        t: f64,
+        h: f64,
+        rate: &mut f64,
+    ) -> Result<(), SimError> {
         let c = s.p - h * self.stiffness.at(t) * s.x;
-        s.p = self.friction.solve_implicit(c, h).ok_or_else(|| SimError::BlowUp {
-            step: 0,
-            time: t,
-            particle: 0,
-            cause: format!("implicit friction kick p' = {c} + {h} f(p') has no root near p"),
-        })?;
+        s.p = self
+            .friction
+            .solve_implicit(c, h)
+            .ok_or_else(|| SimError::BlowUp {
+                step: 0,
+                time: t,
+                particle: 0,
+                cause: format!("implicit friction kick p' = {c} + {h} f(p') has no root near p"),
+            })?;
         self.rate(s, t, rate);
         Ok(())
     }

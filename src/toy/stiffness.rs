@@ -4,6 +4,8 @@ use serde::{Deserialize, Serialize};
 pub trait Stiffness: Copy + Send + Sync {
     /// k at time t.
     fn at(&self, t: f64) -> f64;
+    /// dk/dt at time t (enters dH/dt as the work rate k'(t) x^2 / 2).
+    fn rate(&self, t: f64) -> f64;
 }
 
 /// A constant stiffness.
@@ -13,6 +15,9 @@ pub struct ConstantStiffness(pub f64);
 impl Stiffness for ConstantStiffness {
     fn at(&self, _t: f64) -> f64 {
         self.0
+    }
+    fn rate(&self, _t: f64) -> f64 {
+        0.0
     }
 }
 
@@ -32,5 +37,12 @@ impl Stiffness for StiffnessRamp {
     fn at(&self, t: f64) -> f64 {
         let s = (t / self.duration).clamp(0.0, 1.0);
         self.k0 + (self.k1 - self.k0) * s
+    }
+    fn rate(&self, t: f64) -> f64 {
+        if (0.0..self.duration).contains(&t) {
+            (self.k1 - self.k0) / self.duration
+        } else {
+            0.0
+        }
     }
 }

@@ -1,0 +1,221 @@
+//! Starts for the granular system.
+
+use crate::dynamics::Model;
+use crate::granular::contact::{contact_geometry, pair_energy};
+use crate::granular::options::{Dashpot, LinearDashpot, NoShear, Shear};
+use crate::granular::{Configuration, Granular};
+use crate::integrators::{Integrator, Leapfrog};
+use nalgebra::Vector3;
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+/// Metropolis Monte Carlo parameters of a canonical start: a geometric anneal from
+/// `anneal_from_beta` to beta during the first half of `sweeps` (step size tuned to
+/// ~40% acceptance), then the second half at beta with the step size frozen, where
+/// detailed balance holds. Momenta are fresh Maxwell-Boltzmann draws.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MetropolisParams {
+    /// Monte Carlo sweeps (N trial moves each).
+    pub sweeps: u64,
+    /// Inverse temperature the anneal starts from.
+    pub anneal_from_beta: f64,
+}
+
+/// The paper's preparation (Sec. IV A): random positions relaxed by damped dynamics whose
+/// kinetic energy is rescaled to 3N/(2 beta) every step. Not canonical: with
+/// `redraw_momenta = false` the kinetic energy is fixed exactly, which breaks every
+/// identity with I = beta H (PHYSICS.md Sec. 4). Kept as a negative control.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RescalingParams {
+    /// Relaxation steps of size `dt`.
+    pub steps: u64,
+    /// Step size of the relaxation.
+    pub dt: f64,
+    /// Dashpot used during relaxation.
+    pub zeta: f64,
+    /// Redraw Maxwell-Boltzmann momenta at the end.
+    pub redraw_momenta: bool,
+}
+
+/// How the positions of a granular start are prepared.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preparation {
+    /// Canonical, by Metropolis Monte Carlo.
+    Metropolis(MetropolisParams),
+    /// The paper's velocity rescaling (non-canonical).
+    VelocityRescaling(RescalingParams),
+}
+
+/// Acceptance rate the Metropolis step size is tuned to during the anneal.
+pub const METROPOLIS_TARGET_ACCEPTANCE: f64 = 0.4;
+
+/// Maxwell-Boltzmann momenta: each component N(0, m/beta).
+pub fn maxwell_boltzmann<R: Rng + ?Sized>(
+    rng: &mut R,
+    n: usize,
+    mass: f64,
+    beta: f64,
+) -> Vec<Vector3<f64>> {
+    let normal = Normal::new(0.0, (mass / beta).sqrt()).expect("validated: m/beta > 0");
+    (0..n)
+        .map(|_| Vector3::new(normal.sample(rng), normal.sample(rng), normal.sample(rng)))
+        .collect()
+}
+
+/// Uniform positions in [0, L)^3.
+pub fn uniform_positions<R: Rng + ?Sized>(rng: &mut R, n: usize, length: f64) -> Vec<Vector3<f64>> {
+    (0..n)
+        .map(|_| {
+            Vector3::new(
+                rng.random::<f64>() * length,
+                rng.random::<f64>() * length,
+                rng.random::<f64>() * length,
+            )
+        })
+        .collect()
+}
+
+/// Elastic energy of particle `i` at position `ri` with all others (fixed strain).
+fn particle_energy<D: Dashpot, S: Shear>(
+    sys: &Granular<D, S>,
+    c: &Configuration,
+    i: usize,
+    ri: &Vector3<f64>,
+) -> f64 {
+    let le = sys.cell(c.strain);
+    let d = sys.material.diameter;
+    c.r.iter()
+        .enumerate()
+        .filter(|&(j, _)| j != i)
+        .filter_map(|(_, rj)| contact_geometry(&le.displacement(ri, rj), d))
+        .map(|g| pair_energy(&g, sys.material.stiffness))
+        .sum()
+}
+
+/// Statistics of a Metropolis run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MetropolisStats {
+    /// Accepted fraction during the fixed-step (production) half.
+    pub acceptance: f64,
+    /// Final trial step size.
+    pub step_size: f64,
+}
+
+/// Metropolis Monte Carlo of the positions at inverse temperature `beta` and fixed strain,
+/// from the configuration `c` (its positions are replaced in place).
+pub fn metropolis<D: Dashpot, S: Shear, R: Rng + ?Sized>(
+    sys: &Granular<D, S>,
+    c: &mut Configuration,
+    beta: f64,
+    sweeps: u64,
+    anneal_from_beta: f64,
+    rng: &mut R,
+) -> MetropolisStats {
+    let le = sys.cell(c.strain);
+    let mut step = 0.1 * sys.material.diameter;
+    let anneal = sweeps / 2;
+    let (mut accepted, mut tried) = (0u64, 0u64);
+    for sweep in 0..sweeps {
+        let annealing = sweep < anneal;
+        let b = if annealing {
+            let f = sweep as f64 / anneal.max(1) as f64;
+            anneal_from_beta * (beta / anneal_from_beta).powf(f)
+        } else {
+            beta
+        };
+        let mut acc_sweep = 0u64;
+        for _ in 0..sys.n {
+            let i = rng.random_range(0..sys.n);
+            let mut trial = c.r[i]
+                + Vector3::new(
+                    step * (2.0 * rng.random::<f64>() - 1.0),
+                    step * (2.0 * rng.random::<f64>() - 1.0),
+                    step * (2.0 * rng.random::<f64>() - 1.0),
+                );
+            le.shift(&mut trial);
+            let du = particle_energy(sys, c, i, &trial) - particle_energy(sys, c, i, &c.r[i]);
+            if du <= 0.0 || rng.random::<f64>() < (-b * du).exp() {
+                c.r[i] = trial;
+                acc_sweep += 1;
+            }
+        }
+        if annealing {
+            let rate = acc_sweep as f64 / sys.n as f64;
+            step *= if rate > METROPOLIS_TARGET_ACCEPTANCE {
+                1.05
+            } else {
+                0.95
+            };
+            step = step.clamp(1e-4 * sys.material.diameter, 0.5 * sys.length);
+        } else {
+            accepted += acc_sweep;
+            tried += sys.n as u64;
+        }
+    }
+    MetropolisStats {
+        acceptance: accepted as f64 / tried.max(1) as f64,
+        step_size: step,
+    }
+}
+
+/// A start prepared by `prep` at inverse temperature `beta` and strain `strain`.
+pub fn prepare<D: Dashpot, S: Shear, R: Rng + ?Sized>(
+    sys: &Granular<D, S>,
+    prep: &Preparation,
+    beta: f64,
+    strain: f64,
+    rng: &mut R,
+) -> Configuration {
+    let m = sys.material.mass;
+    let mut c = Configuration {
+        r: uniform_positions(rng, sys.n, sys.length),
+        p: maxwell_boltzmann(rng, sys.n, m, beta),
+        strain,
+    };
+    match *prep {
+        Preparation::Metropolis(MetropolisParams {
+            sweeps,
+            anneal_from_beta,
+        }) => {
+            metropolis(sys, &mut c, beta, sweeps, anneal_from_beta, rng);
+        }
+        Preparation::VelocityRescaling(RescalingParams {
+            steps,
+            dt,
+            zeta,
+            redraw_momenta,
+        }) => {
+            let relax = Granular {
+                dashpot: LinearDashpot { zeta },
+                shear: NoShear,
+                n: sys.n,
+                length: sys.length,
+                material: sys.material,
+                search: sys.search,
+            };
+            let target = 1.5 * sys.n as f64 / beta;
+            let mut lf = Leapfrog::new();
+            for k in 0..steps {
+                // A relaxation with a dashpot this large cannot blow up for the step sizes the
+                // scene validation admits; an error here would be a bug, so stop loudly.
+                lf.step(&relax, &mut c, k as f64 * dt, dt)
+                    .expect("velocity-rescaling relaxation is stable");
+                let kinetic: f64 = c.p.iter().map(|p| 0.5 * p.norm_squared() / m).sum();
+                if kinetic > 0.0 {
+                    let f = (target / kinetic).sqrt();
+                    c.p.iter_mut().for_each(|p| *p *= f);
+                }
+                Integrator::<Granular<LinearDashpot, NoShear>>::reset(&mut lf);
+            }
+            relax.wrap(&mut c);
+            if redraw_momenta {
+                c.p = maxwell_boltzmann(rng, sys.n, m, beta);
+            }
+        }
+    }
+    c
+}

@@ -1,0 +1,438 @@
+//! Scene files: a JSON description of one simulation (system, start, integrator, output).
+//! Unknown fields are refused; every value is validated with a message naming its field.
+
+use crate::ensemble::granular::{MetropolisParams, Preparation, RescalingParams};
+use crate::ensemble::toy::GaussianStart;
+use crate::error::SceneError;
+use crate::granular::box_length;
+use crate::granular::neighbors::PairSearch;
+use crate::observables::Observable;
+use crate::protocol::ShearSchedule;
+use serde::{Deserialize, Serialize};
+
+/// One simulation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Short name.
+    pub name: String,
+    /// What the scene is for.
+    #[serde(default)]
+    pub description: String,
+    /// The system simulated.
+    pub system: SystemSpec,
+    /// The initial ensemble.
+    pub start: StartSpec,
+    /// Integrator and step.
+    pub integrator: IntegratorSpec,
+    /// Length of the run after t = 0 (the shear stretch -t0 <= t < 0 comes before).
+    pub duration: f64,
+    /// What is recorded.
+    pub output: OutputSpec,
+    /// Number of independent samples.
+    #[serde(default = "one")]
+    pub samples: u64,
+    /// Seed of the run; sample i uses the stream (seed, i).
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn one() -> u64 {
+    1
+}
+fn unit() -> f64 {
+    1.0
+}
+
+/// The system.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SystemSpec {
+    /// Sheared spring-dashpot spheres.
+    Granular(GranularSpec),
+    /// A 1D oscillator.
+    Oscillator(OscillatorSpec),
+}
+
+/// Granular system parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GranularSpec {
+    /// Number of particles.
+    pub n: usize,
+    /// Volume fraction phi (gives L = (N pi d^3 / 6 phi)^(1/3)); exclusive with `box_length`.
+    #[serde(default)]
+    pub volume_fraction: Option<f64>,
+    /// Cubic cell edge L; exclusive with `volume_fraction`.
+    #[serde(default)]
+    pub box_length: Option<f64>,
+    /// Mass m.
+    #[serde(default = "unit")]
+    pub mass: f64,
+    /// Diameter d.
+    #[serde(default = "unit")]
+    pub diameter: f64,
+    /// Spring constant k.
+    #[serde(default = "unit")]
+    pub stiffness: f64,
+    /// Dashpot zeta (0: elastic).
+    #[serde(default)]
+    pub zeta: f64,
+    /// Shear-rate schedule.
+    #[serde(default = "no_shear")]
+    pub shear: ShearSchedule,
+    /// Pair search; automatic if absent.
+    #[serde(default)]
+    pub pair_search: Option<PairSearch>,
+}
+
+fn no_shear() -> ShearSchedule {
+    ShearSchedule::NONE
+}
+
+/// Oscillator parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OscillatorSpec {
+    /// Mass m.
+    #[serde(default = "unit")]
+    pub mass: f64,
+    /// Friction law.
+    pub friction: FrictionSpec,
+    /// Stiffness law.
+    pub stiffness: StiffnessSpec,
+}
+
+/// Friction laws of the oscillator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum FrictionSpec {
+    /// f = 0.
+    None,
+    /// f = -gamma p.
+    Linear {
+        /// gamma.
+        gamma: f64,
+    },
+    /// f = -gamma p^3.
+    Cubic {
+        /// gamma.
+        gamma: f64,
+    },
+}
+
+/// Stiffness laws of the oscillator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum StiffnessSpec {
+    /// Constant k.
+    Constant {
+        /// k.
+        k: f64,
+    },
+    /// Linear ramp k0 -> k1 over `duration`.
+    Ramp {
+        /// Initial k.
+        k0: f64,
+        /// Final k.
+        k1: f64,
+        /// Ramp duration.
+        duration: f64,
+    },
+}
+
+/// The initial ensemble.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartSpec {
+    /// Inverse temperature beta of the reference canonical state (also the beta of Omega_eq).
+    pub beta: f64,
+    /// How samples are drawn.
+    pub preparation: PreparationSpec,
+}
+
+/// How samples are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PreparationSpec {
+    /// Exact canonical draw (oscillators).
+    Canonical,
+    /// A Gaussian in (x, p) with the given means and widths (oscillators).
+    Gaussian(GaussianStart),
+    /// Canonical by Metropolis Monte Carlo (granular).
+    Metropolis(MetropolisParams),
+    /// The paper's velocity rescaling, non-canonical (granular).
+    VelocityRescaling(RescalingParams),
+}
+
+impl PreparationSpec {
+    /// The granular preparation, if this is one.
+    pub fn granular(&self) -> Option<Preparation> {
+        match *self {
+            PreparationSpec::Metropolis(p) => Some(Preparation::Metropolis(p)),
+            PreparationSpec::VelocityRescaling(p) => Some(Preparation::VelocityRescaling(p)),
+            _ => None,
+        }
+    }
+}
+
+/// Integrator choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegratorKind {
+    /// The paper's leapfrog (implicit dashpot half kick).
+    Leapfrog,
+    /// Reference RK4.
+    Rk4,
+}
+
+/// Integrator and step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorSpec {
+    /// Which integrator.
+    pub kind: IntegratorKind,
+    /// Time step.
+    pub dt: f64,
+}
+
+/// What is recorded.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Time between records; a whole multiple of dt.
+    pub interval: f64,
+    /// The observables.
+    pub observables: Vec<Observable>,
+}
+
+/// Relative slack allowed when checking that the output interval is a multiple of dt.
+const INTERVAL_MULTIPLE_TOLERANCE: f64 = 1e-9;
+
+fn positive(field: &str, v: f64) -> Result<(), SceneError> {
+    if !v.is_finite() {
+        Err(SceneError::new(
+            field,
+            format!("must be a finite number, got {v}"),
+        ))
+    } else if v <= 0.0 {
+        Err(SceneError::new(field, format!("must be > 0, got {v}")))
+    } else {
+        Ok(())
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), SceneError> {
+    if !v.is_finite() || v < 0.0 {
+        Err(SceneError::new(
+            field,
+            format!("must be a finite number >= 0, got {v}"),
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+fn finite(field: &str, v: f64) -> Result<(), SceneError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(SceneError::new(
+            field,
+            format!("must be a finite number, got {v}"),
+        ))
+    }
+}
+
+impl GranularSpec {
+    /// The cell edge L from `box_length` or `volume_fraction`.
+    pub fn length(&self) -> Result<f64, SceneError> {
+        match (self.box_length, self.volume_fraction) {
+            (Some(l), None) => {
+                positive("system.granular.box_length", l)?;
+                Ok(l)
+            }
+            (None, Some(phi)) => {
+                positive("system.granular.volume_fraction", phi)?;
+                Ok(box_length(self.n, phi, self.diameter))
+            }
+            _ => Err(SceneError::new(
+                "system.granular.volume_fraction",
+                "give exactly one of `volume_fraction` and `box_length`",
+            )),
+        }
+    }
+
+    fn validate(&self) -> Result<(), SceneError> {
+        if self.n < 2 {
+            return Err(SceneError::new(
+                "system.granular.n",
+                format!("need at least 2 particles, got {}", self.n),
+            ));
+        }
+        positive("system.granular.mass", self.mass)?;
+        positive("system.granular.diameter", self.diameter)?;
+        positive("system.granular.stiffness", self.stiffness)?;
+        non_negative("system.granular.zeta", self.zeta)?;
+        let l = self.length()?;
+        if l < 2.0 * self.diameter {
+            return Err(SceneError::new(
+                "system.granular.box_length",
+                format!(
+                    "the cell edge L = {l} is smaller than 2 diameters ({}): the minimum image would miss contacts",
+                    2.0 * self.diameter
+                ),
+            ));
+        }
+        let s = &self.shear;
+        finite("system.granular.shear.gdot0", s.gdot0)?;
+        finite("system.granular.shear.gdot1", s.gdot1)?;
+        non_negative("system.granular.shear.t0", s.t0)?;
+        if self.pair_search == Some(PairSearch::CellList) && (l / self.diameter).floor() < 4.0 {
+            return Err(SceneError::new(
+                "system.granular.pair_search",
+                format!(
+                    "the cell list needs L >= 4 d, got L/d = {}",
+                    l / self.diameter
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl OscillatorSpec {
+    fn validate(&self) -> Result<(), SceneError> {
+        positive("system.oscillator.mass", self.mass)?;
+        match self.friction {
+            FrictionSpec::None => {}
+            FrictionSpec::Linear { gamma } | FrictionSpec::Cubic { gamma } => {
+                non_negative("system.oscillator.friction.gamma", gamma)?
+            }
+        }
+        match self.stiffness {
+            StiffnessSpec::Constant { k } => positive("system.oscillator.stiffness.k", k)?,
+            StiffnessSpec::Ramp { k0, k1, duration } => {
+                positive("system.oscillator.stiffness.k0", k0)?;
+                positive("system.oscillator.stiffness.k1", k1)?;
+                positive("system.oscillator.stiffness.duration", duration)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Scene {
+    /// Parse and validate a scene from JSON text.
+    pub fn from_json(text: &str) -> Result<Scene, SceneError> {
+        let scene: Scene = serde_json::from_str(text).map_err(|e| json_error(text, &e))?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Check every value; the error names the first offending field.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        if self.name.trim().is_empty() {
+            return Err(SceneError::new("name", "must not be empty"));
+        }
+        positive("integrator.dt", self.integrator.dt)?;
+        non_negative("duration", self.duration)?;
+        positive("start.beta", self.start.beta)?;
+        if self.samples == 0 {
+            return Err(SceneError::new("samples", "need at least one sample"));
+        }
+        positive("output.interval", self.output.interval)?;
+        let ratio = self.output.interval / self.integrator.dt;
+        if ratio < 1.0 - INTERVAL_MULTIPLE_TOLERANCE
+            || (ratio - ratio.round()).abs() > INTERVAL_MULTIPLE_TOLERANCE * ratio
+        {
+            return Err(SceneError::new(
+                "output.interval",
+                format!(
+                    "must be a whole multiple of integrator.dt = {}, got {}",
+                    self.integrator.dt, self.output.interval
+                ),
+            ));
+        }
+        let granular = matches!(self.system, SystemSpec::Granular(_));
+        match &self.system {
+            SystemSpec::Granular(g) => g.validate()?,
+            SystemSpec::Oscillator(o) => o.validate()?,
+        }
+        for o in &self.output.observables {
+            let ok = if granular {
+                <crate::granular::Granular<
+                    crate::granular::options::Elastic,
+                    crate::granular::options::NoShear,
+                > as crate::observables::Observe>::supports(*o)
+            } else {
+                <crate::toy::DampedOscillator as crate::observables::Observe>::supports(*o)
+            };
+            if !ok {
+                return Err(SceneError::new(
+                    "output.observables",
+                    format!("{o:?} is not defined for this system"),
+                ));
+            }
+        }
+        match (granular, self.start.preparation) {
+            (true, PreparationSpec::Metropolis(m)) => {
+                positive(
+                    "start.preparation.metropolis.anneal_from_beta",
+                    m.anneal_from_beta,
+                )?;
+            }
+            (true, PreparationSpec::VelocityRescaling(r)) => {
+                positive("start.preparation.velocity_rescaling.dt", r.dt)?;
+                non_negative("start.preparation.velocity_rescaling.zeta", r.zeta)?;
+            }
+            (false, PreparationSpec::Canonical) => {}
+            (false, PreparationSpec::Gaussian(g)) => {
+                finite("start.preparation.gaussian.x_mean", g.x_mean)?;
+                finite("start.preparation.gaussian.p_mean", g.p_mean)?;
+                positive("start.preparation.gaussian.x_std", g.x_std)?;
+                positive("start.preparation.gaussian.p_std", g.p_std)?;
+            }
+            (true, _) => {
+                return Err(SceneError::new(
+                    "start.preparation",
+                    "a granular start is `metropolis` (canonical) or `velocity_rescaling`",
+                ))
+            }
+            (false, _) => {
+                return Err(SceneError::new(
+                    "start.preparation",
+                    "an oscillator start is `canonical` or `gaussian`",
+                ))
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Turn a serde_json error into one that names the field: serde names unknown and missing
+/// fields itself; for a syntax error (NaN, Infinity are not JSON) the key on the offending
+/// line is named.
+fn json_error(text: &str, e: &serde_json::Error) -> SceneError {
+    let msg = e.to_string();
+    if let Some(rest) = msg.strip_prefix("unknown field `") {
+        let name = rest.split('`').next().unwrap_or("?");
+        return SceneError::new(name, format!("unknown field ({msg})"));
+    }
+    if let Some(rest) = msg.strip_prefix("missing field `") {
+        let name = rest.split('`').next().unwrap_or("?");
+        return SceneError::new(name, format!("missing ({msg})"));
+    }
+    let line = text.lines().nth(e.line().saturating_sub(1)).unwrap_or("");
+    let upto = &line[..e.column().saturating_sub(1).min(line.len())];
+    let key = upto
+        .rsplit_once("\":")
+        .and_then(|(before, _)| before.rsplit_once('"').map(|(_, k)| k.to_string()))
+        .unwrap_or_else(|| format!("line {}", e.line()));
+    let hint = if line.contains("NaN") || line.contains("Infinity") || line.contains("inf") {
+        " (NaN and Infinity are not numbers in JSON)"
+    } else {
+        ""
+    };
+    SceneError::new(key, format!("{msg}{hint}"))
+}
