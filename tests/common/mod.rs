@@ -1,0 +1,232 @@
+//! Shared setup of the deterministic physics checks: the paper's parameters (Sec. IV,
+//! PHYSICS.md Sec. 1), seeded random granular configurations, and small run helpers.
+//!
+//! Every random draw goes through `rand_pcg::Pcg64::seed_from_u64(seed)` with the seed
+//! written in the calling test, so every check is deterministic.
+#![allow(dead_code)]
+
+use nalgebra::Vector3;
+use noneq::dynamics::{Model, Split};
+use noneq::error::SimError;
+use noneq::granular::neighbors::PairSearch;
+use noneq::granular::options::{Dashpot, LinearDashpot, NoShear, Shear};
+use noneq::granular::{box_length, Configuration, Granular, Material};
+use noneq::integrators::{Integrator, Leapfrog};
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
+use rand_pcg::Pcg64;
+
+/// The paper's units: m = d = k = 1.
+pub const MATERIAL: Material = Material {
+    mass: 1.0,
+    diameter: 1.0,
+    stiffness: 1.0,
+};
+/// Number of spheres (Sec. IV).
+pub const N_PAPER: usize = 18;
+/// Volume fraction phi (Sec. IV).
+pub const PHI_PAPER: f64 = 0.66;
+/// Dashpot constant zeta = 0.00045 sqrt(m k) (Sec. IV; restitution 0.999001).
+pub const ZETA_PAPER: f64 = 0.00045;
+/// Leapfrog step (Sec. IV B).
+pub const DT_PAPER: f64 = 0.003;
+/// Shear rate gdot1 (Sec. IV).
+pub const GDOT_PAPER: f64 = 0.2;
+/// Initial temperature beta^-1 = 0.004 k d^2 (Sec. IV).
+pub const TEMPERATURE_PAPER: f64 = 0.004;
+
+/// A seeded generator.
+pub fn rng(seed: u64) -> Pcg64 {
+    Pcg64::seed_from_u64(seed)
+}
+
+/// A granular model of `n` spheres at volume fraction `phi` with the paper's material.
+pub fn model<D: Dashpot, S: Shear>(
+    n: usize,
+    phi: f64,
+    dashpot: D,
+    shear: S,
+    search: PairSearch,
+) -> Granular<D, S> {
+    Granular {
+        n,
+        length: box_length(n, phi, MATERIAL.diameter),
+        material: MATERIAL,
+        dashpot,
+        shear,
+        search,
+    }
+}
+
+/// The paper's N = 18, phi = 0.66 system with the given contact law and shear (all pairs).
+pub fn paper_model<D: Dashpot, S: Shear>(dashpot: D, shear: S) -> Granular<D, S> {
+    model(N_PAPER, PHI_PAPER, dashpot, shear, PairSearch::AllPairs)
+}
+
+/// Maxwell-Boltzmann momenta at `temperature` (std sqrt(m T) per component), total
+/// momentum removed.
+pub fn maxwell_momenta(
+    n: usize,
+    mass: f64,
+    temperature: f64,
+    rng: &mut Pcg64,
+) -> Vec<Vector3<f64>> {
+    let sigma = (mass * temperature).sqrt();
+    let mut p: Vec<Vector3<f64>> = (0..n)
+        .map(|_| {
+            let mut g = || -> f64 { StandardNormal.sample(rng) };
+            Vector3::new(sigma * g(), sigma * g(), sigma * g())
+        })
+        .collect();
+    let mean = p.iter().sum::<Vector3<f64>>() / n as f64;
+    for pi in &mut p {
+        *pi -= mean;
+    }
+    p
+}
+
+/// Uniformly random positions in the primary cell, Maxwell momenta at `temperature`
+/// and a uniformly random strain in [0, 1). At phi = 0.66 overlaps reach ~d; the forces
+/// stay finite, which is all the deterministic checks need.
+pub fn random_configuration<D: Dashpot, S: Shear>(
+    model: &Granular<D, S>,
+    temperature: f64,
+    rng: &mut Pcg64,
+) -> Configuration {
+    let l = model.length;
+    let r = (0..model.n)
+        .map(|_| {
+            Vector3::new(
+                l * rng.random::<f64>(),
+                l * rng.random::<f64>(),
+                l * rng.random::<f64>(),
+            )
+        })
+        .collect();
+    let p = maxwell_momenta(model.n, model.material.mass, temperature, rng);
+    let strain = rng.random::<f64>();
+    Configuration { r, p, strain }
+}
+
+/// Zeta of the relaxation run: heavily damped (restitution ~ 0.3), so a few hundred steps
+/// remove most of the elastic energy of random overlaps.
+pub const RELAX_ZETA: f64 = 0.5;
+
+/// Relax `config` with `steps` damped leapfrog steps (zeta = [`RELAX_ZETA`], no shear,
+/// dt = [`DT_RELAX`]), then redraw Maxwell momenta at `temperature`. The strain is kept.
+pub const DT_RELAX: f64 = 0.02;
+
+/// See [`DT_RELAX`].
+pub fn relax<D: Dashpot, S: Shear>(
+    model: &Granular<D, S>,
+    config: &Configuration,
+    steps: usize,
+    temperature: f64,
+    rng: &mut Pcg64,
+) -> Configuration {
+    let damped = Granular {
+        n: model.n,
+        length: model.length,
+        material: model.material,
+        dashpot: LinearDashpot { zeta: RELAX_ZETA },
+        shear: NoShear,
+        search: model.search,
+    };
+    let mut s = config.clone();
+    let mut lf = Leapfrog::new();
+    for k in 0..steps {
+        lf.step(&damped, &mut s, k as f64 * DT_RELAX, DT_RELAX)
+            .expect("relaxation step");
+    }
+    s.p = maxwell_momenta(model.n, model.material.mass, temperature, rng);
+    s
+}
+
+/// Run `steps` steps of `integrator` from time 0, calling `observe(step, t, state)` at every
+/// lattice point (step 0 included).
+pub fn run_observed<M: Model, I: Integrator<M>>(
+    model: &M,
+    integrator: &mut I,
+    state: &mut M::State,
+    dt: f64,
+    steps: usize,
+    mut observe: impl FnMut(usize, f64, &M::State),
+) -> Result<(), SimError> {
+    observe(0, 0.0, state);
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        integrator.step(model, state, t, dt)?;
+        observe(k + 1, t + dt, state);
+    }
+    Ok(())
+}
+
+/// Run `steps` steps of `integrator` from time 0.
+pub fn run<M: Model, I: Integrator<M>>(
+    model: &M,
+    integrator: &mut I,
+    state: &mut M::State,
+    dt: f64,
+    steps: usize,
+) -> Result<(), SimError> {
+    run_observed(model, integrator, state, dt, steps, |_, _, _| {})
+}
+
+/// Symplectic Euler built from the [`Split`] pieces: full kick with the rate at (r_n, p_n),
+/// then a full drift. First order; the deliberately wrong integrator of the negative
+/// controls.
+#[derive(Debug, Default)]
+pub struct SymplecticEuler;
+
+impl<M: Split> Integrator<M> for SymplecticEuler {
+    fn step(&mut self, model: &M, state: &mut M::State, t: f64, dt: f64) -> Result<(), SimError> {
+        let mut rate = model.new_rate(state);
+        model.rate(state, t, &mut rate);
+        model.kick(state, &rate, dt);
+        model.drift(state, t, dt);
+        model.wrap(state);
+        Ok(())
+    }
+}
+
+/// Largest minimum-image distance between the positions of two configurations (at the
+/// strain of `a`) and largest momentum difference.
+pub fn distance<D: Dashpot, S: Shear>(
+    model: &Granular<D, S>,
+    a: &Configuration,
+    b: &Configuration,
+) -> (f64, f64) {
+    let le = model.cell(a.strain);
+    let dr =
+        a.r.iter()
+            .zip(&b.r)
+            .map(|(x, y)| le.displacement(x, y).amax())
+            .fold(0.0, f64::max);
+    let dp =
+        a.p.iter()
+            .zip(&b.p)
+            .map(|(x, y)| (x - y).amax())
+            .fold(0.0, f64::max);
+    (dr, dp)
+}
+
+/// Least-squares slope of y against x.
+pub fn slope(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    sxy / sxx
+}
+
+/// Order estimate log2(e(h) / e(h/2)) for a sequence of errors at halved steps.
+pub fn orders(errors: &[f64]) -> Vec<f64> {
+    errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect()
+}
+
+/// Format a slice in scientific notation for the measurement reports.
+pub fn sci(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:.3e}")).collect();
+    format!("[{}]", parts.join(", "))
+}
