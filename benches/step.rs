@@ -1,1 +1,94 @@
-fn main(){}
+//! Speed of one integration step: the paper's N = 18 system, the damped oscillator, and
+//! all-pairs against the cell list at larger N (the basis of
+//! `neighbors::CELL_LIST_MIN_PARTICLES`). Run: `cargo bench --bench step`.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use noneq::dynamics::Model;
+use noneq::ensemble::granular::{maxwell_boltzmann, uniform_positions};
+use noneq::ensemble::seeded;
+use noneq::granular::neighbors::PairSearch;
+use noneq::granular::options::{LinearDashpot, Sheared};
+use noneq::granular::{box_length, Configuration, Granular, Material};
+use noneq::integrators::{Integrator, Leapfrog};
+use noneq::toy::{DampedOscillator, Phase1};
+use std::hint::black_box;
+
+/// The paper's system (Sec. IV B) with `n` particles at volume fraction `phi`.
+fn paper_system(
+    n: usize,
+    phi: f64,
+    search: PairSearch,
+) -> (Granular<LinearDashpot, Sheared>, Configuration) {
+    let length = box_length(n, phi, 1.0);
+    let sys = Granular {
+        n,
+        length,
+        material: Material {
+            mass: 1.0,
+            diameter: 1.0,
+            stiffness: 1.0,
+        },
+        dashpot: LinearDashpot { zeta: 0.00045 },
+        shear: Sheared { rate: 0.2 },
+        search,
+    };
+    let mut rng = seeded(18);
+    let mut c = Configuration {
+        r: uniform_positions(&mut rng, n, length),
+        p: maxwell_boltzmann(&mut rng, n, 1.0, 250.0),
+        strain: 0.0,
+    };
+    // Relax the random overlaps a little so the contact count is typical.
+    let mut lf = Leapfrog::new();
+    for k in 0..2000 {
+        lf.step(&sys, &mut c, k as f64 * 0.003, 0.003)
+            .expect("stable");
+    }
+    sys.wrap(&mut c);
+    (sys, c)
+}
+
+fn granular_step(c: &mut Criterion) {
+    let (sys, start) = paper_system(18, 0.66, PairSearch::AllPairs);
+    let mut state = start.clone();
+    let mut lf = Leapfrog::new();
+    c.bench_function("granular_n18_leapfrog_step", |b| {
+        b.iter(|| {
+            lf.step(&sys, black_box(&mut state), 0.0, 0.003)
+                .expect("stable")
+        })
+    });
+}
+
+fn oscillator_step(c: &mut Criterion) {
+    let osc = DampedOscillator::damped(1.0, 1.0, 0.5);
+    let mut s = Phase1 { x: 1.0, p: 0.0 };
+    let mut lf = Leapfrog::new();
+    c.bench_function("damped_oscillator_leapfrog_step", |b| {
+        b.iter(|| {
+            lf.step(&osc, black_box(&mut s), 0.0, 0.001)
+                .expect("stable")
+        })
+    });
+}
+
+fn pair_search(c: &mut Criterion) {
+    let mut g = c.benchmark_group("pair_search_step_phi0.6");
+    for n in [50usize, 100, 200, 400] {
+        for search in [PairSearch::AllPairs, PairSearch::CellList] {
+            let (sys, start) = paper_system(n, 0.6, search);
+            let mut state = start.clone();
+            let mut lf = Leapfrog::new();
+            g.bench_with_input(BenchmarkId::new(format!("{search:?}"), n), &n, |b, _| {
+                b.iter(|| {
+                    lf.step(&sys, black_box(&mut state), 0.0, 0.003)
+                        .expect("stable")
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, granular_step, oscillator_step, pair_search);
+criterion_main!(benches);

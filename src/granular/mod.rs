@@ -208,20 +208,23 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
 
     /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
     /// p'_z = p_z + h F_z. Exact for the shear term, which is triangular in (p_x, p_y).
-    /// Returns the largest change of any component relative to `previous`.
+    /// Returns the largest change of any component and the particle it belongs to.
     fn triangular_update(
         &self,
         start: &[Vector3<f64>],
         f: &[Vector3<f64>],
         h: f64,
         p: &mut [Vector3<f64>],
-    ) -> f64 {
+    ) -> (f64, usize) {
         let gdot = self.shear.rate();
-        let mut change: f64 = 0.0;
-        for ((pi, s), fi) in p.iter_mut().zip(start).zip(f) {
+        let mut change = (0.0, 0);
+        for (i, ((pi, s), fi)) in p.iter_mut().zip(start).zip(f).enumerate() {
             let y = s.y + h * fi.y;
             let new = Vector3::new(s.x + h * (fi.x - gdot * y), y, s.z + h * fi.z);
-            change = change.max((new - *pi).amax());
+            let c = (new - *pi).amax();
+            if c > change.0 || c.is_nan() {
+                change = (c, i);
+            }
             *pi = new;
         }
         change
@@ -358,9 +361,11 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
         let mut forces = std::mem::take(&mut rate.pdot);
         let mut previous = f64::INFINITY;
         let mut converged = false;
+        let mut worst = 0;
         for sweep in 0..IMPLICIT_MAX_SWEEPS {
             self.total_forces(&rate.contacts, &rate.elastic, &s.p, &mut forces);
-            let change = self.triangular_update(&rate.start, &forces, h, &mut s.p);
+            let (change, particle) = self.triangular_update(&rate.start, &forces, h, &mut s.p);
+            worst = particle;
             if !D::ACTIVE {
                 converged = true;
                 break;
@@ -382,7 +387,7 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
             return Err(SimError::BlowUp {
                 step: 0,
                 time: t,
-                particle: 0,
+                particle: worst,
                 cause: format!(
                     "implicit dashpot kick did not converge in {IMPLICIT_MAX_SWEEPS} sweeps: dt zeta/m = {} is too large",
                     2.0 * h * self.dashpot.zeta().abs() / self.material.mass
