@@ -1,0 +1,496 @@
+//! Estimators of `noneq::stats` checked against exactly known answers.
+//!
+//! Every statistical check goes through `Gate` at `DEFAULT_ALPHA` (two-sided threshold
+//! `z = 3.29`); each doc comment names the estimator, its error estimate and the violation
+//! the check detects, and each gate has a negative control on a deliberately wrong variant.
+
+mod stats_support;
+
+use noneq::stats::bar::bar;
+use noneq::stats::exp_average::{bootstrap_free_energy, ExpAverage, NO_ERROR_BAR, REMEDY};
+use noneq::stats::gate::{min_detectable_violation, Gate};
+use noneq::stats::histogram::{ft_fit, ft_log_ratio};
+use noneq::stats::ratio::{correlation_function, covariance, ratio_of_means};
+use noneq::stats::summary::{autocorr_time, blocking, mean, variance, LogWeights, Moments};
+use noneq::stats::tolerances::{DEFAULT_ALPHA, FT_MIN_BIN_COUNT, SOKAL_WINDOW_C};
+use noneq::stats::Estimate;
+use rstest::rstest;
+use stats_support::{crooks_gaussian_work, ft_gaussian_samples, normals, rng};
+
+/// Power at which negative controls shift a claim: a correct gate fails such a claim with
+/// probability 0.999, so a negative control that passes means the gate is blind.
+const CONTROL_POWER: f64 = 0.999;
+
+/// AR(1) series `x_t = phi x_{t-1} + sqrt(1 - phi^2) e_t`, stationary with unit variance,
+/// `rho(t) = phi^t`, `tau_int = (1 + phi) / (2 (1 - phi))`.
+fn ar1(seed: u64, n: usize, phi: f64) -> Vec<f64> {
+    let e = normals(&mut rng(seed), n, 0.0, (1.0 - phi * phi).sqrt());
+    let mut x = Vec::with_capacity(n);
+    let mut prev = e[0] / (1.0 - phi * phi).sqrt();
+    for (t, et) in e.iter().enumerate() {
+        if t > 0 {
+            prev = phi * prev + et;
+        }
+        x.push(prev);
+    }
+    x
+}
+
+/// Exact variance of the mean of `n` values of the unit-variance AR(1) series.
+fn ar1_var_of_mean(n: usize, phi: f64) -> f64 {
+    let nf = n as f64;
+    ((1.0 + phi) / (1.0 - phi)
+        - 2.0 * phi * (1.0 - phi.powi(n as i32)) / (nf * (1.0 - phi).powi(2)))
+        / nf
+}
+
+/// Blocking (Flyvbjerg-Petersen, Lee-Needs-Towler level choice) on AR(1) series of length
+/// 2^17. Estimator: blocked standard error at the chosen level; its error:
+/// `se / sqrt(2 (n_b - 1))`; gate alpha = 1e-3 against the exact standard error of the
+/// mean; detects a blocked error off by more than ~4.6 of its own errors (about 20 % at
+/// phi = 0.9). Negative control: the naive `s/sqrt(n)` error of the correlated series.
+#[rstest]
+#[case::independent(0.0, 101, false)]
+#[case::correlated(0.9, 102, true)]
+fn blocking_recovers_ar1_standard_error(
+    #[case] phi: f64,
+    #[case] seed: u64,
+    #[case] naive_is_wrong: bool,
+) {
+    let n = 1 << 17;
+    let x = ar1(seed, n, phi);
+    let b = blocking(&x);
+    assert!(b.converged, "blocking did not converge: {b:?}");
+    let exact = ar1_var_of_mean(n, phi).sqrt();
+    let chosen = &b.levels[b.chosen];
+    let gate = Gate::new(format!("blocked se, AR(1) phi = {phi}"), DEFAULT_ALPHA);
+    let blocked = Estimate::new(b.std_error, chosen.std_error_error, chosen.n_blocks as f64);
+    println!("{}", gate.check_equal(&blocked, exact));
+    println!(
+        "tau_int(blocking) = {:.3}, exact {:.3}",
+        b.tau_int,
+        (1.0 + phi) / (2.0 * (1.0 - phi))
+    );
+    gate.check_equal(&blocked, exact).assert_pass();
+    let naive = Estimate::new(b.levels[0].std_error, b.levels[0].std_error_error, n as f64);
+    let v = gate.check_equal(&naive, exact);
+    println!("naive: {v}");
+    if naive_is_wrong {
+        v.assert_fail();
+    } else {
+        v.assert_pass();
+    }
+}
+
+/// Sokal-window `tau_int` on AR(1). Estimator: `1/2 + sum_{t<=M} rho(t)` with
+/// `M >= c tau_int`, c = SOKAL_WINDOW_C; error: Madras-Sokal `tau sqrt(2(2M+1)/n)`;
+/// alpha = 1e-3 against the exact `(1+phi)/(2(1-phi))`; detects a relative error in tau of
+/// ~4.6 sqrt(2(2M+1)/n) (about 18 % at phi = 0.9, n = 2^17). Negative control: a window
+/// constant c = 0.5 truncates the sum and must fail.
+#[rstest]
+#[case::phi_0_5(0.5, 201)]
+#[case::phi_0_9(0.9, 202)]
+fn sokal_tau_int_matches_ar1(#[case] phi: f64, #[case] seed: u64) {
+    let n = 1 << 17;
+    let x = ar1(seed, n, phi);
+    let exact = (1.0 + phi) / (2.0 * (1.0 - phi));
+    let gate = Gate::new(format!("tau_int, AR(1) phi = {phi}"), DEFAULT_ALPHA);
+    let as_estimate = |c: f64| {
+        let a = autocorr_time(&x, c);
+        assert!(a.converged, "window did not converge: {a:?}");
+        Estimate::new(a.tau_int, a.std_error, n as f64 / (2.0 * a.tau_int))
+    };
+    let good = gate.check_equal(&as_estimate(SOKAL_WINDOW_C), exact);
+    let short = gate.check_equal(&as_estimate(0.5), exact);
+    println!("{good}\nwindow c = 0.5: {short}");
+    good.assert_pass();
+    short.assert_fail();
+}
+
+/// Numerical (not statistical) check of the Welford/Chan accumulator: agreement with the
+/// two-pass mean and variance, associativity of `merge` and bitwise determinism of
+/// `from_chunks`. Tolerance 1e-12 relative: each merge rounds at 1e-16, a few hundred
+/// operations accumulate far less than 1e-12. Negative control: dropping the
+/// between-group term `delta^2 n_a n_b / n` of the merge gives a visibly wrong variance.
+#[test]
+fn moments_merge_is_exact_up_to_rounding() {
+    let x = normals(&mut rng(301), 30_000, 1.0e3, 2.0);
+    let push_all = |s: &[f64]| {
+        let mut m = Moments::new();
+        s.iter().for_each(|&v| m.push(v));
+        m
+    };
+    let (a, b, c) = (
+        push_all(&x[..7_000]),
+        push_all(&x[7_000..19_000]),
+        push_all(&x[19_000..]),
+    );
+    let left = a.merge(&b).merge(&c);
+    let right = a.merge(&b.merge(&c));
+    let rel = |p: f64, q: f64| ((p - q) / q).abs();
+    assert!(rel(left.mean(), mean(&x)) < 1e-12);
+    assert!(rel(left.variance(), variance(&x)) < 1e-12);
+    assert!(
+        rel(left.variance(), right.variance()) < 1e-12 && rel(left.mean(), right.mean()) < 1e-12
+    );
+    assert_eq!(left.count(), 30_000);
+    assert_eq!(a.merge(&Moments::new()), a);
+    assert_eq!(Moments::new().merge(&a), a);
+    let chunked = Moments::from_chunks(&x, 1_000);
+    let sequential = x
+        .chunks(1_000)
+        .map(push_all)
+        .fold(Moments::new(), |acc, m| acc.merge(&m));
+    assert_eq!(
+        chunked, sequential,
+        "from_chunks must not depend on threads"
+    );
+    let pooled_within =
+        (a.variance() * 6_999.0 + b.variance() * 11_999.0 + c.variance() * 10_999.0) / 29_999.0;
+    let offsets = normals(&mut rng(302), 3, 0.0, 1.0);
+    let shifted: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v + offsets[usize::from(i >= 7_000) + usize::from(i >= 19_000)])
+        .collect();
+    let m = Moments::from_chunks(&shifted, 1_000);
+    assert!(rel(m.variance(), variance(&shifted)) < 1e-12);
+    assert!(
+        rel(pooled_within, variance(&shifted)) > 1e-3,
+        "control: ignoring the between-group term must change the variance"
+    );
+}
+
+/// Numerical check of the log-space weight accumulator on weights `e^{-X}` with
+/// `X ~ N(-800, 3^2)` (each weight overflows f64): log-mean, Kish n_eff and relative
+/// variance agree with the batch `ExpAverage` to 1e-12 relative, and merging halves
+/// equals pushing all. Negative control: the naive `ln(mean(exp(-X)))` overflows.
+#[test]
+fn log_weights_are_stable_and_mergeable() {
+    let x = normals(&mut rng(401), 5_000, -800.0, 3.0);
+    let push_all = |s: &[f64]| {
+        let mut w = LogWeights::new();
+        s.iter().for_each(|v| w.push(-v));
+        w
+    };
+    let all = push_all(&x);
+    let merged = push_all(&x[..2_345]).merge(&push_all(&x[2_345..]));
+    let batch = ExpAverage::from_samples(&x);
+    let rel = |p: f64, q: f64| ((p - q) / q).abs();
+    assert!(rel(all.log_mean(), batch.log_mean) < 1e-12);
+    assert!(rel(merged.log_mean(), all.log_mean()) < 1e-12);
+    assert!(rel(merged.n_eff(), all.n_eff()) < 1e-12);
+    assert!(rel(all.n_eff(), batch.n_eff) < 1e-12);
+    assert!(
+        rel(
+            all.relative_variance().sqrt() / 5_000f64.sqrt(),
+            batch.delta_std_error
+        ) < 1e-12
+    );
+    assert_eq!(all.count(), 5_000);
+    let naive = (x.iter().map(|v| (-v).exp()).sum::<f64>() / 5_000.0).ln();
+    assert!(
+        !naive.is_finite(),
+        "control: the naive sum must overflow, got {naive}"
+    );
+}
+
+/// Expected behaviour of the exponential average at one sigma.
+#[derive(Debug, Clone, Copy)]
+enum ExpCase {
+    /// Finite second moment in the sampled range: the gate must pass at the truth.
+    Decides,
+    /// Weights too heavy for the sample: the result must carry no error bar.
+    NoErrorBar,
+}
+
+/// `<e^{-X}>` for `X ~ N(1, sigma^2)`, n = 10^4: exactly `-ln<e^{-X}> = 1 - sigma^2/2`.
+/// Estimator: `-ln mean(e^{-X})` (log-sum-exp); error: delta method
+/// `sqrt(Var(w)/(n wbar^2))` when the Hill tail index of `w` exceeds 2; alpha = 1e-3.
+/// Where it decides (sigma <= 1) it must pass at the truth and fail the wrong claim
+/// `F = <X>` (no fluctuation correction, a violation of sigma^2/2 >= 24 se); the
+/// bootstrap (400 resamples, explicit seed) must agree with the delta method and its
+/// 99.9 % percentile interval must contain the truth; Kish `n_eff/n` must be near its
+/// limit `e^{-sigma^2}`. Where it does not (sigma >= 2) it must say so (no error bar,
+/// remedy text, gate Inconclusive) rather than claim a tight bar; the printed bias shows
+/// why.
+#[rstest]
+#[case::sigma_0_5(0.5, 501, ExpCase::Decides)]
+#[case::sigma_1(1.0, 502, ExpCase::Decides)]
+#[case::sigma_2(2.0, 503, ExpCase::NoErrorBar)]
+#[case::sigma_3(3.0, 504, ExpCase::NoErrorBar)]
+#[case::sigma_4(4.0, 505, ExpCase::NoErrorBar)]
+fn exp_average_of_gaussian(#[case] sigma: f64, #[case] seed: u64, #[case] expect: ExpCase) {
+    /// Relative agreement required between bootstrap and delta-method errors and between
+    /// Kish n_eff/n and e^{-sigma^2}: both sides estimate the same quantity, each with a
+    /// sampling error of a few percent at n = 10^4 (sigma <= 1); 25 % is far outside that.
+    const AGREEMENT: f64 = 0.25;
+    let (mu, n) = (1.0, 10_000);
+    let truth = mu - 0.5 * sigma * sigma;
+    let x = normals(&mut rng(seed), n, mu, sigma);
+    let ea = ExpAverage::from_samples(&x);
+    let gate = Gate::new(format!("-ln<e^-X>, sigma = {sigma}"), DEFAULT_ALPHA);
+    let verdict = gate.check_equal(&ea.free_energy_estimate(), truth);
+    println!(
+        "sigma {sigma}: F_hat - truth = {:+.4}, naive delta se {:.4}, bias estimate {:+.2e}, n_eff/n {:.2e} (limit {:.2e})\n  {ea}\n  {verdict}",
+        ea.free_energy - truth,
+        ea.delta_std_error,
+        ea.bias,
+        ea.n_eff / n as f64,
+        (-sigma * sigma).exp()
+    );
+    match expect {
+        ExpCase::Decides => {
+            verdict.assert_pass();
+            gate.check_equal(&ea.free_energy_estimate(), mu)
+                .assert_fail();
+            let boot = bootstrap_free_energy(&x, 400, 0.999, seed);
+            assert_eq!(
+                boot,
+                bootstrap_free_energy(&x, 400, 0.999, seed),
+                "bootstrap must be deterministic"
+            );
+            assert!(
+                (boot.std_error / ea.delta_std_error - 1.0).abs() < AGREEMENT,
+                "bootstrap {boot:?} vs delta {}",
+                ea.delta_std_error
+            );
+            assert!(
+                boot.lower < truth && truth < boot.upper,
+                "{boot:?} excludes {truth}"
+            );
+            let kish_ratio = ea.n_eff / n as f64 / (-sigma * sigma).exp();
+            assert!(
+                (kish_ratio - 1.0).abs() < AGREEMENT,
+                "n_eff/n off its limit by {kish_ratio}"
+            );
+        }
+        ExpCase::NoErrorBar => {
+            assert!(verdict.is_inconclusive(), "{verdict}");
+            assert_eq!(ea.std_error(), None);
+            let text = format!("{ea}\n{verdict}");
+            assert!(
+                text.contains(NO_ERROR_BAR) && text.contains(REMEDY),
+                "{text}"
+            );
+        }
+    }
+}
+
+/// Importance sampling at sigma = 3, where the plain estimator has no error bar. Samples
+/// from the tilted, broadened ensemble `q = N(mu - sigma^2/2, (1.5 sigma)^2)` reweighted
+/// by `ln p/q` (given up to an arbitrary constant, here +17). Estimator: self-normalised
+/// `-ln( sum r e^{-X} / sum r )`; error: delta method for the ratio (asymptotic relative
+/// variance 4.3 per sample, vs 8100 for plain sampling); alpha = 1e-3 against
+/// `mu - sigma^2/2`. Negative control: log-weights of a mis-specified tilt (mean shift
+/// 0.4 sigma^2 instead of 0.5 sigma^2) reweight to a different target, off by 0.4.
+#[rstest]
+#[case::sigma_3(3.0, 601)]
+fn importance_sampling_recovers_gaussian_answer(#[case] sigma: f64, #[case] seed: u64) {
+    let (mu, n) = (1.0, 10_000);
+    let truth = mu - 0.5 * sigma * sigma;
+    let (c, tau) = (mu - 0.5 * sigma * sigma, 1.5 * sigma);
+    let log_normal = |x: f64, m: f64, s: f64| -(x - m).powi(2) / (2.0 * s * s) - s.ln();
+    let x = normals(&mut rng(seed), n, c, tau);
+    let log_w = |shift: f64| -> Vec<f64> {
+        x.iter()
+            .map(|&xi| {
+                log_normal(xi, mu, sigma) - log_normal(xi, mu - shift * sigma * sigma, tau) + 17.0
+            })
+            .collect()
+    };
+    let gate = Gate::new(
+        format!("reweighted -ln<e^-X>, sigma = {sigma}"),
+        DEFAULT_ALPHA,
+    );
+    let is = ExpAverage::reweighted(&x, &log_w(0.5));
+    let good = gate.check_equal(&is.free_energy_estimate(), truth);
+    let plain = ExpAverage::from_samples(&normals(&mut rng(seed + 1), n, mu, sigma));
+    let plain_v = gate.check_equal(&plain.free_energy_estimate(), truth);
+    let wrong = gate.check_equal(
+        &ExpAverage::reweighted(&x, &log_w(0.4)).free_energy_estimate(),
+        truth,
+    );
+    println!("IS: {is}\n  {good}\nplain: {plain}\n  {plain_v}\nmis-specified tilt: {wrong}");
+    good.assert_pass();
+    assert!(plain_v.is_inconclusive(), "{plain_v}");
+    wrong.assert_fail();
+}
+
+/// Bivariate normal `(A, B)` with means (2, 4), sds (1, 1), correlation rho. Estimator:
+/// `Abar/Bbar` with the delta-method error including `Cov(A, B)`; checked (i) on one
+/// sample of 10^5 pairs against 1/2 and (ii) as an error model: over 400 replicates of 500
+/// pairs the mean of `z^2 = ((R - 1/2)/se)^2` must be 1 (error from the replicate spread);
+/// alpha = 1e-3; (ii) detects an error bar off by ~15 % in variance. Negative control: the
+/// variant without the covariance term (a factor 2.8 in variance at rho = 0.8, 1.6 at
+/// rho = -0.8) fails (ii); at rho = 0 it is the same formula and passes.
+#[rstest]
+#[case::anti(-0.8, 701, true)]
+#[case::uncorrelated(0.0, 702, false)]
+#[case::correlated(0.8, 703, true)]
+fn ratio_of_means_bivariate_normal(
+    #[case] rho: f64,
+    #[case] seed: u64,
+    #[case] covariance_matters: bool,
+) {
+    let mut g = rng(seed);
+    let mut pairs = |n: usize| {
+        let z1 = normals(&mut g, n, 0.0, 1.0);
+        let z2 = normals(&mut g, n, 0.0, 1.0);
+        let a: Vec<f64> = z1.iter().map(|z| 2.0 + z).collect();
+        let b: Vec<f64> = z1
+            .iter()
+            .zip(&z2)
+            .map(|(u, v)| 4.0 + rho * u + (1.0 - rho * rho).sqrt() * v)
+            .collect();
+        (a, b)
+    };
+    let gate = Gate::new(format!("ratio of means, rho = {rho}"), DEFAULT_ALPHA);
+    let (a, b) = pairs(100_000);
+    gate.check_equal(&ratio_of_means(&a, &b), 0.5).assert_pass();
+    let (mut z2_delta, mut z2_no_cov) = (Moments::new(), Moments::new());
+    for _ in 0..400 {
+        let (a, b) = pairs(500);
+        let r = ratio_of_means(&a, &b);
+        let (ma, mb) = (mean(&a), mean(&b));
+        let se_no_cov = (r.value.powi(2) * (variance(&a) / (ma * ma) + variance(&b) / (mb * mb))
+            / 500.0)
+            .sqrt();
+        z2_delta.push(((r.value - 0.5) / r.std_error).powi(2));
+        z2_no_cov.push(((r.value - 0.5) / se_no_cov).powi(2));
+    }
+    let good = gate.check_equal(&z2_delta.estimate(), 1.0);
+    let control = gate.check_equal(&z2_no_cov.estimate(), 1.0);
+    println!("mean z^2 (delta):  {good}\nmean z^2 (no cov): {control}");
+    good.assert_pass();
+    if covariance_matters {
+        control.assert_fail();
+    } else {
+        control.assert_pass();
+    }
+}
+
+/// Covariance / correlation function on Gaussian data with known answers. (i) Bivariate
+/// normal, sds (1, 2), means (2, 4): estimator `sum (A-Abar)(B-Bbar)/(n-1)`, error = se of
+/// the mean of the centred products (must also be within 10 % of the normal-theory value
+/// `sqrt((s_A^2 s_B^2 + C^2)/n)`, whose estimate has a ~2 % sampling error at n = 2e4);
+/// alpha = 1e-3 against `2 rho`. (ii) `correlation_function` for `A(t_k) = rho_k B(0) +
+/// sqrt(1 - rho_k^2) e_k`, `rho_k = e^{-k/3}`: each lag against rho_k. Negative control: the
+/// uncentred `<A B>` (means not subtracted) against the covariance fails (off by 8).
+#[rstest]
+#[case::anti(-0.6, 801)]
+#[case::uncorrelated(0.0, 802)]
+#[case::correlated(0.6, 803)]
+fn covariance_bivariate_normal(#[case] rho: f64, #[case] seed: u64) {
+    let n = 20_000;
+    let mut g = rng(seed);
+    let z1 = normals(&mut g, n, 0.0, 1.0);
+    let z2 = normals(&mut g, n, 0.0, 1.0);
+    let a: Vec<f64> = z1.iter().map(|z| 2.0 + z).collect();
+    let b: Vec<f64> = z1
+        .iter()
+        .zip(&z2)
+        .map(|(u, v)| 4.0 + 2.0 * (rho * u + (1.0 - rho * rho).sqrt() * v))
+        .collect();
+    let gate = Gate::new(format!("covariance, rho = {rho}"), DEFAULT_ALPHA);
+    let c = covariance(&a, &b);
+    let exact = 2.0 * rho;
+    let theory_se = ((4.0 + exact * exact) / n as f64).sqrt();
+    println!("{}", gate.check_equal(&c, exact));
+    gate.check_equal(&c, exact).assert_pass();
+    assert!(
+        (c.std_error / theory_se - 1.0).abs() < 0.1,
+        "se {} vs normal theory {theory_se}",
+        c.std_error
+    );
+    let raw: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x * y).collect();
+    let uncentred = Estimate::new(mean(&raw), (variance(&raw) / n as f64).sqrt(), n as f64);
+    gate.check_equal(&uncentred, exact).assert_fail();
+
+    let lags = 6;
+    let b0 = normals(&mut g, 5_000, 0.0, 1.0);
+    let paths: Vec<Vec<f64>> = b0
+        .iter()
+        .map(|&b| {
+            let e = normals(&mut g, lags, 0.0, 1.0);
+            (0..lags)
+                .map(|k| {
+                    let r = (-(k as f64) / 3.0).exp();
+                    r * b + (1.0 - r * r).sqrt() * e[k]
+                })
+                .collect()
+        })
+        .collect();
+    for (k, est) in correlation_function(&paths, &b0).iter().enumerate() {
+        gate.check_equal(est, (-(k as f64) / 3.0).exp())
+            .assert_pass();
+    }
+}
+
+/// Histogram-ratio FT test on Gaussians obeying `ln P_f(A)/P_r(-A) = t A + b` exactly
+/// (`P_f = N(m - b/t, 2m/t)`, `P_r = N(m + b/t, 2m/t)`, m = 1), 10^5 samples each, bin width
+/// 0.05 (binning bias of the slope `t h^2/(12 Var A)` <= 4e-4, far below its error).
+/// Estimator: WLS line through `ln((n_f+1/2)/N_f) - ln((n_r+1/2)/N_r)` per common bin with
+/// >= FT_MIN_BIN_COUNT counts; errors: Poisson `1/n_f + 1/n_r` propagated through the fit;
+/// alpha = 1e-3 for slope = t and intercept = b; detects a slope off by 4.6 slope errors
+/// (printed). Negative control: reverse samples not negated (comparing P_f(A) with
+/// P_r(A)) must fail the slope gate.
+#[rstest]
+#[case::t2_b0(2.0, 0.0, 901)]
+#[case::t2_b03(2.0, 0.3, 902)]
+#[case::t1_bm05(1.0, -0.5, 903)]
+fn ft_histogram_ratio_slope_and_intercept(#[case] t: f64, #[case] b: f64, #[case] seed: u64) {
+    let (f, r) = ft_gaussian_samples(&mut rng(seed), 100_000, 1.0, t, b);
+    let fit = ft_fit(&ft_log_ratio(&f, &r, 0.05, FT_MIN_BIN_COUNT));
+    let slope_gate = Gate::new(format!("FT slope, t = {t}"), DEFAULT_ALPHA);
+    let icpt_gate = Gate::new(format!("FT intercept, b = {b}"), DEFAULT_ALPHA);
+    let slope = slope_gate.check_equal(&fit.slope_estimate(), t);
+    let icpt = icpt_gate.check_equal(&fit.intercept_estimate(), b);
+    println!(
+        "{slope}\n{icpt}\nchi2/dof = {:.1}/{}; detectable slope violation at power 0.9: {:.4}",
+        fit.chi2,
+        fit.dof,
+        min_detectable_violation(fit.slope_std_error, DEFAULT_ALPHA, 0.9)
+    );
+    slope.assert_pass();
+    icpt.assert_pass();
+    let neg_r: Vec<f64> = r.iter().map(|v| -v).collect();
+    let wrong = ft_fit(&ft_log_ratio(&f, &neg_r, 0.05, FT_MIN_BIN_COUNT));
+    slope_gate
+        .check_equal(&wrong.slope_estimate(), t)
+        .assert_fail();
+}
+
+/// BAR on Gaussian work obeying Crooks (`w_F ~ N(dF + s^2/2, s^2)`,
+/// `w_R ~ N(-dF + s^2/2, s^2)`). Estimator: root of Bennett's equation by bisection;
+/// error: Shirts et al. (2003) asymptotic variance; n_eff = overlap count; alpha = 1e-3
+/// against dF; detects a violation of 4.6 standard errors (printed). Negative controls:
+/// reverse work given with the wrong sign convention (`-w_R`) and a claim shifted by the
+/// violation detectable at power 0.999 must fail.
+#[rstest]
+#[case::narrow(1.5, 1.0, 1_000, 1_000, 1001)]
+#[case::wide(1.5, 2.0, 1_000, 1_000, 1002)]
+#[case::unbalanced(-0.7, 2.0, 2_000, 500, 1003)]
+fn bar_recovers_delta_f(
+    #[case] df: f64,
+    #[case] s: f64,
+    #[case] n_f: usize,
+    #[case] n_r: usize,
+    #[case] seed: u64,
+) {
+    let (wf, wr) = crooks_gaussian_work(&mut rng(seed), n_f, n_r, df, s);
+    let res = bar(&wf, &wr);
+    let gate = Gate::new(format!("BAR dF, s = {s}"), DEFAULT_ALPHA);
+    let v = gate.check_equal(&res.estimate(), df);
+    let shift = min_detectable_violation(res.std_error, DEFAULT_ALPHA, CONTROL_POWER);
+    println!(
+        "{v}\n  {} bisection steps, detectable violation at power 0.9: {:.4}",
+        res.iterations,
+        min_detectable_violation(res.std_error, DEFAULT_ALPHA, 0.9)
+    );
+    v.assert_pass();
+    gate.check_equal(&res.estimate(), df + shift).assert_fail();
+    let wr_wrong: Vec<f64> = wr.iter().map(|w| -w).collect();
+    gate.check_equal(&bar(&wf, &wr_wrong).estimate(), df)
+        .assert_fail();
+}
