@@ -9,7 +9,7 @@ mod stats_support;
 use noneq::stats::bar::bar;
 use noneq::stats::exp_average::{bootstrap_free_energy, ExpAverage, NO_ERROR_BAR, REMEDY};
 use noneq::stats::gate::{min_detectable_violation, Gate};
-use noneq::stats::histogram::{ft_fit, ft_log_ratio};
+use noneq::stats::histogram::{ft_binomial_fit, ft_fit, ft_log_ratio};
 use noneq::stats::ratio::{correlation_function, covariance, ratio_of_means};
 use noneq::stats::summary::{autocorr_time, blocking, mean, variance, LogWeights, Moments};
 use noneq::stats::tolerances::{DEFAULT_ALPHA, FT_MIN_BIN_COUNT, SOKAL_WINDOW_C};
@@ -430,10 +430,11 @@ fn covariance_bivariate_normal(#[case] rho: f64, #[case] seed: u64) {
 /// Histogram-ratio FT test on Gaussians obeying `ln P_f(A)/P_r(-A) = t A + b` exactly
 /// (`P_f = N(m - b/t, 2m/t)`, `P_r = N(m + b/t, 2m/t)`, m = 1), 10^5 samples each, bin width
 /// 0.05 (binning bias of the slope `t h^2/(12 Var A)` <= 4e-4, far below its error).
-/// Estimator: WLS line through `ln((n_f+1/2)/N_f) - ln((n_r+1/2)/N_r)` per common bin with
-/// >= FT_MIN_BIN_COUNT counts; errors: Poisson `1/n_f + 1/n_r` propagated through the fit;
-/// alpha = 1e-3 for slope = t and intercept = b; detects a slope off by 4.6 slope errors
-/// (printed). Negative control: reverse samples not negated (comparing P_f(A) with
+/// Estimator: binomial maximum-likelihood line (`n_f | N_k ~ Bin(N_k, logistic(ln(N_f/N_r)
+/// + slope a + intercept))`, bins with N_k >= FT_MIN_BIN_COUNT); errors: inverse Fisher
+/// information; alpha = 1e-3 for slope = t and intercept = b; detects a slope off by 4.6
+/// slope errors (printed). The WLS line through the Poisson log ratios is printed for
+/// comparison. Negative control: reverse samples not negated (comparing P_f(A) with
 /// P_r(A)) must fail the slope gate.
 #[rstest]
 #[case::t2_b0(2.0, 0.0, 901)]
@@ -441,21 +442,26 @@ fn covariance_bivariate_normal(#[case] rho: f64, #[case] seed: u64) {
 #[case::t1_bm05(1.0, -0.5, 903)]
 fn ft_histogram_ratio_slope_and_intercept(#[case] t: f64, #[case] b: f64, #[case] seed: u64) {
     let (f, r) = ft_gaussian_samples(&mut rng(seed), 100_000, 1.0, t, b);
-    let fit = ft_fit(&ft_log_ratio(&f, &r, 0.05, FT_MIN_BIN_COUNT));
+    let fit = ft_binomial_fit(&f, &r, 0.05, FT_MIN_BIN_COUNT);
+    let wls = ft_fit(&ft_log_ratio(&f, &r, 0.05, FT_MIN_BIN_COUNT));
     let slope_gate = Gate::new(format!("FT slope, t = {t}"), DEFAULT_ALPHA);
     let icpt_gate = Gate::new(format!("FT intercept, b = {b}"), DEFAULT_ALPHA);
     let slope = slope_gate.check_equal(&fit.slope_estimate(), t);
     let icpt = icpt_gate.check_equal(&fit.intercept_estimate(), b);
     println!(
-        "{slope}\n{icpt}\nchi2/dof = {:.1}/{}; detectable slope violation at power 0.9: {:.4}",
+        "{slope}\n{icpt}\ndeviance/dof = {:.1}/{}; WLS slope {:.4} ± {:.4}, intercept {:.4} ± {:.4}; detectable slope violation at power 0.9: {:.4}",
         fit.chi2,
         fit.dof,
+        wls.slope,
+        wls.slope_std_error,
+        wls.intercept,
+        wls.intercept_std_error,
         min_detectable_violation(fit.slope_std_error, DEFAULT_ALPHA, 0.9)
     );
     slope.assert_pass();
     icpt.assert_pass();
     let neg_r: Vec<f64> = r.iter().map(|v| -v).collect();
-    let wrong = ft_fit(&ft_log_ratio(&f, &neg_r, 0.05, FT_MIN_BIN_COUNT));
+    let wrong = ft_binomial_fit(&f, &neg_r, 0.05, FT_MIN_BIN_COUNT);
     slope_gate
         .check_equal(&wrong.slope_estimate(), t)
         .assert_fail();

@@ -12,8 +12,14 @@
 //!
 //! (Poisson counts; the `+ 1/2` removes the `-1/(2n)` bias of `ln n`; bins are treated as
 //! independent, neglecting the `O(1/N)` multinomial covariances). A weighted least-squares
-//! line `y = slope a + intercept` through the bin centres then gives slope `= t` and
-//! intercept `= b` to be gated. Binning also biases the slope, by about
+//! line `y = slope a + intercept` through the bin centres ([`ft_fit`]) gives slope `= t`
+//! and intercept `= b`. That fit is biased where counts are small: keeping only bins with
+//! both counts `>= min_count` selects upward fluctuations at the edges of the overlap, and
+//! the calibration test shows it (false-alarm rate 0.5 instead of 0.05 with 5000 samples
+//! per side). The gate therefore uses [`ft_binomial_fit`]: given the bin total
+//! `N_k = n_f,k + n_r,k`, the FT makes `n_f,k ~ Binomial(N_k, pi_k)` with
+//! `logit pi_k = ln(N_f/N_r) + slope a_k + intercept` exactly, and selecting bins on `N_k`
+//! alone does not bias this conditional likelihood. Binning biases either slope by about
 //! `-t h^2 / (12 Var A)` for Gaussian `A`; choose `h` so that this is far below the error.
 
 use std::collections::BTreeMap;
@@ -36,18 +42,8 @@ pub struct BinRatio {
     pub n_reverse: u64,
 }
 
-/// Log ratio `ln P_f(A)/P_r(-A)` per common bin of width `bin_width` with both counts
-/// `>= min_count` (use [`crate::stats::tolerances::FT_MIN_BIN_COUNT`]); `reverse` holds
-/// samples of the reverse process as measured (they are negated here).
-///
-/// # Panics
-/// If `bin_width <= 0` or either sample is empty.
-pub fn ft_log_ratio(
-    forward: &[f64],
-    reverse: &[f64],
-    bin_width: f64,
-    min_count: u64,
-) -> Vec<BinRatio> {
+/// Counts `(n_f, n_r)` of `A_f` and `-A_r` per bin index `floor(a / h)`.
+fn bin_counts(forward: &[f64], reverse: &[f64], bin_width: f64) -> BTreeMap<i64, (u64, u64)> {
     assert!(bin_width > 0.0, "bin width must be positive");
     assert!(
         !forward.is_empty() && !reverse.is_empty(),
@@ -60,6 +56,22 @@ pub fn ft_log_ratio(
     for a in reverse {
         bins.entry((-a / bin_width).floor() as i64).or_default().1 += 1;
     }
+    bins
+}
+
+/// Log ratio `ln P_f(A)/P_r(-A)` per common bin of width `bin_width` with both counts
+/// `>= min_count` (use [`crate::stats::tolerances::FT_MIN_BIN_COUNT`]); `reverse` holds
+/// samples of the reverse process as measured (they are negated here).
+///
+/// # Panics
+/// If `bin_width <= 0` or either sample is empty.
+pub fn ft_log_ratio(
+    forward: &[f64],
+    reverse: &[f64],
+    bin_width: f64,
+    min_count: u64,
+) -> Vec<BinRatio> {
+    let bins = bin_counts(forward, reverse, bin_width);
     let (nf, nr) = (forward.len() as f64, reverse.len() as f64);
     bins.into_iter()
         .filter(|(_, (f, r))| *f >= min_count && *r >= min_count)
@@ -154,7 +166,8 @@ pub fn weighted_line_fit(x: &[f64], y: &[f64], sigma: &[f64]) -> LineFit {
     }
 }
 
-/// Fit of the FT line through [`ft_log_ratio`] points. `n_eff` is the smaller of the
+/// Fit of the FT line through [`ft_log_ratio`] points (for display and large counts; the
+/// gate should use [`ft_binomial_fit`]). `n_eff` is the smaller of the
 /// forward and reverse counts in the used bins: the normal approximation behind the fit
 /// rests on the counts, not on the number of bins.
 pub fn ft_fit(points: &[BinRatio]) -> LineFit {
@@ -166,5 +179,80 @@ pub fn ft_fit(points: &[BinRatio]) -> LineFit {
     LineFit {
         n_eff: nf.min(nr) as f64,
         ..weighted_line_fit(&x, &y, &s)
+    }
+}
+
+/// Maximum-likelihood FT line from binned counts, conditional on bin totals.
+///
+/// For every bin with `N_k = n_f,k + n_r,k >= min_total`: `n_f,k ~ Binomial(N_k, pi_k)`,
+/// `logit pi_k = M + slope a_k + intercept`, `M = ln(N_f / N_r)`. Newton-Raphson on the
+/// log-likelihood (score `sum (n_f - N pi)(1, a)`, information
+/// `sum N pi (1 - pi) (1, a)(1, a)^T`); standard errors from the inverse information;
+/// `chi2` is the deviance `2 sum [n_f ln(n_f / N pi) + n_r ln(n_r / N (1 - pi))]` with
+/// `points - 2` dof; `n_eff` is the smaller of the forward and reverse counts in the used
+/// bins. Fewer than `MIN_FIT_POINTS` bins give infinite errors.
+///
+/// # Panics
+/// If `bin_width <= 0` or either sample is empty.
+pub fn ft_binomial_fit(
+    forward: &[f64],
+    reverse: &[f64],
+    bin_width: f64,
+    min_total: u64,
+) -> LineFit {
+    let bins: Vec<(f64, f64, f64)> = bin_counts(forward, reverse, bin_width)
+        .into_iter()
+        .filter(|(_, (f, r))| f + r >= min_total)
+        .map(|(k, (f, r))| ((k as f64 + 0.5) * bin_width, f as f64, r as f64))
+        .collect();
+    let m = (forward.len() as f64 / reverse.len() as f64).ln();
+    let logistic =
+        |a: f64, slope: f64, intercept: f64| 1.0 / (1.0 + (-(m + slope * a + intercept)).exp());
+    let (mut slope, mut intercept) = (0.0, 0.0);
+    let mut info = [0.0; 3];
+    for _ in 0..100 {
+        let (mut g0, mut g1) = (0.0, 0.0);
+        info = [0.0; 3];
+        for &(a, f, r) in &bins {
+            let pi = logistic(a, slope, intercept);
+            let resid = f - (f + r) * pi;
+            let w = (f + r) * pi * (1.0 - pi);
+            g0 += resid;
+            g1 += resid * a;
+            info[0] += w;
+            info[1] += w * a;
+            info[2] += w * a * a;
+        }
+        let det = info[0] * info[2] - info[1] * info[1];
+        let d_int = (info[2] * g0 - info[1] * g1) / det;
+        let d_slope = (info[0] * g1 - info[1] * g0) / det;
+        slope += d_slope;
+        intercept += d_int;
+        if !(d_slope.abs() + d_int.abs() > 1e-13 * (1.0 + slope.abs() + intercept.abs())) {
+            break;
+        }
+    }
+    let det = info[0] * info[2] - info[1] * info[1];
+    let xlogy = |x: f64, y: f64| if x > 0.0 { x * (x / y).ln() } else { 0.0 };
+    let chi2 = bins
+        .iter()
+        .map(|&(a, f, r)| {
+            let pi = logistic(a, slope, intercept);
+            2.0 * (xlogy(f, (f + r) * pi) + xlogy(r, (f + r) * (1.0 - pi)))
+        })
+        .sum();
+    let enough = bins.len() >= MIN_FIT_POINTS;
+    let err = |v: f64| if enough { v.sqrt() } else { f64::INFINITY };
+    let nf: f64 = bins.iter().map(|b| b.1).sum();
+    let nr: f64 = bins.iter().map(|b| b.2).sum();
+    LineFit {
+        slope,
+        intercept,
+        slope_std_error: err(info[0] / det),
+        intercept_std_error: err(info[2] / det),
+        covariance: -info[1] / det,
+        chi2,
+        dof: bins.len().saturating_sub(2),
+        n_eff: nf.min(nr),
     }
 }

@@ -58,7 +58,9 @@ pub const SOKAL_WINDOW_C: f64 = 5.0;
 /// 32 blocks; fewer blocks give an error bar on the error bar too large to decide with.
 pub const BLOCKING_MIN_BLOCKS: usize = 32;
 
-/// Minimum count per histogram bin (forward and reverse) in the fluctuation-theorem ratio.
+/// Minimum count per histogram bin in the fluctuation-theorem tests: of each direction for
+/// the log-ratio display ([`crate::stats::histogram::ft_log_ratio`]), of the bin total for
+/// the binomial fit the gate uses ([`crate::stats::histogram::ft_binomial_fit`]).
 ///
 /// The log of a Poisson count `n` has standard deviation `1/sqrt(n)` and, after the
 /// `ln(n + 1/2)` correction, a bias `O(1/n^2)`; its distribution is near normal for
