@@ -208,7 +208,7 @@ impl Gate {
             let reason = "no finite error estimate: the data cannot decide".to_string();
             return Verdict::Inconclusive(self.report(claim, f64::NAN, threshold, est, reason));
         }
-        if !(est.n_eff >= MIN_N_EFF) {
+        if est.n_eff.is_nan() || est.n_eff < MIN_N_EFF {
             let reason = format!(
                 "n_eff = {:.1} < MIN_N_EFF = {MIN_N_EFF}: the normal approximation does not hold",
                 est.n_eff

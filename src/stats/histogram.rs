@@ -25,7 +25,7 @@
 use std::collections::BTreeMap;
 
 use super::summary::Estimate;
-use super::tolerances::MIN_FIT_POINTS;
+use super::tolerances::{FIT_NEWTON_TOLERANCE, MIN_FIT_POINTS};
 
 /// Log ratio in one common bin.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -228,7 +228,8 @@ pub fn ft_binomial_fit(
         let d_slope = (info[0] * g1 - info[1] * g0) / det;
         slope += d_slope;
         intercept += d_int;
-        if !(d_slope.abs() + d_int.abs() > 1e-13 * (1.0 + slope.abs() + intercept.abs())) {
+        let step = d_slope.abs() + d_int.abs();
+        if step.is_nan() || step <= FIT_NEWTON_TOLERANCE * (1.0 + slope.abs() + intercept.abs()) {
             break;
         }
     }

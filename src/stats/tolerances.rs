@@ -74,6 +74,9 @@ pub const MIN_FIT_POINTS: usize = 3;
 /// Relative bracket width at which the BAR bisection stops (far below any statistical error).
 pub const BAR_ROOT_TOLERANCE: f64 = 1e-12;
 
+/// Relative Newton step at which the binomial FT fit stops (far below any statistical error).
+pub const FIT_NEWTON_TOLERANCE: f64 = 1e-13;
+
 /// Confidence of the Clopper-Pearson band used by the calibration tests.
 ///
 /// A calibration test asks whether the observed false-alarm count is compatible with
