@@ -334,7 +334,7 @@ fn statrs_normal_cdf(z: f64) -> f64 {
     Normal::new(0.0, 1.0).expect("standard normal").cdf(z)
 }
 
-/// Full calibration over 2000 seeds (band about 0.037-0.065 at alpha = 0.05): detects an
+/// Full calibration over 2000 seeds (band about 0.036-0.069 at alpha = 0.05): detects an
 /// error bar off by ~15 %.
 #[test]
 #[ignore = "calibration: runs each gate over 2000 seeds; run with cargo test --release -- --ignored calibration"]

@@ -83,7 +83,7 @@ pub const FIT_NEWTON_TOLERANCE: f64 = 1e-13;
 /// `alpha`; with 99.9 % confidence a correct gate fails this check once in a thousand
 /// seed choices, while a standard error off by 20 % (at alpha = 0.05 the false-alarm rate
 /// becomes 0.117 if it is 20 % too small, 0.019 if 20 % too large) falls outside the
-/// band of 2000 seeds (about 0.037-0.065).
+/// band of 2000 seeds (about 0.036-0.069).
 pub const CALIBRATION_CONFIDENCE: f64 = 0.999;
 
 /// Alpha at which calibration tests run the gates.
