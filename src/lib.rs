@@ -12,6 +12,7 @@
 //! - [`granular`]: spring-dashpot spheres under SLLOD with Lees-Edwards boundaries.
 //! - [`protocol`]: shear-rate schedules (gdot0 for t0, then gdot1).
 //! - [`scene`], [`run`]: scene files and running them.
+//! - [`stats`]: estimators with honest errors and the one statistical gate every test uses.
 
 pub mod dynamics;
 pub mod ensemble;
@@ -24,4 +25,5 @@ pub mod report;
 pub mod run;
 pub mod scene;
 pub mod scenes;
+pub mod stats;
 pub mod toy;
