@@ -6,9 +6,10 @@ use super::lees_edwards::LeesEdwards;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-/// Number of particles from which the cell list pays for its bookkeeping (measured with
-/// `cargo bench --bench step`: below ~100 particles all pairs is faster at phi ~ 0.6).
-pub const CELL_LIST_MIN_PARTICLES: usize = 100;
+/// Number of particles from which the cell list pays for its bookkeeping. Measured with
+/// `cargo bench --bench step` (pair_search_step_phi0.6, 2-core machine, medians): all pairs
+/// 70 us vs cell list 94 us per step at N = 100, 284 us vs 214 us at N = 200.
+pub const CELL_LIST_MIN_PARTICLES: usize = 150;
 
 /// Cells per side the Lees-Edwards cell list needs: the offset row spans four x cells,
 /// which must be distinct.
