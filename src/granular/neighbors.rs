@@ -46,8 +46,14 @@ impl PairSearch {
         mut visit: impl FnMut(usize, usize, Vector3<f64>),
     ) {
         let c2 = cutoff * cutoff;
+        let enough_cells = (le.length / cutoff).floor() as usize >= CELL_LIST_MIN_CELLS;
         match self {
-            PairSearch::AllPairs => {
+            // A cell list on fewer than CELL_LIST_MIN_CELLS cells per side would visit some
+            // neighbour cells twice; there all pairs is both correct and cheaper.
+            PairSearch::CellList if enough_cells => {
+                CellList::build(le, r, cutoff).for_each_pair(le, r, c2, visit)
+            }
+            _ => {
                 for i in 0..r.len() {
                     for j in i + 1..r.len() {
                         let rij = le.displacement(&r[i], &r[j]);
@@ -57,7 +63,6 @@ impl PairSearch {
                     }
                 }
             }
-            PairSearch::CellList => CellList::build(le, r, cutoff).for_each_pair(le, r, c2, visit),
         }
     }
 }
