@@ -1,5 +1,23 @@
 //! Running a scene: an ensemble of independent samples, each integrated through the
 //! shear schedule's segments, with the requested observables recorded on the output grid.
+//!
+//! # Deterministic, streaming, shardable ensembles
+//!
+//! Sample `i` draws from the stream `(seed, i)` only ([`sample_rng`]). Samples are grouped
+//! into fixed chunks of [`CHUNK_SAMPLES`] consecutive indices; a chunk's samples are pushed
+//! one after the other into an [`Accumulator`] (a [`Moments`] per observable per output
+//! time; no trajectory is kept unless the run has at most [`PER_SAMPLE_LIMIT`] samples).
+//! Chunk accumulators are combined along a fixed binary tree: chunk `c` is the leaf
+//! `(level 0, index c)`, node `(l, j)` is `merge(node(l-1, 2j), node(l-1, 2j+1))` and
+//! covers chunks `[j 2^l, (j+1) 2^l)`; nodes starting past the last chunk are empty. The
+//! tree's shape depends on the sample count alone, so the result is bitwise identical for
+//! any thread count (rayon only decides who computes which node).
+//!
+//! A shard `i/n` owns the contiguous chunks `[i C / n, (i+1) C / n)` of the `C` chunks and
+//! stores the values of the aligned tree nodes that exactly cover that range (at most
+//! `2 log2 C` of them). Since each such node is computed exactly as in a single run,
+//! [`merge_shards`] rebuilds the same root, bit for bit. A single run is the merge of the
+//! one shard `0/1`.
 
 use crate::dynamics::Split;
 use crate::ensemble::granular::prepare;
@@ -16,6 +34,7 @@ use crate::scene::{
     FrictionSpec, GranularSpec, IntegratorKind, OscillatorSpec, PreparationSpec, Scene,
     StiffnessSpec, SystemSpec,
 };
+use crate::stats::summary::Moments;
 use crate::toy::{
     ConstantStiffness, CubicFriction, Friction, LinearFriction, NoFriction, Oscillator, Stiffness,
     StiffnessRamp,
@@ -24,10 +43,23 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
+use std::fmt;
+use std::str::FromStr;
+use thiserror::Error;
 
 /// Ensembles up to this size keep every sample's series in the results.
 pub const PER_SAMPLE_LIMIT: u64 = 64;
+
+/// Samples per chunk, the unit of parallel work and of sharding. Fixed (not derived from
+/// the thread count) so that the accumulation order, hence every bit of the result, is a
+/// function of the sample count alone. 8 gives a 64-sample granular run 8 parallel units
+/// while keeping the per-chunk bookkeeping (one accumulator) negligible next to 8
+/// trajectories.
+pub const CHUNK_SAMPLES: u64 = 8;
+
+/// Format tag of shard files.
+pub const SHARD_FORMAT: &str = "noneq-shard/1";
 
 /// The recorded series of one sample: `values[k][t]` is observable k at `times[t]`.
 #[derive(Debug, Clone, PartialEq)]
@@ -124,11 +156,21 @@ where
 }
 
 /// Run a scene: all samples in parallel, deterministically (sample i uses the stream
-/// (seed, i)), with a progress bar if `progress`.
+/// (seed, i); the accumulation order is fixed, see the module docs), with a progress bar
+/// if `progress`.
 pub fn run_scene(scene: &Scene, progress: bool) -> Result<RunResult, RunError> {
+    let whole = run_shard(scene, ShardSpec::WHOLE, progress)?;
+    Ok(merge_shards(&[whole]).expect("a single whole shard always merges"))
+}
+
+/// Run only the samples of `shard` and return its accumulators (see the module docs).
+pub fn run_shard(scene: &Scene, shard: ShardSpec, progress: bool) -> Result<ShardResult, RunError> {
     scene.validate()?;
+    let (first, last) = shard.chunks(chunk_count(scene.samples));
+    let in_shard =
+        ((last - first) * CHUNK_SAMPLES).min(scene.samples.saturating_sub(first * CHUNK_SAMPLES));
     let bar = if progress {
-        let b = ProgressBar::new(scene.samples);
+        let b = ProgressBar::new(in_shard);
         b.set_style(
             ProgressStyle::with_template(
                 "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} samples (eta {eta})",
@@ -140,36 +182,358 @@ pub fn run_scene(scene: &Scene, progress: bool) -> Result<RunResult, RunError> {
     } else {
         ProgressBar::hidden()
     };
-    let (segments, runs) = match &scene.system {
-        SystemSpec::Granular(g) => granular(scene, g, &bar)?,
-        SystemSpec::Oscillator(o) => oscillator(scene, o, &bar)?,
+    let (segments, nodes) = match &scene.system {
+        SystemSpec::Granular(g) => granular(scene, g, &Job { shard, bar: &bar })?,
+        SystemSpec::Oscillator(o) => oscillator(scene, o, &Job { shard, bar: &bar })?,
     };
     bar.finish_and_clear();
-    Ok(summarize(scene, &segments, runs))
+    Ok(ShardResult {
+        format: SHARD_FORMAT.to_string(),
+        noneq_version: env!("CARGO_PKG_VERSION").to_string(),
+        scene: scene.clone(),
+        shard,
+        chunk_samples: CHUNK_SAMPLES,
+        steps_per_sample: segments.iter().map(|s| s.steps).sum(),
+        nodes,
+    })
 }
 
-/// Runs every sample with `one(index, rng)`, in parallel and in sample order.
+/// Number of chunks of a run of `samples` samples.
+pub fn chunk_count(samples: u64) -> u64 {
+    samples.div_ceil(CHUNK_SAMPLES)
+}
+
+/// Shard `index` of `count` (`noneq run --shard index/count`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ShardSpec {
+    index: u64,
+    count: u64,
+}
+
+impl ShardSpec {
+    /// The whole run as one shard.
+    pub const WHOLE: ShardSpec = ShardSpec { index: 0, count: 1 };
+
+    /// Shard `index` of `count`; needs `count >= 1` and `index < count`.
+    pub fn new(index: u64, count: u64) -> Result<Self, ShardError> {
+        if count == 0 {
+            return Err(ShardError::Spec(format!(
+                "--shard {index}/{count}: the shard count n must be >= 1"
+            )));
+        }
+        if index >= count {
+            return Err(ShardError::Spec(format!(
+                "--shard {index}/{count}: the shard index i must be < n (shards are numbered 0..n)"
+            )));
+        }
+        Ok(ShardSpec { index, count })
+    }
+
+    /// Shard index i.
+    pub fn index(&self) -> u64 {
+        self.index
+    }
+
+    /// Shard count n.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// The chunk range `[first, last)` of this shard among `chunks` chunks:
+    /// `[i C / n, (i + 1) C / n)` (empty when n > C).
+    pub fn chunks(&self, chunks: u64) -> (u64, u64) {
+        let at = |k: u64| (u128::from(k) * u128::from(chunks) / u128::from(self.count)) as u64;
+        (at(self.index), at(self.index + 1))
+    }
+}
+
+impl fmt::Display for ShardSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl FromStr for ShardSpec {
+    type Err = ShardError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || ShardError::Spec(format!("--shard `{s}`: expected i/n, e.g. 0/4"));
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let i = i.trim().parse().map_err(|_| bad())?;
+        let n = n.trim().parse().map_err(|_| bad())?;
+        ShardSpec::new(i, n)
+    }
+}
+
+/// Why shards cannot be made or merged.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ShardError {
+    /// A bad `--shard i/n`.
+    #[error("{0}")]
+    Spec(String),
+    /// Shards that do not belong to one run, or do not cover it exactly once.
+    #[error("cannot merge shards: {0}")]
+    Mismatch(String),
+}
+
+/// Streaming statistics of a set of samples: `moments[k][t]` of observable k (scene order)
+/// at `times[t]`, and, for runs of at most [`PER_SAMPLE_LIMIT`] samples, every sample's
+/// series `per_sample[s][k][t]` in sample order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Accumulator {
+    /// Output times.
+    pub times: Vec<f64>,
+    /// One accumulator per observable per time.
+    pub moments: Vec<Vec<Moments>>,
+    /// Kept series (empty unless the run keeps them).
+    pub per_sample: Vec<Vec<Vec<f64>>>,
+}
+
+impl Accumulator {
+    fn first(series: Series, keep: bool) -> Self {
+        let mut acc = Accumulator {
+            times: series.times.clone(),
+            moments: vec![vec![Moments::new(); series.times.len()]; series.values.len()],
+            per_sample: Vec::new(),
+        };
+        acc.push(series, keep);
+        acc
+    }
+
+    fn push(&mut self, series: Series, keep: bool) {
+        debug_assert_eq!(series.times, self.times, "one output grid per run");
+        for (m, v) in self.moments.iter_mut().zip(&series.values) {
+            m.iter_mut().zip(v).for_each(|(m, &x)| m.push(x));
+        }
+        if keep {
+            self.per_sample.push(series.values);
+        }
+    }
+
+    /// Combine with the accumulator of the samples that follow (order matters bitwise).
+    fn merge(mut self, next: Accumulator) -> Accumulator {
+        assert_eq!(self.times, next.times, "one output grid per run");
+        for (a, b) in self.moments.iter_mut().zip(&next.moments) {
+            a.iter_mut().zip(b).for_each(|(a, b)| *a = a.merge(b));
+        }
+        self.per_sample.extend(next.per_sample);
+        self
+    }
+}
+
+/// A node of the reduction tree: chunks `[index 2^level, (index + 1) 2^level)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Node {
+    /// Tree level (0: one chunk).
+    pub level: u32,
+    /// Index within the level.
+    pub index: u64,
+    /// The node's statistics.
+    pub acc: Accumulator,
+}
+
+impl Node {
+    fn chunk_range(&self) -> (u64, u64) {
+        (self.index << self.level, (self.index + 1) << self.level)
+    }
+}
+
+/// What `noneq run --shard i/n` writes: the accumulators of the shard's samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShardResult {
+    /// [`SHARD_FORMAT`].
+    pub format: String,
+    /// Version of noneq that produced the file.
+    pub noneq_version: String,
+    /// The scene as run (after command-line overrides; holds seed and samples).
+    pub scene: Scene,
+    /// Which shard.
+    pub shard: ShardSpec,
+    /// [`CHUNK_SAMPLES`] of the producing version.
+    pub chunk_samples: u64,
+    /// Total integration steps per sample.
+    pub steps_per_sample: u64,
+    /// The tree nodes covering the shard's chunks, in chunk order.
+    pub nodes: Vec<Node>,
+}
+
+/// The aligned tree nodes `(level, index)` that exactly cover chunks `[first, last)`,
+/// largest first from the left.
+fn cover(mut first: u64, last: u64) -> Vec<(u32, u64)> {
+    let mut out = Vec::new();
+    while first < last {
+        let mut level = 0;
+        while first.is_multiple_of(2 << level) && first + (2 << level) <= last {
+            level += 1;
+        }
+        out.push((level, first >> level));
+        first += 1 << level;
+    }
+    out
+}
+
+/// Value of tree node `(level, index)` among `chunks` chunks: `known(level, index)` if it
+/// is known, else the merge of its children (in parallel); `None` if it starts past the
+/// last chunk.
+fn tree_node<E: Send>(
+    level: u32,
+    index: u64,
+    chunks: u64,
+    known: &(impl Fn(u32, u64) -> Option<Result<Accumulator, E>> + Sync),
+) -> Result<Option<Accumulator>, E> {
+    if index << level >= chunks {
+        return Ok(None);
+    }
+    if let Some(v) = known(level, index) {
+        return v.map(Some);
+    }
+    assert!(level > 0, "leaf {index} neither known nor computable");
+    let (a, b) = rayon::join(
+        || tree_node(level - 1, 2 * index, chunks, known),
+        || tree_node(level - 1, 2 * index + 1, chunks, known),
+    );
+    Ok(match (a?, b?) {
+        (Some(a), Some(b)) => Some(a.merge(b)),
+        (a, None) => a,
+        (None, b) => b,
+    })
+}
+
+/// Which samples to run, and where to report progress.
+struct Job<'a> {
+    shard: ShardSpec,
+    bar: &'a ProgressBar,
+}
+
+/// Runs the samples of `job.shard` with `one(rng)`: chunk by chunk, each chunk sequentially,
+/// chunks reduced along the fixed tree (module docs).
 fn ensemble(
     scene: &Scene,
-    bar: &ProgressBar,
+    job: &Job,
     one: impl Fn(&mut Pcg64) -> Result<Series, SimError> + Sync,
-) -> Result<Vec<Series>, RunError> {
-    (0..scene.samples)
-        .into_par_iter()
-        .map(|i| {
-            let mut rng = sample_rng(scene.seed, i);
-            let r = one(&mut rng).map_err(|error| RunError::Sim { sample: i, error });
-            bar.inc(1);
-            r
+) -> Result<Vec<Node>, RunError> {
+    let chunks = chunk_count(scene.samples);
+    let keep = scene.samples <= PER_SAMPLE_LIMIT;
+    let leaf = |level: u32, c: u64| -> Option<Result<Accumulator, RunError>> {
+        (level == 0).then(|| {
+            let end = ((c + 1) * CHUNK_SAMPLES).min(scene.samples);
+            let mut acc: Option<Accumulator> = None;
+            for i in c * CHUNK_SAMPLES..end {
+                let mut rng = sample_rng(scene.seed, i);
+                let s = one(&mut rng).map_err(|error| RunError::Sim { sample: i, error })?;
+                match acc.as_mut() {
+                    Some(a) => a.push(s, keep),
+                    None => acc = Some(Accumulator::first(s, keep)),
+                }
+                job.bar.inc(1);
+            }
+            Ok(acc.expect("a chunk below the last holds at least one sample"))
         })
-        .collect()
+    };
+    let (first, last) = job.shard.chunks(chunks);
+    let parts: Vec<Result<Node, RunError>> = cover(first, last)
+        .into_par_iter()
+        .map(|(level, index)| {
+            let acc = tree_node(level, index, chunks, &leaf)?.expect("node inside the run");
+            Ok(Node { level, index, acc })
+        })
+        .collect();
+    parts.into_iter().collect()
+}
+
+/// Combine the shards of one run into its results, bitwise equal to the single run.
+///
+/// Refuses shards of different scenes (including seed and sample count), versions, chunk
+/// sizes or shard counts, duplicate shards, and a set that misses a shard.
+pub fn merge_shards(shards: &[ShardResult]) -> Result<RunResult, ShardError> {
+    let mismatch = |m: String| Err(ShardError::Mismatch(m));
+    let Some(head) = shards.first() else {
+        return mismatch("no shard files given".to_string());
+    };
+    for s in shards {
+        if s.format != SHARD_FORMAT {
+            return mismatch(format!(
+                "shard {}: field `format` is `{}`, expected `{SHARD_FORMAT}`",
+                s.shard, s.format
+            ));
+        }
+        ShardSpec::new(s.shard.index, s.shard.count)
+            .map_err(|e| ShardError::Mismatch(format!("field `shard`: {e}")))?;
+        let differs = [
+            ("noneq_version", s.noneq_version != head.noneq_version),
+            ("chunk_samples", s.chunk_samples != head.chunk_samples),
+            ("shard.count", s.shard.count != head.shard.count),
+            ("scene.name", s.scene.name != head.scene.name),
+            ("scene.seed", s.scene.seed != head.scene.seed),
+            ("scene.samples", s.scene.samples != head.scene.samples),
+            ("scene", s.scene != head.scene),
+            (
+                "steps_per_sample",
+                s.steps_per_sample != head.steps_per_sample,
+            ),
+        ];
+        if let Some((field, _)) = differs.iter().find(|(_, d)| *d) {
+            return mismatch(format!(
+                "field `{field}` differs between shard {} (scene `{}`, seed {}, {} samples) and shard {} (scene `{}`, seed {}, {} samples): shards of different runs",
+                head.shard, head.scene.name, head.scene.seed, head.scene.samples,
+                s.shard, s.scene.name, s.scene.seed, s.scene.samples
+            ));
+        }
+    }
+    if head.chunk_samples != CHUNK_SAMPLES {
+        return mismatch(format!(
+            "field `chunk_samples` is {}, this version uses {CHUNK_SAMPLES}",
+            head.chunk_samples
+        ));
+    }
+    let count = head.shard.count;
+    let mut seen = vec![false; count as usize];
+    for s in shards {
+        if std::mem::replace(&mut seen[s.shard.index as usize], true) {
+            return mismatch(format!("shard {} given twice", s.shard));
+        }
+    }
+    let missing: Vec<String> = (0..count)
+        .filter(|&i| !seen[i as usize])
+        .map(|i| format!("{i}/{count}"))
+        .collect();
+    if !missing.is_empty() {
+        return mismatch(format!("missing shard(s) {}", missing.join(", ")));
+    }
+    let chunks = chunk_count(head.scene.samples);
+    let mut known = HashMap::new();
+    for s in shards {
+        let (first, last) = s.shard.chunks(chunks);
+        let ranges: Vec<(u64, u64)> = s.nodes.iter().map(Node::chunk_range).collect();
+        let expected: Vec<(u64, u64)> = cover(first, last)
+            .into_iter()
+            .map(|(l, i)| (i << l, (i + 1) << l))
+            .collect();
+        if ranges != expected {
+            return mismatch(format!(
+                "shard {}: field `nodes` covers chunks {ranges:?}, expected {expected:?}",
+                s.shard
+            ));
+        }
+        for n in &s.nodes {
+            known.insert((n.level, n.index), &n.acc);
+        }
+    }
+    let levels = u64::BITS - chunks.saturating_sub(1).leading_zeros();
+    let lookup = |level: u32, index: u64| -> Option<Result<Accumulator, ShardError>> {
+        known.get(&(level, index)).map(|a| Ok((*a).clone()))
+    };
+    let root = tree_node(levels, 0, chunks, &lookup)?.ok_or_else(|| {
+        ShardError::Mismatch("field `scene.samples`: a run has at least one sample".to_string())
+    })?;
+    Ok(summarize(head, root))
 }
 
 fn granular(
     scene: &Scene,
     g: &GranularSpec,
-    bar: &ProgressBar,
-) -> Result<(Vec<Segment>, Vec<Series>), RunError> {
+    job: &Job,
+) -> Result<(Vec<Segment>, Vec<Node>), RunError> {
     let segments = g.shear.segments(scene.duration, scene.integrator.dt);
     let length = g.length()?;
     let material = Material {
@@ -191,16 +555,16 @@ fn granular(
     let zeta = g.zeta;
     let sheared = !g.shear.is_unsheared();
     let runs = match (zeta > 0.0, sheared) {
-        (true, true) => granular_ensemble(scene, &segments, bar, |gd| {
+        (true, true) => granular_ensemble(scene, &segments, job, |gd| {
             with_options(&template, LinearDashpot { zeta }, Sheared { rate: gd })
         }),
-        (true, false) => granular_ensemble(scene, &segments, bar, |_| {
+        (true, false) => granular_ensemble(scene, &segments, job, |_| {
             with_options(&template, LinearDashpot { zeta }, NoShear)
         }),
-        (false, true) => granular_ensemble(scene, &segments, bar, |gd| {
+        (false, true) => granular_ensemble(scene, &segments, job, |gd| {
             with_options(&template, Elastic, Sheared { rate: gd })
         }),
-        (false, false) => granular_ensemble(scene, &segments, bar, |_| template),
+        (false, false) => granular_ensemble(scene, &segments, job, |_| template),
     }?;
     Ok((segments, runs))
 }
@@ -224,9 +588,9 @@ fn with_options<D: Dashpot, S: Shear>(
 fn granular_ensemble<D: Dashpot, S: Shear>(
     scene: &Scene,
     segments: &[Segment],
-    bar: &ProgressBar,
+    job: &Job,
     model_for: impl Fn(f64) -> Granular<D, S> + Sync,
-) -> Result<Vec<Series>, RunError> {
+) -> Result<Vec<Node>, RunError> {
     let prep = scene
         .start
         .preparation
@@ -234,7 +598,7 @@ fn granular_ensemble<D: Dashpot, S: Shear>(
         .expect("validated: granular preparation");
     let beta = scene.start.beta;
     let first = model_for(segments[0].gdot);
-    ensemble(scene, bar, |rng| {
+    ensemble(scene, job, |rng| {
         let mut state = prepare(&first, &prep, beta, 0.0, rng);
         trajectory(scene, segments, &model_for, &mut state)
     })
@@ -271,15 +635,15 @@ fn trajectory<M: Split + Observe>(
 fn oscillator(
     scene: &Scene,
     o: &OscillatorSpec,
-    bar: &ProgressBar,
-) -> Result<(Vec<Segment>, Vec<Series>), RunError> {
+    job: &Job,
+) -> Result<(Vec<Segment>, Vec<Node>), RunError> {
     let segments = ShearSchedule::NONE.segments(scene.duration, scene.integrator.dt);
     let runs = match o.stiffness {
         StiffnessSpec::Constant { k } => {
-            with_friction(scene, o, ConstantStiffness(k), &segments, bar)
+            with_friction(scene, o, ConstantStiffness(k), &segments, job)
         }
         StiffnessSpec::Ramp { k0, k1, duration } => {
-            with_friction(scene, o, StiffnessRamp { k0, k1, duration }, &segments, bar)
+            with_friction(scene, o, StiffnessRamp { k0, k1, duration }, &segments, job)
         }
     }?;
     Ok((segments, runs))
@@ -290,15 +654,15 @@ fn with_friction<K: Stiffness>(
     o: &OscillatorSpec,
     k: K,
     segments: &[Segment],
-    bar: &ProgressBar,
-) -> Result<Vec<Series>, RunError> {
+    job: &Job,
+) -> Result<Vec<Node>, RunError> {
     match o.friction {
-        FrictionSpec::None => oscillator_ensemble(scene, o.mass, NoFriction, k, segments, bar),
+        FrictionSpec::None => oscillator_ensemble(scene, o.mass, NoFriction, k, segments, job),
         FrictionSpec::Linear { gamma } => {
-            oscillator_ensemble(scene, o.mass, LinearFriction(gamma), k, segments, bar)
+            oscillator_ensemble(scene, o.mass, LinearFriction(gamma), k, segments, job)
         }
         FrictionSpec::Cubic { gamma } => {
-            oscillator_ensemble(scene, o.mass, CubicFriction(gamma), k, segments, bar)
+            oscillator_ensemble(scene, o.mass, CubicFriction(gamma), k, segments, job)
         }
     }
 }
@@ -309,8 +673,8 @@ fn oscillator_ensemble<F: Friction, K: Stiffness>(
     friction: F,
     stiffness: K,
     segments: &[Segment],
-    bar: &ProgressBar,
-) -> Result<Vec<Series>, RunError> {
+    job: &Job,
+) -> Result<Vec<Node>, RunError> {
     let model = Oscillator {
         mass,
         stiffness,
@@ -323,31 +687,30 @@ fn oscillator_ensemble<F: Friction, K: Stiffness>(
         PreparationSpec::Gaussian(g) => g,
         _ => unreachable!("validated: oscillator preparation"),
     };
-    ensemble(scene, bar, |rng| {
+    ensemble(scene, job, |rng| {
         let mut state = start.sample(rng);
         trajectory(scene, segments, &|_| model, &mut state)
     })
 }
 
-fn summarize(scene: &Scene, segments: &[Segment], runs: Vec<Series>) -> RunResult {
-    let n = runs.len();
-    let times = runs[0].times.clone();
+fn summarize(shard: &ShardResult, acc: Accumulator) -> RunResult {
+    let scene = &shard.scene;
+    let keep = scene.samples <= PER_SAMPLE_LIMIT;
     let mut observables = BTreeMap::new();
     for (k, o) in scene.output.observables.iter().enumerate() {
-        let len = times.len();
-        let mut mean = vec![0.0; len];
-        let mut std_error = vec![0.0; len];
-        for t in 0..len {
-            let xs = runs.iter().map(|r| r.values[k][t]);
-            let m = xs.clone().sum::<f64>() / n as f64;
-            mean[t] = m;
-            if n > 1 {
-                let var = xs.map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1) as f64;
-                std_error[t] = (var / n as f64).sqrt();
-            }
-        }
-        let per_sample = (scene.samples <= PER_SAMPLE_LIMIT)
-            .then(|| runs.iter().map(|r| r.values[k].clone()).collect());
+        let moments = &acc.moments[k];
+        let mean = moments.iter().map(Moments::mean).collect();
+        let std_error = moments
+            .iter()
+            .map(|m| {
+                if m.count() > 1 {
+                    m.estimate().std_error
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let per_sample = keep.then(|| acc.per_sample.iter().map(|v| v[k].clone()).collect());
         let name = serde_json::to_value(o)
             .ok()
             .and_then(|v| v.as_str().map(str::to_string))
@@ -362,12 +725,12 @@ fn summarize(scene: &Scene, segments: &[Segment], runs: Vec<Series>) -> RunResul
         );
     }
     RunResult {
-        noneq_version: env!("CARGO_PKG_VERSION").to_string(),
+        noneq_version: shard.noneq_version.clone(),
         scene: scene.clone(),
         seed: scene.seed,
         samples: scene.samples,
-        steps_per_sample: segments.iter().map(|s| s.steps).sum(),
-        times,
+        steps_per_sample: shard.steps_per_sample,
+        times: acc.times,
         observables,
     }
 }

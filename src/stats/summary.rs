@@ -235,8 +235,9 @@ pub fn autocorr_time_default(x: &[f64]) -> AutocorrTime {
 /// `M2 = M2_a + M2_b + delta^2 n_a n_b / n`. Merging is associative in exact arithmetic
 /// and up to rounding (relative 1e-15 per operation) in floating point; it is
 /// deterministic for a fixed merge order, which [`Moments::from_chunks`] fixes
-/// independently of the number of threads.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// independently of the number of threads. Serializes its state losslessly (with
+/// serde_json's `float_roundtrip`), so shards of a run can be merged in another process.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Moments {
     count: u64,
     mean: f64,
