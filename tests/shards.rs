@@ -1,0 +1,132 @@
+//! Claim: an ensemble run is a deterministic function of (scene, seed, samples) alone:
+//! (a) bitwise the same in rayon pools of 1 and 2 threads; (b) three shards, serialized to
+//! JSON text and read back, merge to the single run bitwise. Both compare the serialized
+//! results.json text, so every mean, standard error and kept series must agree to the bit.
+//! Negative controls: a different seed gives different results (the comparison can see a
+//! difference); shards of different scenes, a missing shard and a duplicated shard are
+//! refused with a message naming the cause.
+
+use noneq::run::{merge_shards, run_scene, run_shard, ShardError, ShardResult, ShardSpec};
+use noneq::scene::Scene;
+use rstest::rstest;
+
+/// Number of shards of the shard tests: with 200 oscillator samples (25 chunks) the shards
+/// own 8, 8 and 9 chunks, so their covers mix tree levels and none is aligned to the root.
+const SHARDS: u64 = 3;
+
+/// The small scenes: the damped oscillator (200 samples, 25 chunks, per-sample series
+/// dropped) and the paper's granular scene (8 samples, 0.3 time units, series kept; its
+/// Metropolis start is the bulk of the cost).
+fn small(name: &str) -> Scene {
+    let mut s = noneq::scenes::load(name).expect("built-in scene");
+    match name {
+        "damped-oscillator" => s.samples = 200,
+        "paper-fig1" => {
+            s.samples = 8;
+            s.duration = 0.3;
+        }
+        other => panic!("no small version of {other}"),
+    }
+    s
+}
+
+fn json<T: serde::Serialize>(r: &T) -> String {
+    serde_json::to_string(r).expect("serializes")
+}
+
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+        .install(f)
+}
+
+fn shards(scene: &Scene) -> Vec<ShardResult> {
+    (0..SHARDS)
+        .map(|i| {
+            let s = run_shard(scene, ShardSpec::new(i, SHARDS).expect("valid"), false)
+                .expect("shard runs");
+            // Through JSON text and back, as between `noneq run --shard` and `noneq merge`.
+            serde_json::from_str(&json(&s)).expect("shard reads back")
+        })
+        .collect()
+}
+
+#[rstest]
+#[case::damped_oscillator("damped-oscillator")]
+#[case::paper_fig1("paper-fig1")]
+fn bitwise_identical_for_one_and_two_threads(#[case] name: &str) {
+    let scene = small(name);
+    let one = in_pool(1, || json(&run_scene(&scene, false).expect("runs")));
+    let two = in_pool(2, || json(&run_scene(&scene, false).expect("runs")));
+    assert!(one == two, "{name}: results differ between 1 and 2 threads");
+}
+
+#[rstest]
+#[case::damped_oscillator("damped-oscillator")]
+#[case::paper_fig1("paper-fig1")]
+fn three_shards_merge_to_the_single_run_bitwise(#[case] name: &str) {
+    let scene = small(name);
+    let single = json(&run_scene(&scene, false).expect("runs"));
+    let merged = json(&merge_shards(&shards(&scene)).expect("merges"));
+    assert!(
+        single == merged,
+        "{name}: merged shards differ from the single run"
+    );
+}
+
+#[test]
+fn a_different_seed_gives_different_results() {
+    let scene = small("damped-oscillator");
+    let mut other = scene.clone();
+    other.seed += 1;
+    let a = run_scene(&scene, false).expect("runs");
+    let b = run_scene(&other, false).expect("runs");
+    assert_ne!(
+        a.observables["energy"].mean, b.observables["energy"].mean,
+        "seeds {} and {} gave the same energy means",
+        scene.seed, other.seed
+    );
+}
+
+fn refusal(parts: &[ShardResult]) -> String {
+    match merge_shards(parts) {
+        Err(e @ ShardError::Mismatch(_)) => e.to_string(),
+        Err(e) => panic!("wrong kind of error: {e}"),
+        Ok(_) => panic!("merge accepted an invalid set of shards"),
+    }
+}
+
+#[test]
+fn merging_shards_of_different_scenes_is_refused() {
+    let mut parts = shards(&small("damped-oscillator"));
+    let mut other = small("damped-oscillator");
+    other.name = "other-oscillator".to_string();
+    parts[1] =
+        run_shard(&other, ShardSpec::new(1, SHARDS).expect("valid"), false).expect("shard runs");
+    let msg = refusal(&parts);
+    assert!(
+        msg.contains("scene.name"),
+        "message does not name the field: {msg}"
+    );
+}
+
+#[test]
+fn merging_with_a_missing_or_duplicated_shard_is_refused() {
+    let parts = shards(&small("damped-oscillator"));
+    let msg = refusal(&parts[..2]);
+    assert!(msg.contains("missing shard(s) 2/3"), "{msg}");
+    let dup = vec![parts[0].clone(), parts[1].clone(), parts[1].clone()];
+    let msg = refusal(&dup);
+    assert!(msg.contains("shard 1/3 given twice"), "{msg}");
+}
+
+#[rstest]
+#[case::index_not_below_count("3/3", "must be < n")]
+#[case::zero_count("0/0", "must be >= 1")]
+#[case::not_a_fraction("2", "expected i/n")]
+fn bad_shard_arguments_are_refused(#[case] arg: &str, #[case] says: &str) {
+    let e = arg.parse::<ShardSpec>().expect_err("refused");
+    assert!(e.to_string().contains(says), "`{arg}`: {e}");
+}
