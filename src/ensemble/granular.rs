@@ -2,6 +2,7 @@
 
 use crate::dynamics::Model;
 use crate::granular::contact::{contact_geometry, pair_energy};
+use crate::granular::lees_edwards::LeesEdwards;
 use crate::granular::options::{Dashpot, LinearDashpot, NoShear, Shear};
 use crate::granular::{Configuration, Granular};
 use crate::integrators::{Integrator, Leapfrog};
@@ -79,21 +80,31 @@ pub fn uniform_positions<R: Rng + ?Sized>(rng: &mut R, n: usize, length: f64) ->
         .collect()
 }
 
-/// Elastic energy of particle `i` at position `ri` with all others (fixed strain).
-fn particle_energy<D: Dashpot, S: Shear>(
+/// Elastic energies of particle `i` with all others, at `old` and at `trial` (fixed
+/// strain), in one pass over the partners; each sum runs in partner order, as two separate
+/// sums would.
+fn move_energies<D: Dashpot, S: Shear>(
     sys: &Granular<D, S>,
+    le: &LeesEdwards,
     c: &Configuration,
     i: usize,
-    ri: &Vector3<f64>,
-) -> f64 {
-    let le = sys.cell(c.strain);
-    let d = sys.material.diameter;
-    c.r.iter()
-        .enumerate()
-        .filter(|&(j, _)| j != i)
-        .filter_map(|(_, rj)| contact_geometry(&le.displacement(ri, rj), d))
-        .map(|g| pair_energy(&g, sys.material.stiffness))
-        .sum()
+    trial: &Vector3<f64>,
+) -> (f64, f64) {
+    let (d, k) = (sys.material.diameter, sys.material.stiffness);
+    let old = &c.r[i];
+    let (mut e_old, mut e_new) = (0.0, 0.0);
+    for (j, rj) in c.r.iter().enumerate() {
+        if j == i {
+            continue;
+        }
+        if let Some(g) = contact_geometry(&le.displacement(old, rj), d) {
+            e_old += pair_energy(&g, k);
+        }
+        if let Some(g) = contact_geometry(&le.displacement(trial, rj), d) {
+            e_new += pair_energy(&g, k);
+        }
+    }
+    (e_old, e_new)
 }
 
 /// Statistics of a Metropolis run.
@@ -103,6 +114,37 @@ pub struct MetropolisStats {
     pub acceptance: f64,
     /// Final trial step size.
     pub step_size: f64,
+}
+
+/// One Metropolis sweep (N single-particle trial moves, uniform in a cube of half-edge
+/// `step`) of the positions at inverse temperature `beta` and fixed strain; returns the
+/// number of accepted moves.
+pub fn metropolis_sweep<D: Dashpot, S: Shear, R: Rng + ?Sized>(
+    sys: &Granular<D, S>,
+    c: &mut Configuration,
+    beta: f64,
+    step: f64,
+    rng: &mut R,
+) -> u64 {
+    let le = sys.cell(c.strain);
+    let mut accepted = 0;
+    for _ in 0..sys.n {
+        let i = rng.random_range(0..sys.n);
+        let mut trial = c.r[i]
+            + Vector3::new(
+                step * (2.0 * rng.random::<f64>() - 1.0),
+                step * (2.0 * rng.random::<f64>() - 1.0),
+                step * (2.0 * rng.random::<f64>() - 1.0),
+            );
+        le.shift(&mut trial);
+        let (e_old, e_new) = move_energies(sys, &le, c, i, &trial);
+        let du = e_new - e_old;
+        if du <= 0.0 || rng.random::<f64>() < (-beta * du).exp() {
+            c.r[i] = trial;
+            accepted += 1;
+        }
+    }
+    accepted
 }
 
 /// Metropolis Monte Carlo of the positions at inverse temperature `beta` and fixed strain,
@@ -115,7 +157,6 @@ pub fn metropolis<D: Dashpot, S: Shear, R: Rng + ?Sized>(
     anneal_from_beta: f64,
     rng: &mut R,
 ) -> MetropolisStats {
-    let le = sys.cell(c.strain);
     let mut step = 0.1 * sys.material.diameter;
     let anneal = sweeps / 2;
     let (mut accepted, mut tried) = (0u64, 0u64);
@@ -127,22 +168,7 @@ pub fn metropolis<D: Dashpot, S: Shear, R: Rng + ?Sized>(
         } else {
             beta
         };
-        let mut acc_sweep = 0u64;
-        for _ in 0..sys.n {
-            let i = rng.random_range(0..sys.n);
-            let mut trial = c.r[i]
-                + Vector3::new(
-                    step * (2.0 * rng.random::<f64>() - 1.0),
-                    step * (2.0 * rng.random::<f64>() - 1.0),
-                    step * (2.0 * rng.random::<f64>() - 1.0),
-                );
-            le.shift(&mut trial);
-            let du = particle_energy(sys, c, i, &trial) - particle_energy(sys, c, i, &c.r[i]);
-            if du <= 0.0 || rng.random::<f64>() < (-b * du).exp() {
-                c.r[i] = trial;
-                acc_sweep += 1;
-            }
-        }
+        let acc_sweep = metropolis_sweep(sys, c, b, step, rng);
         if annealing {
             let rate = acc_sweep as f64 / sys.n as f64;
             step *= if rate > METROPOLIS_TARGET_ACCEPTANCE {
