@@ -18,6 +18,7 @@ pub mod dynamics;
 pub mod ensemble;
 pub mod error;
 pub mod granular;
+pub mod identities;
 pub mod integrators;
 pub mod observables;
 pub mod protocol;

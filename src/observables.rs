@@ -83,9 +83,12 @@ impl<D: Dashpot, S: Shear> Observe for Granular<D, S> {
 }
 
 impl<F: Friction, K: Stiffness> Oscillator<F, K> {
-    /// dH/dt = (p/m) f(p) + k'(t) x^2 / 2: the dissipated power plus the protocol's work rate.
+    /// dH/dt = (p/m) f(p) + k'(t) (x - c)^2 / 2 - k (x - c) c'(t): the dissipated power plus
+    /// the protocol's work rate (c = 0 unless the well moves).
     pub fn energy_rate(&self, s: &Phase1, t: f64) -> f64 {
-        s.p / self.mass * self.friction.force(s.p) + 0.5 * self.stiffness.rate(t) * s.x * s.x
+        let dx = s.x - self.stiffness.center(t);
+        s.p / self.mass * self.friction.force(s.p) + 0.5 * self.stiffness.rate(t) * dx * dx
+            - self.stiffness.at(t) * dx * self.stiffness.center_rate(t)
     }
 
     /// Omega_eq = beta dH/dt - Lambda for a canonical start at beta.
@@ -110,7 +113,8 @@ impl<F: Friction, K: Stiffness> Observe for Oscillator<F, K> {
 
     fn observe(&self, s: &Phase1, t: f64, beta: f64, which: &[Observable], out: &mut Vec<f64>) {
         let kinetic = 0.5 * s.p * s.p / self.mass;
-        let potential = 0.5 * self.stiffness.at(t) * s.x * s.x;
+        let dx = s.x - self.stiffness.center(t);
+        let potential = 0.5 * self.stiffness.at(t) * dx * dx;
         for o in which {
             out.push(match o {
                 Observable::Energy => kinetic + potential,

@@ -12,13 +12,17 @@
 //! - [`CubicFriction`] f = -gamma p^3 (Lambda = -3 gamma p^2): a state-dependent contraction
 //!   whose backward flow blows up in finite time (PHYSICS.md Sec. 3 item 5);
 //! - [`StiffnessRamp`] k(t) ramps linearly from k0 to k1: a protocol lambda(t) in H, for
-//!   the Jarzynski equality.
+//!   the Jarzynski equality;
+//! - [`CenterRamp`] the well's centre c(t) moves linearly (H = p^2/2m + k (x - c)^2/2): a
+//!   feedback protocol after a measurement (paper App. C).
+//! - [`analytic`]: closed forms for the damped oscillator from a Gaussian start.
 
+pub mod analytic;
 mod friction;
 mod stiffness;
 
 pub use friction::{CubicFriction, Friction, LinearFriction, NoFriction};
-pub use stiffness::{ConstantStiffness, Stiffness, StiffnessRamp};
+pub use stiffness::{CenterRamp, ConstantStiffness, Stiffness, StiffnessRamp};
 
 use crate::dynamics::{ExactFlow, Model, PhasePoint, Split};
 use crate::error::SimError;
@@ -78,7 +82,7 @@ impl<F: Friction, K: Stiffness> Model for Oscillator<F, K> {
 
     fn velocity(&self, s: &Phase1, t: f64, out: &mut Phase1) {
         out.x = s.p / self.mass;
-        out.p = -self.stiffness.at(t) * s.x + self.friction.force(s.p);
+        out.p = -self.stiffness.at(t) * (s.x - self.stiffness.center(t)) + self.friction.force(s.p);
     }
 
     fn contraction(&self, s: &Phase1, _t: f64) -> f64 {
@@ -86,7 +90,8 @@ impl<F: Friction, K: Stiffness> Model for Oscillator<F, K> {
     }
 
     fn energy(&self, s: &Phase1, t: f64) -> f64 {
-        0.5 * s.p * s.p / self.mass + 0.5 * self.stiffness.at(t) * s.x * s.x
+        let dx = s.x - self.stiffness.center(t);
+        0.5 * s.p * s.p / self.mass + 0.5 * self.stiffness.at(t) * dx * dx
     }
 
     fn conjugate(&self) -> Self {
@@ -127,7 +132,7 @@ impl<F: Friction, K: Stiffness> Split for Oscillator<F, K> {
     }
 
     fn rate(&self, s: &Phase1, t: f64, out: &mut f64) {
-        *out = -self.stiffness.at(t) * s.x + self.friction.force(s.p);
+        *out = -self.stiffness.at(t) * (s.x - self.stiffness.center(t)) + self.friction.force(s.p);
     }
 
     fn kick(&self, s: &mut Phase1, rate: &f64, h: f64) {
@@ -141,7 +146,7 @@ impl<F: Friction, K: Stiffness> Split for Oscillator<F, K> {
         h: f64,
         rate: &mut f64,
     ) -> Result<(), SimError> {
-        let c = s.p - h * self.stiffness.at(t) * s.x;
+        let c = s.p - h * self.stiffness.at(t) * (s.x - self.stiffness.center(t));
         s.p = self
             .friction
             .solve_implicit(c, h)

@@ -4,8 +4,16 @@ use serde::{Deserialize, Serialize};
 pub trait Stiffness: Copy + Send + Sync {
     /// k at time t.
     fn at(&self, t: f64) -> f64;
-    /// dk/dt at time t (enters dH/dt as the work rate k'(t) x^2 / 2).
+    /// dk/dt at time t (enters dH/dt as the work rate k'(t) (x - c)^2 / 2).
     fn rate(&self, t: f64) -> f64;
+    /// Centre c(t) of the well, H = p^2/2m + k (x - c)^2 / 2 (0 unless the trap moves).
+    fn center(&self, _t: f64) -> f64 {
+        0.0
+    }
+    /// dc/dt (enters dH/dt as the work rate -k (x - c) c').
+    fn center_rate(&self, _t: f64) -> f64 {
+        0.0
+    }
 }
 
 /// A constant stiffness.
@@ -41,6 +49,42 @@ impl Stiffness for StiffnessRamp {
     fn rate(&self, t: f64) -> f64 {
         if (0.0..self.duration).contains(&t) {
             (self.k1 - self.k0) / self.duration
+        } else {
+            0.0
+        }
+    }
+}
+
+/// A trap of constant stiffness k whose centre moves linearly from `from` to `to` over
+/// `duration` (c = from before t = 0, c = to after): the feedback protocol of the
+/// measurement test (paper App. C). Translating the well leaves the partition function
+/// unchanged, so Delta F = 0 for any centre path.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CenterRamp {
+    /// Stiffness.
+    pub k: f64,
+    /// Initial centre.
+    pub from: f64,
+    /// Final centre.
+    pub to: f64,
+    /// Duration of the move (> 0).
+    pub duration: f64,
+}
+
+impl Stiffness for CenterRamp {
+    fn at(&self, _t: f64) -> f64 {
+        self.k
+    }
+    fn rate(&self, _t: f64) -> f64 {
+        0.0
+    }
+    fn center(&self, t: f64) -> f64 {
+        let s = (t / self.duration).clamp(0.0, 1.0);
+        self.from + (self.to - self.from) * s
+    }
+    fn center_rate(&self, t: f64) -> f64 {
+        if (0.0..self.duration).contains(&t) {
+            (self.to - self.from) / self.duration
         } else {
             0.0
         }
