@@ -15,9 +15,35 @@ pub struct LeesEdwards {
     pub length: f64,
     /// Accumulated strain s; the image offset is s L (only s mod 1 matters).
     pub strain: f64,
+    /// s L reduced to [0, L), computed once.
+    offset: f64,
+}
+
+/// Image index round(x / l) of a separation component. Separations of wrapped positions
+/// lie in (-l, l), where the index is 0 or ±1: the branches avoid the libm `round` call
+/// (x86-64 without SSE4.1 has no rounding instruction) on the hot path.
+#[inline]
+fn image_index(x: f64, l: f64) -> f64 {
+    let a = x.abs();
+    if a <= 0.5 * l {
+        0.0
+    } else if a < 1.5 * l {
+        1.0_f64.copysign(x)
+    } else {
+        (x / l).round()
+    }
 }
 
 impl LeesEdwards {
+    /// The cell of edge `length` at accumulated strain `strain`.
+    pub fn new(length: f64, strain: f64) -> Self {
+        LeesEdwards {
+            length,
+            strain,
+            offset: strain.rem_euclid(1.0) * length,
+        }
+    }
+
     /// Minimum-image separation r_i - r_j: first the y image (which carries the x offset),
     /// then x and z. Valid for any (unwrapped) positions; the result lies in
     /// [-L/2, L/2]^3, so with L >= 2d at most one image of a pair is within contact.
@@ -25,18 +51,18 @@ impl LeesEdwards {
     pub fn displacement(&self, ri: &Vector3<f64>, rj: &Vector3<f64>) -> Vector3<f64> {
         let l = self.length;
         let mut d = ri - rj;
-        let ny = (d.y / l).round();
+        let ny = image_index(d.y, l);
         d.y -= ny * l;
-        d.x -= ny * self.offset();
-        d.x -= (d.x / l).round() * l;
-        d.z -= (d.z / l).round() * l;
+        d.x -= ny * self.offset;
+        d.x -= image_index(d.x, l) * l;
+        d.z -= image_index(d.z, l) * l;
         d
     }
 
     /// x offset of the image of the cell above: s L reduced to [0, L).
     #[inline]
     pub fn offset(&self) -> f64 {
-        self.strain.rem_euclid(1.0) * self.length
+        self.offset
     }
 
     /// Bring a position back into the primary cell: crossing y = L moves x by -offset,
@@ -44,15 +70,19 @@ impl LeesEdwards {
     #[inline]
     pub fn shift(&self, r: &mut Vector3<f64>) {
         let l = self.length;
-        let ny = (r.y / l).floor();
-        r.y -= ny * l;
-        r.x -= ny * self.offset();
-        r.x = r.x.rem_euclid(l);
-        r.z = r.z.rem_euclid(l);
-        // rem_euclid can return l itself for tiny negative inputs; keep the half-open cell.
+        if !(0.0..l).contains(&r.y) {
+            let ny = (r.y / l).floor();
+            r.y -= ny * l;
+            r.x -= ny * self.offset;
+        }
         for c in r.iter_mut() {
-            if *c >= l {
-                *c -= l;
+            if !(0.0..l).contains(c) {
+                *c = c.rem_euclid(l);
+                // rem_euclid can return l itself for tiny negative inputs; keep the
+                // half-open cell.
+                if *c >= l {
+                    *c -= l;
+                }
             }
         }
     }

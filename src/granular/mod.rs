@@ -115,6 +115,7 @@ pub struct GranularRate {
     contacts: Vec<Contact>,
     elastic: Vec<Vector3<f64>>,
     start: Vec<Vector3<f64>>,
+    coordination: Vec<u32>,
 }
 
 /// Fixed-point iterations allowed for the implicit dashpot kick. The iteration contracts
@@ -132,10 +133,7 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
     /// The Lees-Edwards cell at strain `strain`.
     #[inline]
     pub fn cell(&self, strain: f64) -> LeesEdwards {
-        LeesEdwards {
-            length: self.length,
-            strain,
-        }
+        LeesEdwards::new(self.length, strain)
     }
 
     /// Volume V = L^3.
@@ -204,6 +202,33 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
             out[c.i] += f;
             out[c.j] -= f;
         }
+    }
+
+    /// Lipschitz constant q (max norm) of the implicit-kick map p -> p_start + h F(p):
+    /// a contact changes g . rhat by at most 2 sqrt(3) |dp|_inf / m, a particle has z_i
+    /// contacts, and the triangular shear update multiplies by at most (1 + h |gdot|), so
+    /// q = h (|zeta|/m) 2 sqrt(3) z_max (1 + h |gdot|). About 4e-5 at the paper's parameters.
+    fn implicit_contraction(
+        &self,
+        contacts: &[Contact],
+        h: f64,
+        per_particle: &mut Vec<u32>,
+    ) -> f64 {
+        if !D::ACTIVE {
+            return 0.0;
+        }
+        per_particle.clear();
+        per_particle.resize(self.n, 0);
+        for c in contacts {
+            per_particle[c.i] += 1;
+            per_particle[c.j] += 1;
+        }
+        let z_max = per_particle.iter().copied().max().unwrap_or(0) as f64;
+        h * (self.dashpot.zeta().abs() / self.material.mass)
+            * 2.0
+            * 3f64.sqrt()
+            * z_max
+            * (1.0 + h * self.shear.rate().abs())
     }
 
     /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
@@ -313,6 +338,7 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
             contacts: Vec::new(),
             elastic: vec![Vector3::zeros(); self.n],
             start: vec![Vector3::zeros(); self.n],
+            coordination: vec![0; self.n],
         }
     }
 
@@ -359,6 +385,7 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
         self.elastic_forces(&rate.contacts, &mut rate.elastic);
         rate.start.clone_from(&s.p);
         let mut forces = std::mem::take(&mut rate.pdot);
+        let q = self.implicit_contraction(&rate.contacts, h, &mut rate.coordination);
         let mut previous = f64::INFINITY;
         let mut converged = false;
         let mut worst = 0;
@@ -374,8 +401,10 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
                 s.p.iter()
                     .map(|p| p.amax())
                     .fold(f64::MIN_POSITIVE, f64::max);
-            // Converged at round-off, or stalled at the round-off floor.
-            if change <= 4.0 * f64::EPSILON * scale
+            // Converged: the a-priori error bound q/(1-q) * change of a contraction with
+            // constant q is at round-off; or the change itself is; or it stalled there.
+            if (q < 0.5 && change * q / (1.0 - q) <= 2.0 * f64::EPSILON * scale)
+                || change <= 4.0 * f64::EPSILON * scale
                 || (sweep >= 2 && change >= previous && change < 1e-9 * scale)
             {
                 converged = true;
@@ -394,9 +423,9 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
                 ),
             });
         }
-        // The rate at the new point: forces at the converged p' (one more dashpot sum so
-        // that the cache is exactly F(r', p')), minus the shear term.
-        self.total_forces(&rate.contacts, &rate.elastic, &s.p, &mut forces);
+        // The rate at the new point, minus the shear term. `forces` holds F(r', p) at the
+        // last iterate before p'; it differs from F(r', p') by at most (q/h) |p' - p|, i.e.
+        // a kick error q |p' - p| below round-off by the stopping rule, so no extra sum.
         let gdot = self.shear.rate();
         for (f, p) in forces.iter_mut().zip(&s.p) {
             f.x -= gdot * p.y;
