@@ -1,0 +1,81 @@
+//! Claim: the streaming ensemble statistics are the textbook ones and the kept series are
+//! the samples themselves: (a) for a run that keeps every sample's series, the streamed
+//! mean and standard error equal the two-pass mean and `s / sqrt(n)` (n - 1 variance)
+//! computed from those series, to rounding; (b) sample i depends on (seed, i) alone, so
+//! the first 8 series of a 20-sample run are bitwise the series of the 8-sample run;
+//! (c) a run of more than PER_SAMPLE_LIMIT samples keeps no series.
+//! Negative control of (b): the 8-sample run with another seed differs from the prefix.
+
+use noneq::run::{run_scene, RunResult, PER_SAMPLE_LIMIT};
+use noneq::scene::Scene;
+use noneq::stats::summary::{mean, variance};
+
+/// Rounding slack between Welford/Chan streaming and the two-pass formulas, relative to
+/// the spread of the data: each accumulates ~ n ulp (n = 64 here, 64 x 1.1e-16 = 7e-15);
+/// 1e-12 leaves two decades of headroom yet catches any formula error (an n vs n - 1 in
+/// the variance is a 0.8 % change at n = 64).
+const ROUNDING_TOLERANCE: f64 = 1e-12;
+
+fn oscillator(samples: u64, seed: u64) -> Scene {
+    let mut s = noneq::scenes::load("damped-oscillator").expect("built-in scene");
+    s.samples = samples;
+    s.seed = seed;
+    s
+}
+
+fn run(samples: u64, seed: u64) -> RunResult {
+    run_scene(&oscillator(samples, seed), false).expect("runs")
+}
+
+#[test]
+fn streamed_statistics_equal_the_two_pass_ones() {
+    let r = run(PER_SAMPLE_LIMIT, 3);
+    let n = PER_SAMPLE_LIMIT as f64;
+    for (name, o) in &r.observables {
+        let series = o.per_sample.as_ref().expect("series kept");
+        assert_eq!(series.len() as u64, PER_SAMPLE_LIMIT, "{name}");
+        for t in 0..r.times.len() {
+            let x: Vec<f64> = series.iter().map(|s| s[t]).collect();
+            let (m, se) = (mean(&x), (variance(&x) / n).sqrt());
+            let scale = m.abs().max(se * n.sqrt()).max(f64::MIN_POSITIVE);
+            assert!(
+                (o.mean[t] - m).abs() <= ROUNDING_TOLERANCE * scale,
+                "{name} at t = {}: streamed mean {} vs two-pass {m}",
+                r.times[t],
+                o.mean[t]
+            );
+            assert!(
+                (o.std_error[t] - se).abs() <= ROUNDING_TOLERANCE * scale,
+                "{name} at t = {}: streamed std_error {} vs two-pass {se}",
+                r.times[t],
+                o.std_error[t]
+            );
+        }
+    }
+}
+
+#[test]
+fn a_sample_depends_on_seed_and_index_only() {
+    let long = run(20, 5);
+    let short = run(8, 5);
+    let other = run(8, 6);
+    for (name, o) in &short.observables {
+        let prefix = &long.observables[name].per_sample.as_ref().expect("kept")[..8];
+        let own = o.per_sample.as_ref().expect("kept");
+        assert!(own.as_slice() == prefix, "{name}: first 8 samples differ");
+    }
+    // The energy depends on the start (the contraction of linear friction does not).
+    let energy = |r: &RunResult| r.observables["energy"].per_sample.clone().expect("kept");
+    assert!(
+        energy(&other) != energy(&short),
+        "seed 6 reproduced the energies of seed 5"
+    );
+}
+
+#[test]
+fn large_runs_keep_no_series() {
+    let r = run(PER_SAMPLE_LIMIT + 1, 7);
+    for (name, o) in &r.observables {
+        assert!(o.per_sample.is_none(), "{name} kept its series");
+    }
+}
