@@ -130,3 +130,38 @@ fn bad_shard_arguments_are_refused(#[case] arg: &str, #[case] says: &str) {
     let e = arg.parse::<ShardSpec>().expect_err("refused");
     assert!(e.to_string().contains(says), "`{arg}`: {e}");
 }
+
+/// End to end through the binary: `noneq run --shard i/3` three times, `noneq merge` of the
+/// directory, and `noneq run` without shards write byte-identical results.json files.
+#[test]
+fn cli_shards_and_merge_write_the_single_run_file() {
+    let dir = std::env::temp_dir().join(format!("noneq-shards-{}", std::process::id()));
+    let noneq = |args: &[&str], out: &std::path::Path| {
+        let status = std::process::Command::new(env!("CARGO_BIN_EXE_noneq"))
+            .args(["run", "damped-oscillator", "--samples", "100", "--quiet"])
+            .args(args)
+            .arg("--out")
+            .arg(out)
+            .status()
+            .expect("runs");
+        assert!(status.success(), "noneq {args:?} failed");
+    };
+    for i in 0..SHARDS {
+        noneq(&["--shard", &format!("{i}/{SHARDS}")], &dir.join("shards"));
+    }
+    noneq(&[], &dir.join("single"));
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_noneq"))
+        .arg("merge")
+        .arg(dir.join("shards"))
+        .arg("--out")
+        .arg(dir.join("merged"))
+        .status()
+        .expect("runs");
+    assert!(status.success(), "noneq merge failed");
+    let read = |d: &str| std::fs::read(dir.join(d).join("results.json")).expect("written");
+    assert!(
+        read("single") == read("merged"),
+        "merged results.json differs"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
