@@ -7,7 +7,7 @@
 //!
 //! * [`path`]: [`Information`] (I and dI/dt), [`trajectory`] (one path, int Omega from
 //!   the end points, PHYSICS.md 3.7(a)), [`backward_history`] (does a point have a past of
-//!   length t? PHYSICS.md 3.5).
+//!   length t? PHYSICS.md 3.5), [`integral_adaptive`] (int Omega with state-limited steps).
 //! * [`ensemble`]: [`run_ensemble`] (independent paths, seeded per sample, in parallel).
 //! * [`estimators`]: IFT (15), omega(t) (19) with the corrected and the printed sign,
 //!   <Omega(t)> (17), S(t) (18), the decoupling approximation.
@@ -21,5 +21,6 @@ pub use estimators::{
     decoupled_omega, entropy, exp_mean_estimate, ift, mean_omega, omega_weighted, ExponentSign,
 };
 pub use path::{
-    backward_history, trajectory, BetaH, History, Information, Integrand, Path, INFO_DIFF_STEP,
+    backward_history, integral_adaptive, trajectory, BetaH, History, Information, Integrand, Path,
+    INFO_DIFF_STEP,
 };

@@ -211,3 +211,50 @@ where
     }
     History::Exists
 }
+
+/// int_0^{t_k} Omega at the times `times` (sorted, > 0) along a path integrated with
+/// adaptive steps `min(dt, step_limit(state))`, clipped to land on each t_k: for flows
+/// whose stiffness grows with the state (e.g. friction -gamma p^3 from a large p, where a
+/// fixed step would be unstable). int Omega from the end points as in [`trajectory`], with
+/// int Lambda by the trapezoid rule on the variable lattice (error O(h^2 Lambda'') per unit
+/// time; no exact-Jacobian property is claimed, so use a high-order integrator such as RK4 and
+/// a step small against 1/|Lambda|).
+///
+/// # Errors
+/// The integrator's error, or a non-finite state.
+pub fn integral_adaptive<M, G, I>(
+    model: &M,
+    info: &I,
+    integrator: &mut G,
+    start: &M::State,
+    times: &[f64],
+    dt: f64,
+    step_limit: impl Fn(&M::State) -> f64,
+) -> Result<Vec<f64>, SimError>
+where
+    M: Model,
+    G: Integrator<M>,
+    I: Information<M>,
+{
+    let i0 = info.value(model, start, 0.0);
+    let mut s = start.clone();
+    let mut t = 0.0;
+    let mut lambda_prev = model.contraction(&s, t);
+    let mut int_lambda = 0.0;
+    let mut out = Vec::with_capacity(times.len());
+    let mut step = 0u64;
+    for &target in times {
+        while t < target {
+            let h = dt.min(step_limit(&s)).min(target - t);
+            integrator.step(model, &mut s, t, h)?;
+            t = if target - t - h <= 0.0 { target } else { t + h };
+            step += 1;
+            model.check_finite(&s, step, t)?;
+            let lambda = model.contraction(&s, t);
+            int_lambda += 0.5 * h * (lambda_prev + lambda);
+            lambda_prev = lambda;
+        }
+        out.push(info.value(model, &s, t) - i0 - int_lambda);
+    }
+    Ok(out)
+}
