@@ -393,7 +393,10 @@ fn has_past(s: &Phase1, t: f64, bound: f64) -> bool {
 /// (`integral_adaptive`), since a fixed step is unstable from a large p_0.
 /// Right side, backward: fraction of independent rho_0 samples whose backward flow survives
 /// (`has_past`; binomial error via `mean_estimate` of the 0/1 indicators). Robustness: the
-/// survival count with B = 1e2 and 1e4 equals that with 1e3 (checked on the first 2000 samples).
+/// survival verdicts with B = 1e4 and 1e5 equal those with 1e3 (first 2000 samples). (With
+/// B = 1e2 they do not: a point whose conjugate flow passes |p| = 1e2 less than 1/(gamma B^2) =
+/// 2e-4 before the end does have a past; at B = 1e3 that window is 2e-6, i.e. ~1e-6 of the
+/// samples, far below the binomial error.)
 /// Gate: difference = 0, errors added in quadrature (independent seeds). Negative control: the
 /// claim "= 1" (Z conserved) fails at t = 1.
 #[rstest]
@@ -461,7 +464,7 @@ fn cubic_friction_ift_is_backward_survival(#[case] seed_fwd: u64, #[case] seed_b
             })
             .collect();
         let right = mean_estimate(&survive);
-        for bound in [1e2, 1e4] {
+        for bound in [1e4, 1e5] {
             let same = (0..2000u64).into_par_iter().all(|i| {
                 let s = start.sample(&mut sample_rng(seed_back, i));
                 has_past(&s, t, bound) == (survive[i as usize] == 1.0)
@@ -651,7 +654,10 @@ fn fluctuation_theorem_with_conjugate_dynamics(
 }
 
 /// Measurement error and feedback protocol of claim 6.
-const SIGMA_M: f64 = 2.0;
+const SIGMA_M: f64 = 3.0;
+/// Feedback gain: the trap goes to the posterior mean E[x | y] = GAIN y,
+/// GAIN = var x / (var x + SIGMA_M^2) (var x = 1/(beta k) = 1).
+const GAIN: f64 = 1.0 / (1.0 + SIGMA_M * SIGMA_M);
 const MOVE: f64 = 0.5;
 const T_FEEDBACK: f64 = 1.0;
 const GAMMA_FEEDBACK: f64 = 0.1;
@@ -665,12 +671,16 @@ fn log_normal_pdf(v: f64, mean: f64, sd: f64) -> f64 {
 
 /// Claim 6 (paper App. C, Eq. [g-Jarzynski]): measurement and feedback. A damped trap
 /// (m = k = 1, gamma = 0.1) starts canonical (beta = 1, x ~ N(0, 1)); at t = 0 the position is
-/// measured, y = x + N(0, SIGMA_M^2), SIGMA_M = 2; the feedback moves the trap centre linearly
-/// from 0 to y over MOVE = 0.5 (`toy::CenterRamp`) and holds it until T_FEEDBACK = 1 (short
-/// and weakly damped so that the weights keep a finite variance: with SIGMA_M = 1, gamma = 0.5,
-/// T = 2 the Hill index was 1.24 and the gate Inconclusive): the trap follows
+/// measured, y = x + N(0, SIGMA_M^2), SIGMA_M = 3; the feedback moves the trap centre linearly
+/// from 0 to the best estimate of the position, E[x | y] = GAIN y (GAIN = 0.1), over MOVE = 0.5
+/// (`toy::CenterRamp`), and holds it until T_FEEDBACK = 1: the trap follows
 /// the particle, so the work is negative on average (energy is extracted with the
-/// information). Translating the well leaves Z unchanged: Delta F(y) = 0 for every y, the
+/// information). Variance: for a sudden move the weights are e^{g x y - g^2 y^2/2} (times
+/// e^{-mutual information}); their second moment is a Gaussian integral, finite only if a 2x2
+/// form is negative definite. Moving the trap all the way to y (g = 1) makes it infinite for
+/// every SIGMA_M, and so did SIGMA_M = 1-2 with g = 1 here (Hill index 1.2-1.3, gate
+/// Inconclusive); with the posterior-mean gain and SIGMA_M = 3 both the weights with and
+/// without the information term have a finite second moment (Hill index printed). Translating the well leaves Z unchanged: Delta F(y) = 0 for every y, the
 /// e^{Delta F} factor is 1. I = beta H(Gamma, c(t)); the mutual information is
 /// ln P(y|x)/P(y) = ln N(y; x, SIGMA_M^2) - ln N(y; 0, 1 + SIGMA_M^2) (Eq. [mutual]).
 /// Claim: <<e^{-int Omega} e^{-mutual information}>> = 1, gated as -ln<...> = 0 with
@@ -694,7 +704,7 @@ fn generalized_jarzynski_with_feedback(#[case] seed: u64) {
                 stiffness: CenterRamp {
                     k: 1.0,
                     from: 0.0,
-                    to: y,
+                    to: GAIN * y,
                     duration: MOVE,
                 },
                 friction: LinearFriction(GAMMA_FEEDBACK),
