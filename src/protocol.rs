@@ -19,18 +19,71 @@ pub struct ShearSchedule {
     pub gdot1: f64,
 }
 
-/// A stretch of constant shear rate, integrated with `steps` steps of `dt`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A stretch of constant shear rate: an autonomous dynamics, integrated stretch by stretch
+/// between consecutive output times.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Segment {
+    /// Shear rate during the segment.
+    pub gdot: f64,
+    /// The pieces between output times; each ends on an output time.
+    pub stretches: Vec<Stretch>,
+}
+
+/// `steps` steps of `dt` from `start`; its end is an output time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stretch {
     /// Start time.
     pub start: f64,
     /// Number of steps.
     pub steps: u64,
-    /// Step size (the scene's dt, or t0 / ceil(t0/dt) before the switch so that the switch
-    /// falls on a step boundary).
+    /// Step size: the stretch length over ceil(length / nominal dt), so never above the
+    /// nominal dt and equal to it when the length is a multiple of it.
     pub dt: f64,
-    /// Shear rate during the segment.
-    pub gdot: f64,
+}
+
+/// Relative slack below which a stretch length counts as a whole number of nominal steps
+/// (absorbs the round-off of k * interval).
+const WHOLE_STEPS_SLACK: f64 = 1e-9;
+
+impl Segment {
+    /// Total steps of the segment.
+    pub fn steps(&self) -> u64 {
+        self.stretches.iter().map(|s| s.steps).sum()
+    }
+}
+
+/// The output grid: the times k * interval (k integer) inside (start, end), then end.
+/// Grid times within `WHOLE_STEPS_SLACK` of a step of `dt` from `start`, or of `end`, are
+/// taken as those.
+fn stretches(start: f64, end: f64, dt: f64, interval: f64) -> Vec<Stretch> {
+    let mut cuts = Vec::new();
+    let first = (start / interval).floor() as i64 + 1;
+    let mut k = first;
+    loop {
+        let t = k as f64 * interval;
+        if t >= end - WHOLE_STEPS_SLACK * interval {
+            break;
+        }
+        if t > start + WHOLE_STEPS_SLACK * interval {
+            cuts.push(t);
+        }
+        k += 1;
+    }
+    cuts.push(end);
+    let mut from = start;
+    cuts.into_iter()
+        .map(|to| {
+            let len = to - from;
+            let steps = ((len / dt) * (1.0 - WHOLE_STEPS_SLACK)).ceil().max(1.0) as u64;
+            let s = Stretch {
+                start: from,
+                steps,
+                dt: len / steps as f64,
+            };
+            from = to;
+            s
+        })
+        .collect()
 }
 
 impl ShearSchedule {
@@ -46,24 +99,23 @@ impl ShearSchedule {
         self.gdot1 == 0.0 && (self.t0 == 0.0 || self.gdot0 == 0.0)
     }
 
-    /// The segments covering [-t0, duration] with nominal step `dt`.
-    pub fn segments(&self, duration: f64, dt: f64) -> Vec<Segment> {
+    /// The segments covering [-t0, duration] with nominal step `dt`, cut at the output
+    /// times k * `interval`: the output grid does not depend on dt, and a step never
+    /// straddles the switch at t = 0 or an output time.
+    pub fn segments(&self, duration: f64, dt: f64, interval: f64) -> Vec<Segment> {
         let mut out = Vec::with_capacity(2);
         if self.t0 > 0.0 {
-            let steps = (self.t0 / dt).ceil() as u64;
             out.push(Segment {
-                start: -self.t0,
-                steps,
-                dt: self.t0 / steps as f64,
                 gdot: self.gdot0,
+                stretches: stretches(-self.t0, 0.0, dt, interval),
             });
         }
-        out.push(Segment {
-            start: 0.0,
-            steps: (duration / dt).round() as u64,
-            dt,
-            gdot: self.gdot1,
-        });
+        if duration > 0.0 {
+            out.push(Segment {
+                gdot: self.gdot1,
+                stretches: stretches(0.0, duration, dt, interval),
+            });
+        }
         out
     }
 }

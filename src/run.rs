@@ -101,7 +101,8 @@ pub struct RunResult {
     pub observables: BTreeMap<String, ObservableSeries>,
 }
 
-/// Integrate one sample through `segments`, recording `which` every `interval`.
+/// Integrate one sample through `segments`, recording `which` at the start and at the end
+/// of every stretch (the output grid, see [`ShearSchedule::segments`]).
 ///
 /// `model_for(gdot)` builds the autonomous dynamics of a segment; the integrator cache is
 /// reset at each segment start. Every step is checked for non-finite values.
@@ -112,7 +113,6 @@ pub fn run_trajectory<M, I>(
     state: &mut M::State,
     beta: f64,
     which: &[Observable],
-    interval: f64,
 ) -> Result<Series, SimError>
 where
     M: Split + Observe,
@@ -135,22 +135,22 @@ where
     for (n, seg) in segments.iter().enumerate() {
         let model = model_for(seg.gdot);
         integrator.reset();
-        let stride = ((interval / seg.dt).round() as u64).max(1);
         if n == 0 {
-            record(&model, state, seg.start, &mut series);
+            record(&model, state, seg.stretches[0].start, &mut series);
         }
-        for k in 1..=seg.steps {
-            let t = seg.start + (k - 1) as f64 * seg.dt;
-            integrator
-                .step(&model, state, t, seg.dt)
-                .map_err(|e| e.at_step(global_step + k))?;
-            let t_end = seg.start + k as f64 * seg.dt;
-            model.check_finite(state, global_step + k, t_end)?;
-            if k % stride == 0 || k == seg.steps {
-                record(&model, state, t_end, &mut series);
+        for stretch in &seg.stretches {
+            for k in 1..=stretch.steps {
+                let t = stretch.start + (k - 1) as f64 * stretch.dt;
+                let step = global_step + k;
+                integrator
+                    .step(&model, state, t, stretch.dt)
+                    .map_err(|e| e.at_step(step))?;
+                model.check_finite(state, step, t + stretch.dt)?;
             }
+            global_step += stretch.steps;
+            let end = stretch.start + stretch.steps as f64 * stretch.dt;
+            record(&model, state, end, &mut series);
         }
-        global_step += seg.steps;
     }
     Ok(series)
 }
@@ -193,7 +193,7 @@ pub fn run_shard(scene: &Scene, shard: ShardSpec, progress: bool) -> Result<Shar
         scene: scene.clone(),
         shard,
         chunk_samples: CHUNK_SAMPLES,
-        steps_per_sample: segments.iter().map(|s| s.steps).sum(),
+        steps_per_sample: segments.iter().map(Segment::steps).sum(),
         nodes,
     })
 }
@@ -534,7 +534,9 @@ fn granular(
     g: &GranularSpec,
     job: &Job,
 ) -> Result<(Vec<Segment>, Vec<Node>), RunError> {
-    let segments = g.shear.segments(scene.duration, scene.integrator.dt);
+    let segments = g
+        .shear
+        .segments(scene.duration, scene.integrator.dt, scene.output.interval);
     let length = g.length()?;
     let material = Material {
         mass: g.mass,
@@ -611,11 +613,7 @@ fn trajectory<M: Split + Observe>(
     model_for: &impl Fn(f64) -> M,
     state: &mut M::State,
 ) -> Result<Series, SimError> {
-    let (beta, which, interval) = (
-        scene.start.beta,
-        &scene.output.observables,
-        scene.output.interval,
-    );
+    let (beta, which) = (scene.start.beta, &scene.output.observables);
     match scene.integrator.kind {
         IntegratorKind::Leapfrog => run_trajectory(
             segments,
@@ -624,11 +622,8 @@ fn trajectory<M: Split + Observe>(
             state,
             beta,
             which,
-            interval,
         ),
-        IntegratorKind::Rk4 => {
-            run_trajectory(segments, model_for, &mut Rk4, state, beta, which, interval)
-        }
+        IntegratorKind::Rk4 => run_trajectory(segments, model_for, &mut Rk4, state, beta, which),
     }
 }
 
@@ -637,7 +632,8 @@ fn oscillator(
     o: &OscillatorSpec,
     job: &Job,
 ) -> Result<(Vec<Segment>, Vec<Node>), RunError> {
-    let segments = ShearSchedule::NONE.segments(scene.duration, scene.integrator.dt);
+    let segments =
+        ShearSchedule::NONE.segments(scene.duration, scene.integrator.dt, scene.output.interval);
     let runs = match o.stiffness {
         StiffnessSpec::Constant { k } => {
             with_friction(scene, o, ConstantStiffness(k), &segments, job)

@@ -200,14 +200,12 @@ pub struct IntegratorSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
-    /// Time between records; a whole multiple of dt.
+    /// Time between records: the output times are k * interval, whatever dt is (a step
+    /// that would straddle an output time is shortened, see `protocol::ShearSchedule::segments`).
     pub interval: f64,
     /// The observables.
     pub observables: Vec<Observable>,
 }
-
-/// Relative slack allowed when checking that the output interval is a multiple of dt.
-const INTERVAL_MULTIPLE_TOLERANCE: f64 = 1e-9;
 
 fn positive(field: &str, v: f64) -> Result<(), SceneError> {
     if !v.is_finite() {
@@ -336,24 +334,12 @@ impl Scene {
             return Err(SceneError::new("name", "must not be empty"));
         }
         positive("integrator.dt", self.integrator.dt)?;
-        non_negative("duration", self.duration)?;
+        positive("duration", self.duration)?;
         positive("start.beta", self.start.beta)?;
         if self.samples == 0 {
             return Err(SceneError::new("samples", "need at least one sample"));
         }
         positive("output.interval", self.output.interval)?;
-        let ratio = self.output.interval / self.integrator.dt;
-        if ratio < 1.0 - INTERVAL_MULTIPLE_TOLERANCE
-            || (ratio - ratio.round()).abs() > INTERVAL_MULTIPLE_TOLERANCE * ratio
-        {
-            return Err(SceneError::new(
-                "output.interval",
-                format!(
-                    "must be a whole multiple of integrator.dt = {}, got {}",
-                    self.integrator.dt, self.output.interval
-                ),
-            ));
-        }
         let granular = matches!(self.system, SystemSpec::Granular(_));
         match &self.system {
             SystemSpec::Granular(g) => g.validate()?,

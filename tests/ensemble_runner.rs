@@ -79,3 +79,52 @@ fn large_runs_keep_no_series() {
         assert!(o.per_sample.is_none(), "{name} kept its series");
     }
 }
+
+/// Leapfrog phase error of the damped oscillator over t = 5 at dt = 1e-3: the energy at
+/// a fixed time differs between two step sizes by ~ omega^3 t dt^2 / 24 * H ~ 2e-7 H;
+/// 1e-5 of the energy scale is 50x that, and 30x below the change of H over one output
+/// interval (gamma p^2 dt_out ~ 5e-3 H), which the negative control below must exceed.
+const DT_INDEPENDENCE_TOLERANCE: f64 = 1e-5;
+
+/// Claim: the output grid is k * interval whatever dt is: runs at dt = 1e-3 and at
+/// dt = 7e-4 (interval 0.01 is not a multiple of it) record the same times, exactly the
+/// grid, and the same energies to integrator accuracy. Negative control: the same
+/// comparison against the other run's series shifted by one output time fails.
+#[test]
+fn output_grid_is_independent_of_dt() {
+    let series = |dt: f64| {
+        let mut s = oscillator(4, 9);
+        s.integrator.dt = dt;
+        let r = run_scene(&s, false).expect("runs");
+        let e = r.observables["energy"].per_sample.clone().expect("kept");
+        (r.times, e)
+    };
+    let (ta, ea) = series(1e-3);
+    let (tb, eb) = series(7e-4);
+    assert_eq!(ta.len(), 501);
+    assert_eq!(ta.len(), tb.len());
+    for (k, (a, b)) in ta.iter().zip(&tb).enumerate() {
+        let grid = k as f64 * 0.01;
+        assert!(
+            (a - grid).abs() < 1e-12 && (b - grid).abs() < 1e-12,
+            "t = {a}, {b} vs {grid}"
+        );
+    }
+    let worst = |shift: usize| {
+        ea.iter()
+            .zip(&eb)
+            .flat_map(|(a, b)| a.iter().zip(&b[shift..]).map(|(x, y)| (x - y).abs()))
+            .fold(0.0, f64::max)
+    };
+    let scale = ea.iter().map(|a| a[0]).fold(0.0, f64::max);
+    assert!(
+        worst(0) < DT_INDEPENDENCE_TOLERANCE * scale,
+        "worst {} vs {}",
+        worst(0),
+        scale
+    );
+    assert!(
+        worst(1) > DT_INDEPENDENCE_TOLERANCE * scale,
+        "control: a one-interval shift must show"
+    );
+}

@@ -52,12 +52,7 @@ fn every_builtin_scene_is_valid() {
 )]
 #[case::negative_zeta(PAPER, "\"zeta\": 0.00045", "\"zeta\": -0.1", "system.granular.zeta")]
 #[case::negative_beta(PAPER, "\"beta\": 250.0", "\"beta\": -1.0", "start.beta")]
-#[case::interval_not_multiple(
-    PAPER,
-    "\"interval\": 0.03",
-    "\"interval\": 0.0301",
-    "output.interval"
-)]
+#[case::zero_interval(PAPER, "\"interval\": 0.03", "\"interval\": 0.0", "output.interval")]
 #[case::toy_observable_on_granular(PAPER, "\"omega_eq\",", "\"position\",", "output.observables")]
 #[case::toy_start_on_granular(
     PAPER,
@@ -77,6 +72,7 @@ fn every_builtin_scene_is_valid() {
     "\"gamma\": -0.5",
     "system.oscillator.friction.gamma"
 )]
+#[case::zero_duration(OSC, "\"duration\": 5.0", "\"duration\": 0.0", "duration")]
 #[case::zero_samples(OSC, "\"samples\": 1000", "\"samples\": 0", "samples")]
 fn bad_scene_is_refused_naming_the_field(
     #[case] base: &str,
