@@ -3,7 +3,7 @@
 use crate::stats::exp_average::{hill_tail_index, ExpAverage, NO_ERROR_BAR};
 use crate::stats::summary::{mean_estimate, Estimate, Moments};
 
-/// IFT / Jarzynski, paper Eq. (15) [IFT] and (23) [jarzynski]:
+/// IFT / Jarzynski, paper Eq. (15) \[IFT\] and (23) \[jarzynski\]:
 /// `<e^{-int_0^t Omega}> = Z_t / Z_0` (1 with Z conserved) from per-sample int Omega.
 /// The [`ExpAverage`] carries `-ln <e^{-int Omega}>` (gate it against `-ln(Z_t/Z_0)`, i.e.
 /// `Delta F` in units of kT, with `free_energy_estimate()`), its delta-method error, the
@@ -25,7 +25,7 @@ pub fn exp_mean_estimate(avg: &ExpAverage) -> Estimate {
     }
 }
 
-/// Sign of the exponent in Eq. (19) [omega(t)].
+/// Sign of the exponent in Eq. (19) \[omega(t)\].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ExponentSign {
     /// `<Omega(t) e^{-int_0^t Omega}> = -d/dt <e^{-int Omega}> = 0`: the time derivative of (15).
@@ -67,12 +67,12 @@ pub fn omega_weighted(omega: &[f64], integral: &[f64], sign: ExponentSign) -> Es
     }
 }
 
-/// `<Omega(t)>` (the pointwise inequality (17) [inequality] claims it is >= 0).
+/// `<Omega(t)>` (the pointwise inequality (17) \[inequality\] claims it is >= 0).
 pub fn mean_omega(omega: &[f64]) -> Estimate {
     mean_estimate(omega)
 }
 
-/// `S(t) = int_0^t <Omega> = <int_0^t Omega>` (Eq. (18) [entropy]) from per-sample
+/// `S(t) = int_0^t <Omega> = <int_0^t Omega>` (Eq. (18) \[entropy\]) from per-sample
 /// int Omega (the average commutes with the time integral).
 pub fn entropy(integral: &[f64]) -> Estimate {
     mean_estimate(integral)

@@ -2,8 +2,8 @@
 //! accumulates the dissipation function, ensemble runners, and estimators of the
 //! identities (paper Sec. III; PHYSICS.md Sec. 3).
 //!
-//! For a start rho_0 = e^{-I}/Z (paper Eq. (14) [large-deviation]) the dissipation function is
-//! Omega = dI/dt - Lambda (Eq. (16) [Omega]); with a protocol, I = I(Gamma, lambda(t)).
+//! For a start rho_0 = e^{-I}/Z (paper Eq. (14) \[large-deviation\]) the dissipation function is
+//! Omega = dI/dt - Lambda (Eq. (16) \[Omega\]); with a protocol, I = I(Gamma, lambda(t)).
 //!
 //! * [`path`]: [`Information`] (I and dI/dt), [`trajectory`] (one path, int Omega from
 //!   the end points, PHYSICS.md 3.7(a)), [`backward_history`] (does a point have a past of

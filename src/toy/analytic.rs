@@ -9,13 +9,13 @@
 //! ```
 //!
 //! (det M = exp(t tr A) = e^{-gamma t}). With I(Gamma) = (Gamma - mu0)^T P0 (Gamma - mu0) / 2,
-//! P0 = Sigma0^{-1} (the information of the start, paper Eq. (14) [large-deviation]) and
+//! P0 = Sigma0^{-1} (the information of the start, paper Eq. (14) \[large-deviation\]) and
 //! Lambda = -gamma:
 //!
 //! * dI/dt = (Gamma - mu0)^T P0 A Gamma, so
-//!   `<Omega(t)> = tr(P0 A Sigma(t)) + (mu(t) - mu0)^T P0 A mu(t) + gamma` (Eq. (16) [Omega]);
+//!   `<Omega(t)> = tr(P0 A Sigma(t)) + (mu(t) - mu0)^T P0 A mu(t) + gamma` (Eq. (16) \[Omega\]);
 //! * `S(t) = int_0^t <Omega> = <I(Gamma(t))> - <I(Gamma(0))> - int Lambda`
-//!   `= [tr(P0 Sigma(t)) + (mu(t) - mu0)^T P0 (mu(t) - mu0) - 2] / 2 + gamma t` (Eq. (18) [entropy]);
+//!   `= [tr(P0 Sigma(t)) + (mu(t) - mu0)^T P0 (mu(t) - mu0) - 2] / 2 + gamma t` (Eq. (18) \[entropy\]);
 //! * `D_KL(rho_t || rho_0) = [tr(P0 Sigma(t)) + (mu(t)-mu0)^T P0 (mu(t)-mu0) - 2 + ln det Sigma0/det Sigma(t)] / 2`,
 //!   equal to S(t) because ln det Sigma0 / det Sigma(t) = 2 gamma t (PHYSICS.md Sec. 3 item 3);
 //!   [`DampedGaussian::kl_divergence`] evaluates the log-determinants numerically, so
