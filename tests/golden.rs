@@ -74,7 +74,8 @@ fn run(gdot: f64) -> Vec<Record> {
                 strain: round(c.strain),
             });
         }
-        lf.step(&sys, &mut c, step as f64 * 0.003, 0.003).expect("stable");
+        lf.step(&sys, &mut c, step as f64 * 0.003, 0.003)
+            .expect("stable");
     }
     out
 }
