@@ -1,0 +1,346 @@
+//! The identities for the paper's granular system from equilibrium (case (37) with t0 = 0:
+//! canonical at 1/beta = 0.004 and strain 0, sheared at gdot1 = 0.2 from t = 0; N = 18,
+//! phi = 0.66, zeta = 0.00045, dt = 0.003). PHYSICS.md Sec. 3 items 1-4.
+//!
+//! int_0^t Omega is taken from the end points, beta (H(t) - H(0)) - int Lambda, with int
+//! Lambda by the trapezoid rule (the leapfrog map's Jacobian to O(dt^3 Lambda^3) per step,
+//! tests/jacobian.rs). Then the IFT is an identity of the discrete map itself:
+//! <e^{-int Omega}> = Z(beta, gdot t)/Z(beta, 0), the Lees-Edwards partition function at the
+//! strain reached (a Jarzynski equality with the strain as protocol), not 1 as (15) prints.
+//! We gate Delta F(t) = -ln <e^{-int Omega}> (units of kT) with `stats::exp_average`'s
+//! delta-method error, which is Inconclusive when the weights' tail index is <= 2.
+//!
+//! Ensembles (fixed seeds): 2000 canonical starts at s = 0 (Metropolis, 2000 sweeps = 50
+//! tau_int(U), tests/ensemble_canonical.rs) sheared for t = 0.3; 2000 canonical starts at
+//! s = gdot t = 0.06 run with the conjugate dynamics for the Crooks checks. Sample size:
+//! Var(int Omega) ~ 0.16 / 0.67 at t = 0.1 / 0.2 gives se(Delta F) ~ sqrt((e^Var - 1)/n) =
+//! 0.009 / 0.021 at n = 2000, enough to resolve the measured Delta F = 0.04 / 0.14 from 0.
+
+use noneq::dynamics::Model;
+use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
+use noneq::ensemble::sample_rng;
+use noneq::granular::neighbors::PairSearch;
+use noneq::granular::options::{LinearDashpot, Sheared};
+use noneq::granular::{box_length, Configuration, Granular, Material};
+use noneq::identities::granular::CanonicalGranular;
+use noneq::identities::{entropy, ift, mean_omega, omega_weighted, trajectory, ExponentSign};
+use noneq::integrators::Leapfrog;
+use noneq::stats::bar::bar;
+use noneq::stats::gate::{min_detectable_violation, Gate};
+use noneq::stats::histogram::ft_binomial_fit;
+use noneq::stats::summary::Estimate;
+use noneq::stats::tolerances::{DEFAULT_ALPHA, FT_MIN_BIN_COUNT};
+use rayon::prelude::*;
+use std::sync::OnceLock;
+
+const BETA: f64 = 250.0;
+const GDOT: f64 = 0.2;
+const ZETA: f64 = 0.00045;
+const DT: f64 = 0.003;
+const SAMPLES: usize = 2000;
+/// Record at t = 0.099, 0.201, 0.3 (steps of 0.003).
+const RECORD: [usize; 3] = [33, 67, 100];
+/// Histogram bin of int Omega for the FT fit: ~ sd/6 of the forward int Omega at t = 0.3
+/// (sd ~ 1.2), so that ~ 20 bins carry counts >= FT_MIN_BIN_COUNT.
+const FT_BIN: f64 = 0.2;
+
+fn paper(zeta: f64, gdot: f64) -> Granular<LinearDashpot, Sheared> {
+    Granular {
+        n: 18,
+        length: box_length(18, 0.66, 1.0),
+        material: Material {
+            mass: 1.0,
+            diameter: 1.0,
+            stiffness: 1.0,
+        },
+        dashpot: LinearDashpot { zeta },
+        shear: Sheared { rate: gdot },
+        search: PairSearch::AllPairs,
+    }
+}
+
+/// Canonical starts at `strain`: sample i from the stream (seed, i).
+fn canonical_starts(seed: u64, strain: f64) -> Vec<Configuration> {
+    let sys = paper(ZETA, GDOT);
+    let prep = Preparation::Metropolis(MetropolisParams {
+        sweeps: 2000,
+        anneal_from_beta: 10.0,
+    });
+    (0..SAMPLES)
+        .into_par_iter()
+        .map(|i| prepare(&sys, &prep, BETA, strain, &mut sample_rng(seed, i as u64)))
+        .collect()
+}
+
+/// Per recorded time k: int Omega (end points), int Omega (trapezoid of Omega), int Lambda,
+/// Omega(t_k), each per sample.
+struct Paths {
+    integral: Vec<Vec<f64>>,
+    trapezoid: Vec<Vec<f64>>,
+    lambda: Vec<Vec<f64>>,
+    omega: Vec<Vec<f64>>,
+}
+
+fn run(
+    sys: &Granular<LinearDashpot, Sheared>,
+    starts: &[Configuration],
+    dt: f64,
+    record: &[usize],
+) -> Paths {
+    let paths: Vec<_> = starts
+        .par_iter()
+        .map(|c| {
+            trajectory(
+                sys,
+                &CanonicalGranular(BETA),
+                &mut Leapfrog::new(),
+                c,
+                0.0,
+                dt,
+                record,
+                &[],
+            )
+            .expect("the paper's system is stable at this dt")
+        })
+        .collect();
+    let col = |f: &dyn Fn(&noneq::identities::Path<Configuration>, usize) -> f64| {
+        (0..record.len())
+            .map(|k| paths.iter().map(|p| f(p, k)).collect())
+            .collect()
+    };
+    Paths {
+        integral: col(&|p, k| p.integral[k]),
+        trapezoid: col(&|p, k| p.integral_trapezoid[k]),
+        lambda: col(&|p, k| p.contraction_integral[k]),
+        omega: col(&|p, k| p.omega[k]),
+    }
+}
+
+fn forward_starts() -> &'static [Configuration] {
+    static S: OnceLock<Vec<Configuration>> = OnceLock::new();
+    S.get_or_init(|| canonical_starts(41, 0.0))
+}
+
+fn forward() -> &'static Paths {
+    static P: OnceLock<Paths> = OnceLock::new();
+    P.get_or_init(|| run(&paper(ZETA, GDOT), forward_starts(), DT, &RECORD))
+}
+
+fn gate(name: &str) -> Gate {
+    Gate::new(name, DEFAULT_ALPHA)
+}
+
+/// Delta F = -ln <e^{-X}> with its error (infinite when the weights look heavy-tailed).
+fn delta_f(x: &[f64]) -> Estimate {
+    ift(x).free_energy_estimate()
+}
+
+/// Difference of two estimates with errors added in quadrature (conservative when the two
+/// come from the same starts and are positively correlated).
+fn difference(a: &Estimate, b: &Estimate) -> Estimate {
+    Estimate::new(
+        a.value - b.value,
+        a.std_error.hypot(b.std_error),
+        a.n_eff.min(b.n_eff),
+    )
+}
+
+/// Claim (15) as printed: <e^{-int Omega}> = 1, i.e. Delta F(t) = 0. Estimator: -ln of the
+/// sample mean of e^{-int Omega}, delta-method error (0.009, 0.021 at t = 0.1, 0.2), alpha =
+/// 1e-3: detects |Delta F| >= (z_{1-alpha/2} + z_0.9) se = 4.6 se (0.04, 0.10). The data
+/// reject it: this test asserts the gate FAILS (the strain changes Z). At t = 0.3 the weights'
+/// tail index falls to ~2 and the estimator must say Inconclusive rather than pass or fail.
+/// Control: the same gate at the true value (Delta F from BAR, test below) passes.
+#[test]
+fn ift_as_printed_is_rejected_by_the_data() {
+    let f = forward();
+    for k in 0..2 {
+        let est = delta_f(&f.integral[k]);
+        let v = gate(&format!(
+            "(15) <e^-intOmega> = 1 at t = {}",
+            RECORD[k] as f64 * DT
+        ))
+        .check_equal(&est, 0.0);
+        println!("{v}");
+        println!(
+            "   detectable |Delta F| at power 0.9: {:.3}",
+            min_detectable_violation(est.std_error, DEFAULT_ALPHA, 0.9)
+        );
+        v.assert_fail();
+    }
+    let heavy = gate("(15) at t = 0.3").check_equal(&delta_f(&f.integral[2]), 0.0);
+    println!("{heavy}");
+    assert!(
+        heavy.is_inconclusive(),
+        "heavy-tailed weights must not decide: {heavy}"
+    );
+}
+
+/// Claim (exact, PHYSICS.md 3.4): the conjugate dynamics (zeta -> -zeta, gdot -> -gdot)
+/// started canonical at the final strain s_t = 0.06 gives Crooks' theorem
+/// ln P_fwd(int Omega = A) / P_conj(int Omega = -A) = A - Delta F. Estimators: the binomial ML
+/// fit of the paired histograms (slope 1, intercept -Delta F: the crossing point), BAR
+/// (Shirts error) for Delta F, and the forward and the reverse Jarzynski averages where they
+/// have error bars. Gates at alpha = 1e-3: slope = 1; intercept = -Delta F_BAR; reverse
+/// Jarzynski = -Delta F_BAR; the paper's Delta F = 0 FAILS against BAR. Negative control:
+/// using the forward dynamics (not the conjugate) from the final strain breaks the slope.
+#[test]
+fn crooks_with_the_conjugate_dynamics_at_the_final_strain() {
+    let f = forward();
+    let s_t = GDOT * RECORD[2] as f64 * DT;
+    let rev_starts = canonical_starts(43, s_t);
+    let conj = run(
+        &paper(ZETA, GDOT).conjugate(),
+        &rev_starts,
+        DT,
+        &RECORD[2..],
+    );
+    let (wf, wr) = (&f.integral[2], &conj.integral[0]);
+    let b = bar(wf, wr);
+    let bar_est = b.estimate();
+    println!(
+        "BAR Delta F(t = 0.3) = {:.4} ± {:.4} (overlap {:.0})",
+        b.delta_f, b.std_error, b.overlap
+    );
+    gate("paper: Delta F = 0 (BAR)")
+        .check_equal(&bar_est, 0.0)
+        .assert_fail();
+    let fit = ft_binomial_fit(wf, wr, FT_BIN, FT_MIN_BIN_COUNT);
+    let slope = gate("Crooks slope = 1").check_equal(&fit.slope_estimate(), 1.0);
+    println!("{slope}");
+    slope.assert_pass();
+    let crossing = gate("Crooks intercept = -Delta F_BAR").check_equal(
+        &difference(
+            &fit.intercept_estimate(),
+            &Estimate::new(-b.delta_f, b.std_error, bar_est.n_eff),
+        ),
+        0.0,
+    );
+    println!("{crossing}");
+    crossing.assert_pass();
+    let reverse = delta_f(wr);
+    let rj = gate("reverse Jarzynski = -Delta F_BAR").check_equal(
+        &difference(
+            &reverse,
+            &Estimate::new(-b.delta_f, b.std_error, bar_est.n_eff),
+        ),
+        0.0,
+    );
+    println!("{rj}");
+    rj.assert_pass();
+    // Negative control: forward (not conjugate) dynamics from the final strain.
+    let wrong = run(&paper(ZETA, GDOT), &rev_starts, DT, &RECORD[2..]);
+    let bad = gate("Crooks slope with the forward dynamics as 'reverse'").check_equal(
+        &ft_binomial_fit(wf, &wrong.integral[0], FT_BIN, FT_MIN_BIN_COUNT).slope_estimate(),
+        1.0,
+    );
+    println!("{bad}");
+    bad.assert_fail();
+}
+
+/// Claim: omega(t) = <Omega(t) e^{-int_0^t Omega}> = -d/dt (Z_t/Z_0) (corrected sign of
+/// (19)); with Z changing it is NOT 0. Estimator: sample mean of the product, Moments error,
+/// Inconclusive if its tail index <= 2. At t = 0.1 the paper's omega = 0 fails; the printed
+/// plus sign of (19) gives yet another non-zero value. Consistency: omega(t) ~ e^{-Delta F}
+/// dDelta F/dt from the Delta F(t) of the IFT at t = 0.1 and 0.2 (Delta F ~ a t^2 at small t,
+/// so dDelta F/dt(0.1) ~ 2 Delta F(0.1) / 0.1, within the curve's noise): reported.
+#[test]
+fn omega_with_the_corrected_sign_is_not_zero() {
+    let f = forward();
+    let w = omega_weighted(&f.omega[0], &f.integral[0], ExponentSign::Minus);
+    let v = gate("omega(0.1) = 0 (paper)").check_equal(&w, 0.0);
+    println!("{v}");
+    v.assert_fail();
+    let plus = omega_weighted(&f.omega[0], &f.integral[0], ExponentSign::Plus);
+    println!(
+        "printed (19) with e^{{+int Omega}}: {:.4} ± {:.4}",
+        plus.value, plus.std_error
+    );
+    let df = delta_f(&f.integral[0]);
+    println!(
+        "omega(0.1) = {:.3} ± {:.3}; e^-DF dDF/dt from Delta F(0.1) = {:.4} (t^2 law): {:.3}",
+        w.value,
+        w.std_error,
+        df.value,
+        (-df.value).exp() * 2.0 * df.value / (RECORD[0] as f64 * DT)
+    );
+}
+
+/// Claims: <Omega(0)> = 0 for a canonical start (-2 beta <R> = <Lambda> by equipartition);
+/// S(t) = <int Omega> >= Delta F(t) >= 0 (second law with a changing Z: PHYSICS.md 3.3 holds
+/// with D_KL(rho_t || e^{-beta H}/Z_t) - ln(Z_t/Z_0)). Gates at alpha = 1e-3 (one-sided for the
+/// inequalities); S(t) - Delta F(t) uses errors in quadrature.
+#[test]
+fn entropy_production_exceeds_the_free_energy_change() {
+    let f = forward();
+    let sys = paper(ZETA, GDOT);
+    let omega0: Vec<f64> = forward_starts()
+        .iter()
+        .map(|c| sys.phase_functions(c).omega_eq(BETA))
+        .collect();
+    let v = gate("<Omega(0)> = 0").check_equal(&mean_omega(&omega0), 0.0);
+    println!("{v}");
+    v.assert_pass();
+    for k in 0..2 {
+        let s = entropy(&f.integral[k]);
+        let excess = difference(&s, &delta_f(&f.integral[k]));
+        let g = gate(&format!(
+            "S - Delta F >= 0 at t = {}",
+            RECORD[k] as f64 * DT
+        ))
+        .check_at_least(&excess, 0.0);
+        println!("S = {:.4} ± {:.4}; {g}", s.value, s.std_error);
+        g.assert_pass();
+    }
+}
+
+/// Claim: Delta F(t) is a static property (a ratio of partition functions), independent of
+/// zeta and of dt: with zeta = 0.05 (100x) and with dt = 0.1 (33x the paper's) it agrees with
+/// the paper's run from the same starts. Negative control: dropping int Lambda at zeta = 0.05
+/// shifts -ln <e^{-int Omega}> by 2 zeta n_c t / m ~ 0.43 and fails. At the paper's zeta the
+/// dropped Lambda shifts it by only ~0.004 at t = 0.1, below the detectable 0.04: that
+/// control is undetectable at the paper's parameters (reported, not asserted).
+#[test]
+fn free_energy_change_is_independent_of_zeta_and_dt() {
+    let f = forward();
+    let paper_df = delta_f(&f.integral[0]);
+    let dissipative = run(&paper(0.05, GDOT), forward_starts(), DT, &RECORD[..1]);
+    let z = gate("Delta F(0.1): zeta = 0.05 vs 0.00045").check_equal(
+        &difference(&delta_f(&dissipative.integral[0]), &paper_df),
+        0.0,
+    );
+    println!("{z}");
+    z.assert_pass();
+    let dropped: Vec<f64> = dissipative.integral[0]
+        .iter()
+        .zip(&dissipative.lambda[0])
+        .map(|(x, l)| x + l)
+        .collect();
+    let bad = gate("zeta = 0.05 without Lambda")
+        .check_equal(&difference(&delta_f(&dropped), &paper_df), 0.0);
+    println!("{bad}");
+    bad.assert_fail();
+    let paper_dropped: Vec<f64> = f.integral[0]
+        .iter()
+        .zip(&f.lambda[0])
+        .map(|(x, l)| x + l)
+        .collect();
+    println!(
+        "paper zeta, Lambda dropped: shift {:.4} vs detectable {:.3}",
+        delta_f(&paper_dropped).value - paper_df.value,
+        min_detectable_violation(paper_df.std_error, DEFAULT_ALPHA, 0.9)
+    );
+    let coarse = run(&paper(ZETA, GDOT), forward_starts(), 0.1, &[2]);
+    let d = gate("Delta F(0.2): dt = 0.1 vs 0.003").check_equal(
+        &difference(&delta_f(&coarse.integral[0]), &delta_f(&f.integral[1])),
+        0.0,
+    );
+    println!("{d}");
+    d.assert_pass();
+    let quad: f64 = f.integral[1]
+        .iter()
+        .zip(&f.trapezoid[1])
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    println!("end-point vs trapezoid int Omega at t = 0.2, dt = 0.003: max difference {quad:.2e}");
+}
