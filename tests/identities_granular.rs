@@ -154,11 +154,11 @@ fn difference(a: &Estimate, b: &Estimate) -> Estimate {
 #[test]
 fn ift_as_printed_is_rejected_by_the_data() {
     let f = forward();
-    for k in 0..2 {
-        let est = delta_f(&f.integral[k]);
+    for (integral, steps) in f.integral.iter().zip(RECORD).take(2) {
+        let est = delta_f(integral);
         let v = gate(&format!(
             "(15) <e^-intOmega> = 1 at t = {}",
-            RECORD[k] as f64 * DT
+            steps as f64 * DT
         ))
         .check_equal(&est, 0.0);
         println!("{v}");
@@ -281,14 +281,11 @@ fn entropy_production_exceeds_the_free_energy_change() {
     let v = gate("<Omega(0)> = 0").check_equal(&mean_omega(&omega0), 0.0);
     println!("{v}");
     v.assert_pass();
-    for k in 0..2 {
-        let s = entropy(&f.integral[k]);
-        let excess = difference(&s, &delta_f(&f.integral[k]));
-        let g = gate(&format!(
-            "S - Delta F >= 0 at t = {}",
-            RECORD[k] as f64 * DT
-        ))
-        .check_at_least(&excess, 0.0);
+    for (integral, steps) in f.integral.iter().zip(RECORD).take(2) {
+        let s = entropy(integral);
+        let excess = difference(&s, &delta_f(integral));
+        let g = gate(&format!("S - Delta F >= 0 at t = {}", steps as f64 * DT))
+            .check_at_least(&excess, 0.0);
         println!("S = {:.4} ± {:.4}; {g}", s.value, s.std_error);
         g.assert_pass();
     }
