@@ -37,6 +37,25 @@ pub enum Observable {
     Contacts,
     /// Accumulated strain (granular).
     Strain,
+    /// int_0^t Omega = beta (H(t) - H(0)) - int_0^t Lambda dt, from the end points
+    /// (PHYSICS.md 3.7(a); int Lambda by the trapezoid rule on the step lattice). Needs
+    /// I = beta H: a canonical start and no stretch before t = 0.
+    IntOmega,
+    /// e^{-int_0^t Omega}: its mean is the IFT / Jarzynski average (paper Eq. (15), (23)).
+    IftWeight,
+    /// Omega(t) e^{-int_0^t Omega}: its mean is omega(t), Eq. (19) with the corrected sign.
+    OmegaWeighted,
+}
+
+impl Observable {
+    /// True for the observables that integrate the dissipation function along the path
+    /// (the runner keeps int Lambda for them; they cost nothing when not requested).
+    pub fn is_path_integral(self) -> bool {
+        matches!(
+            self,
+            Observable::IntOmega | Observable::IftWeight | Observable::OmegaWeighted
+        )
+    }
 }
 
 /// Models that can evaluate observables.
@@ -76,7 +95,12 @@ impl<D: Dashpot, S: Shear> Observe for Granular<D, S> {
                 Observable::KineticTemperature => f.kinetic_temperature,
                 Observable::Contacts => f.contacts as f64,
                 Observable::Strain => s.strain,
-                Observable::Position | Observable::Momentum => f64::NAN,
+                // Not defined for spheres, or filled in by the runner (path integrals).
+                Observable::Position
+                | Observable::Momentum
+                | Observable::IntOmega
+                | Observable::IftWeight
+                | Observable::OmegaWeighted => f64::NAN,
             });
         }
     }

@@ -123,9 +123,27 @@ where
         values: vec![Vec::new(); which.len()],
     };
     let mut row = Vec::with_capacity(which.len());
-    let mut record = |model: &M, s: &M::State, t: f64, series: &mut Series| {
+    let paths = which.iter().any(|o| o.is_path_integral());
+    // I(Gamma(0)) = beta H at the start and the running int Lambda (trapezoid): kept only
+    // when a path-integral observable is requested.
+    let mut info0 = f64::NAN;
+    let mut int_lambda = 0.0;
+    let mut omega = Vec::with_capacity(1);
+    let mut record = |model: &M, s: &M::State, t: f64, int_omega: f64, series: &mut Series| {
         row.clear();
         model.observe(s, t, beta, which, &mut row);
+        for (k, o) in which.iter().enumerate() {
+            match o {
+                Observable::IntOmega => row[k] = int_omega,
+                Observable::IftWeight => row[k] = (-int_omega).exp(),
+                Observable::OmegaWeighted => {
+                    omega.clear();
+                    model.observe(s, t, beta, &[Observable::OmegaEq], &mut omega);
+                    row[k] = omega[0] * (-int_omega).exp();
+                }
+                _ => {}
+            }
+        }
         series.times.push(t);
         for (k, v) in row.iter().enumerate() {
             series.values[k].push(*v);
@@ -136,8 +154,15 @@ where
         let model = model_for(seg.gdot);
         integrator.reset();
         if n == 0 {
-            record(&model, state, seg.stretches[0].start, &mut series);
+            let t = seg.stretches[0].start;
+            info0 = beta * model.energy(state, t);
+            record(&model, state, t, 0.0, &mut series);
         }
+        let mut lambda_prev = if paths {
+            model.contraction(state, seg.stretches[0].start)
+        } else {
+            0.0
+        };
         for stretch in &seg.stretches {
             for k in 1..=stretch.steps {
                 let t = stretch.start + (k - 1) as f64 * stretch.dt;
@@ -146,10 +171,20 @@ where
                     .step(&model, state, t, stretch.dt)
                     .map_err(|e| e.at_step(step))?;
                 model.check_finite(state, step, t + stretch.dt)?;
+                if paths {
+                    let lambda = model.contraction(state, t + stretch.dt);
+                    int_lambda += 0.5 * stretch.dt * (lambda_prev + lambda);
+                    lambda_prev = lambda;
+                }
             }
             global_step += stretch.steps;
             let end = stretch.start + stretch.steps as f64 * stretch.dt;
-            record(&model, state, end, &mut series);
+            let int_omega = if paths {
+                beta * model.energy(state, end) - info0 - int_lambda
+            } else {
+                f64::NAN
+            };
+            record(&model, state, end, int_omega, &mut series);
         }
     }
     Ok(series)

@@ -328,6 +328,27 @@ impl Scene {
         Ok(scene)
     }
 
+    /// The path-integral observables take I = beta H (PHYSICS.md 3.7): a Gaussian toy start
+    /// has another I, and a shear stretch before t = 0 makes I(Gamma) depend on the backward
+    /// flow of the first dynamics, which the runner does not integrate.
+    fn check_information_is_beta_h(&self, o: Observable) -> Result<(), SceneError> {
+        if matches!(self.start.preparation, PreparationSpec::Gaussian(_)) {
+            return Err(SceneError::new(
+                "output.observables",
+                format!("{o:?} needs I = beta H; a Gaussian start has another I (use the identities API)"),
+            ));
+        }
+        if let SystemSpec::Granular(g) = &self.system {
+            if g.shear.t0 > 0.0 {
+                return Err(SceneError::new(
+                    "output.observables",
+                    format!("{o:?} needs I = beta H at t = 0, i.e. shear.t0 = 0 (for t0 > 0, I involves the backward flow of the first dynamics)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Check every value; the error names the first offending field.
     pub fn validate(&self) -> Result<(), SceneError> {
         if self.name.trim().is_empty() {
@@ -359,6 +380,9 @@ impl Scene {
                     "output.observables",
                     format!("{o:?} is not defined for this system"),
                 ));
+            }
+            if o.is_path_integral() {
+                self.check_information_is_beta_h(*o)?;
             }
         }
         match (granular, self.start.preparation) {
