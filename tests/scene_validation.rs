@@ -11,6 +11,8 @@ use rstest::rstest;
 
 const PAPER: &str = include_str!("../scenes/paper-fig1.json");
 const OSC: &str = include_str!("../scenes/damped-oscillator.json");
+const FIG2: &str = include_str!("../scenes/paper-fig2.json");
+const OSC_NONEQ: &str = include_str!("../scenes/damped-oscillator-nonequilibrium.json");
 
 /// Replace the first occurrence of `from` in `text` (which must occur).
 fn edit(text: &str, from: &str, to: &str) -> String {
@@ -71,6 +73,18 @@ fn every_builtin_scene_is_valid() {
     "\"gamma\": 0.5",
     "\"gamma\": -0.5",
     "system.oscillator.friction.gamma"
+)]
+#[case::path_integral_with_t0(
+    FIG2,
+    "\"strain\"]",
+    "\"strain\", \"int_omega\"]",
+    "output.observables"
+)]
+#[case::path_integral_with_gaussian_start(
+    OSC_NONEQ,
+    "\"momentum\"]",
+    "\"momentum\", \"ift_weight\"]",
+    "output.observables"
 )]
 #[case::zero_duration(OSC, "\"duration\": 5.0", "\"duration\": 0.0", "duration")]
 #[case::zero_samples(OSC, "\"samples\": 1000", "\"samples\": 0", "samples")]
