@@ -72,9 +72,53 @@ pub fn read_shards(paths: &[PathBuf]) -> Result<Vec<ShardResult>, Box<dyn std::e
         .collect()
 }
 
+/// Times (nearest output) at which the identity table is printed.
+const IDENTITY_TIMES: [f64; 7] = [0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 5.0];
+
+const IDENTITY_HEADER: &str = "\n## Identities along the run (t0 = 0, I = beta H)\n\n\
+The paper's (15) says <e^{-int Omega}> = 1 (Delta F = -ln <e^{-int Omega}> = 0) and (19) \
+says omega = 0; with Lees-Edwards the exact value is Delta F(t) = -ln Z(beta, gdot t)/Z(beta, 0) \
+and omega(t) = -d/dt e^{-Delta F} (VERIFICATION.md). The error of an exponential average is \
+meaningful only while the weights have a finite second moment (for the paper's system at \
+2000 samples: t <= 0.2); beyond that read the numbers as lower bounds on Delta F.\n";
+
+/// The identities of a run that recorded the path-integral observables, at `IDENTITY_TIMES`.
+fn identity_table(r: &RunResult) -> Option<String> {
+    let get = |name: &str| r.observables.get(name);
+    let (omega, s, w, ow) = (
+        get("omega_eq")?,
+        get("int_omega")?,
+        get("ift_weight")?,
+        get("omega_weighted")?,
+    );
+    let mut t = String::from("| t | <Omega> | S = <int Omega> | <e^{-int Omega}> | -ln <e^{-int Omega}> | omega(t) |\n|---|---|---|---|---|---|\n");
+    for target in IDENTITY_TIMES {
+        let Some(k) = r.times.iter().position(|&x| x >= target - 1e-9) else {
+            continue;
+        };
+        let _ = writeln!(
+            t,
+            "| {:.3} | {:.4} ± {:.4} | {:.4} ± {:.4} | {:.4e} ± {:.1e} | {:.4} ± {:.4} | {:.4} ± {:.4} |",
+            r.times[k],
+            omega.mean[k],
+            omega.std_error[k],
+            s.mean[k],
+            s.std_error[k],
+            w.mean[k],
+            w.std_error[k],
+            -w.mean[k].ln(),
+            w.std_error[k] / w.mean[k],
+            ow.mean[k],
+            ow.std_error[k]
+        );
+    }
+    Some(t)
+}
+
 /// Run all built-in scenes into DIR/<scene>/results.json and summarize them in DIR/report.md.
 pub fn reproduce(out: &Path, progress: bool) -> Result<(), RunError> {
     let mut md = String::from("# noneq reproduce\n\nProduced by `noneq reproduce`; every number below is in the results.json beside it.\n\n");
+    let mut identities = String::new();
     md.push_str("| scene | samples | steps/sample | wall time (s) | observable at the last output time: mean ± standard error |\n|---|---|---|---|---|\n");
     for scene in scenes::builtin() {
         let started = std::time::Instant::now();
@@ -97,9 +141,16 @@ pub fn reproduce(out: &Path, progress: bool) -> Result<(), RunError> {
             r.times[last],
             cells.join("; ")
         );
+        if let Some(table) = identity_table(&r) {
+            let _ = write!(identities, "\n### {}\n\n{table}", scene.name);
+        }
         if progress {
             eprintln!("{}: {:.2} s", scene.name, secs);
         }
+    }
+    if !identities.is_empty() {
+        md.push_str(IDENTITY_HEADER);
+        md.push_str(&identities);
     }
     let path = out.join("report.md");
     std::fs::write(&path, md).map_err(|source| RunError::Io {
