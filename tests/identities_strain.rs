@@ -18,13 +18,17 @@
 //! sd 0.0185 (sd(beta W) ~ 4.6), 20x less variance for 1.5x the cost (3000 instead of
 //! 2000 sweeps), so the chains pay. The curvature has a per-start influence sd ~ 110.
 //!
-//! Within-chain vs across-start variance of W (measured at s = 0, 400 starts, chains of
-//! 1000 sweeps, printed by `curvature_and_variance_split`): within 5.9e-3, across 7.0e-3
-//! (± 7 %), ratio 0.84; the per-start chain means vary by 3.4e-4, against 2.3e-4 (2.6e-4 with
-//! the residual correlation at lag 40) expected from within-chain noise alone. So a chain
-//! keeps a basin memory of ~1 % of the variance of W that costs ~ 35 % in the variance of
-//! a chain mean: thinning one long chain would underestimate the error of <W> by ~ 15 %.
-//! It is not honest; independent starts are.
+//! Within-chain vs across-start variance of W (s = 0, chains of 1000 sweeps after the
+//! anneal, printed by `curvature_and_variance_split`): the variance within a chain and the
+//! variance of one value per start agree within their ~10 % sampling error (5.96e-3 vs
+//! 5.13e-3 in the 300-start CI ensemble, 5.9e-3 vs 7.0e-3 in a 400-start exploration).
+//! The chain means, however, vary by 3.40e-4 (± 8 %; 3.44e-4 in the exploration) against
+//! 2.3e-4 (2.5e-4 with the lag-40 correlation) from within-chain noise alone: each start
+//! keeps a basin offset of <W> with variance ~ 1e-4, ~ 1.5 % of Var W, that does not
+//! average out along its chain. One chain of 26 values thinned would quote an error ~ 14 %
+//! too small; a long single chain far worse (at 1000 values the thermal part of the
+//! variance of the mean is 6e-6, the basin part still ~ 1e-4: the naive error would be ~ 4x
+//! too small). Within-chain thinning is not honest at this state; independent starts are.
 
 use noneq::ensemble::granular::{prepare, uniform_positions, MetropolisParams, Preparation};
 use noneq::ensemble::sample_rng;
@@ -529,8 +533,13 @@ fn thermodynamic_integration_matches_curvature() {
 /// rule over the 41 nodes with propagated error, se ~ 0.05 in ln Z units) and
 /// <W>_{1/2} = 0 (the fixed point of s -> 1 - s). Prints the antisymmetrized profile
 /// ln Z(s)/Z(0) on [0, 1/2] (<W>_s averaged with -<W>_{1-s}).
+///
+/// Measured (seed SEED_PROFILE, 102 s): beta int_0^1 <W> ds = -0.12 ± 0.10 (z = -1.2),
+/// <W>_{1/2} = 0.0012 ± 0.0028. The profile is not small: ln Z(s)/Z(0) falls to a minimum
+/// -1.08 ± 0.04 near s = 0.175, crosses 0 near s = 0.29 and reaches +0.98 ± 0.05 at
+/// s = 1/2 (the tilted cell suits 18 spheres better than the cubic one).
 #[test]
-#[ignore = "full strain profile s in [0, 1]; ~4 minutes; run with: cargo test --release --test identities_strain -- --ignored"]
+#[ignore = "full strain profile s in [0, 1]; ~2 minutes on 2 cores; run with: cargo test --release --test identities_strain -- --ignored"]
 fn full_strain_profile() {
     const H: f64 = 0.025;
     const NODES: usize = 41;
@@ -581,8 +590,13 @@ fn full_strain_profile() {
 /// ([`SCENE_SWEEPS`] sweeps): both routes at s = 0.02, 0.04, 0.06 with ~2x smaller errors
 /// than the CI test (1000 starts at s = 0; 300 per TI node). Gate as in
 /// `thermodynamic_integration_matches_curvature`.
+///
+/// Measured (seed SEED_REFERENCE, 79 s): c = -166.2 ± 3.7 (fluctuation 373.0 ± 3.5, Born
+/// -539.2 ± 0.9), G = 0.0466 ± 0.0010; ln Z(s)/Z(0) by TI -0.0374 ± 0.0042, -0.1321 ±
+/// 0.0058, -0.2814 ± 0.0073 and by c s^2/2 -0.0332 ± 0.0007, -0.1330 ± 0.0029,
+/// -0.2992 ± 0.0066 at s = 0.02, 0.04, 0.06 (z = -1.0, 0.1, 1.8).
 #[test]
-#[ignore = "reference ln Z(s)/Z(0) at 4000-sweep starts; ~3 minutes; run with: cargo test --release --test identities_strain -- --ignored"]
+#[ignore = "reference ln Z(s)/Z(0) at 4000-sweep starts; ~1.5 minutes on 2 cores; run with: cargo test --release --test identities_strain -- --ignored"]
 fn reference_values_for_scene_starts() {
     let sys = system();
     let ch = chain(SCENE_SWEEPS);

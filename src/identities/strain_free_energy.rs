@@ -35,10 +35,16 @@
 //! and (b) holds without contact-creation delta terms.
 //!
 //! Route (a) samples a grid of tilts, each with its own independent canonical starts;
-//! route (b) uses one ensemble at s = 0. They share no samples, so their agreement is a
-//! check of the sampler as much as of the algebra: with basins frozen at a temperature
-//! other than beta the two routes differ by (beta - beta_freeze) times the basin-to-basin
-//! variance of W.
+//! route (b) uses one ensemble at s = 0. They share no samples, so their agreement checks
+//! the sampler as much as the algebra. If the starts were canonical only within basins
+//! alpha, with basin weights p_alpha frozen in at some other temperature, the two routes
+//! would differ by terms of the order of beta^2 times the basin-to-basin variance of
+//! <W>_alpha (measured ~ 1e-4, so ~ 6 in c, below the resolution of the tests). Route (b)
+//! with the total variance is what a dynamic IFT from the same s = 0 starts sees at small s
+//! whatever the basin weights, as long as each basin is canonical inside and the sheared
+//! flow carries each basin into its own tilted continuation (no plastic event):
+//! sum_alpha p_alpha exp(beta <W>_alpha s + c_alpha s^2/2) = exp(c s^2/2) + O(s^3), with
+//! c_alpha the within-basin curvature and c = <c_alpha> + beta^2 Var_alpha(<W>_alpha).
 //!
 //! Sampling. The state at phi = 0.66, beta = 250 is glassy, so every start is an
 //! independent Metropolis anneal ([`crate::ensemble::granular::prepare`], stream
