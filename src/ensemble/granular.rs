@@ -3,7 +3,7 @@
 use crate::dynamics::Model;
 use crate::granular::contact::{contact_geometry, pair_energy};
 use crate::granular::lees_edwards::LeesEdwards;
-use crate::granular::options::{Dashpot, LinearDashpot, NoShear, Shear};
+use crate::granular::options::{Dashpot, LinearDashpot, NoShear, Shear, SpringLaw};
 use crate::granular::{Configuration, Granular};
 use crate::integrators::{Integrator, Leapfrog};
 use nalgebra::Vector3;
@@ -81,16 +81,16 @@ pub fn uniform_positions<R: Rng + ?Sized>(rng: &mut R, n: usize, length: f64) ->
 }
 
 /// Elastic energies of particle `i` with all others, at `old` and at `trial` (fixed
-/// strain), in one pass over the partners; each sum runs in partner order, as two separate
-/// sums would.
-fn move_energies<D: Dashpot, S: Shear>(
-    sys: &Granular<D, S>,
+/// strain, stiffness k(0)), in one pass over the partners; each sum runs in partner order,
+/// as two separate sums would.
+fn move_energies<D: Dashpot, S: Shear, K: SpringLaw>(
+    sys: &Granular<D, S, K>,
     le: &LeesEdwards,
     c: &Configuration,
     i: usize,
     trial: &Vector3<f64>,
 ) -> (f64, f64) {
-    let (d, k) = (sys.material.diameter, sys.material.stiffness);
+    let (d, k) = (sys.diameter(), sys.stiffness(0.0));
     let old = &c.r[i];
     let (mut e_old, mut e_new) = (0.0, 0.0);
     for (j, rj) in c.r.iter().enumerate() {
@@ -117,10 +117,12 @@ pub struct MetropolisStats {
 }
 
 /// One Metropolis sweep (N single-particle trial moves, uniform in a cube of half-edge
-/// `step`) of the positions at inverse temperature `beta` and fixed strain; returns the
-/// number of accepted moves.
-pub fn metropolis_sweep<D: Dashpot, S: Shear, R: Rng + ?Sized>(
-    sys: &Granular<D, S>,
+/// `step`) of the positions at inverse temperature `beta`, fixed strain and the stiffness
+/// k(0) of the model's spring law (for sampling at another stiffness k pass
+/// [`Granular::frozen`] or a model with `material.stiffness = k`); returns the number of
+/// accepted moves.
+pub fn metropolis_sweep<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
+    sys: &Granular<D, S, K>,
     c: &mut Configuration,
     beta: f64,
     step: f64,
@@ -147,17 +149,17 @@ pub fn metropolis_sweep<D: Dashpot, S: Shear, R: Rng + ?Sized>(
     accepted
 }
 
-/// Metropolis Monte Carlo of the positions at inverse temperature `beta` and fixed strain,
-/// from the configuration `c` (its positions are replaced in place).
-pub fn metropolis<D: Dashpot, S: Shear, R: Rng + ?Sized>(
-    sys: &Granular<D, S>,
+/// Metropolis Monte Carlo of the positions at inverse temperature `beta`, fixed strain and
+/// stiffness k(0), from the configuration `c` (its positions are replaced in place).
+pub fn metropolis<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
+    sys: &Granular<D, S, K>,
     c: &mut Configuration,
     beta: f64,
     sweeps: u64,
     anneal_from_beta: f64,
     rng: &mut R,
 ) -> MetropolisStats {
-    let mut step = 0.1 * sys.material.diameter;
+    let mut step = 0.1 * sys.diameter();
     let anneal = sweeps / 2;
     let (mut accepted, mut tried) = (0u64, 0u64);
     for sweep in 0..sweeps {
@@ -176,7 +178,7 @@ pub fn metropolis<D: Dashpot, S: Shear, R: Rng + ?Sized>(
             } else {
                 0.95
             };
-            step = step.clamp(1e-4 * sys.material.diameter, 0.5 * sys.length);
+            step = step.clamp(1e-4 * sys.diameter(), 0.5 * sys.length);
         } else {
             accepted += acc_sweep;
             tried += sys.n as u64;
@@ -188,15 +190,42 @@ pub fn metropolis<D: Dashpot, S: Shear, R: Rng + ?Sized>(
     }
 }
 
-/// A start prepared by `prep` at inverse temperature `beta` and strain `strain`.
-pub fn prepare<D: Dashpot, S: Shear, R: Rng + ?Sized>(
-    sys: &Granular<D, S>,
+/// Canonical average of a configurational observable at fixed stiffness, for
+/// thermodynamic integration over a protocol parameter (e.g. d ln Z/dk = -beta <U_el>_k / k):
+/// continue the Metropolis chain from `c` (already equilibrated at `beta`, e.g. by
+/// [`metropolis`]) for `sweeps` sweeps at the frozen trial step `step` (detailed balance
+/// holds), evaluating `f` after each sweep. Sampled at stiffness k(0) of the model, so pass
+/// [`Granular::frozen`] for another k. Returns the mean of `f` over the sweeps (a correlated
+/// series: its error needs the integrated autocorrelation time or independent chains) and
+/// leaves `c` at the last state.
+pub fn metropolis_average<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
+    sys: &Granular<D, S, K>,
+    c: &mut Configuration,
+    beta: f64,
+    step: f64,
+    sweeps: u64,
+    rng: &mut R,
+    f: impl Fn(&Configuration) -> f64,
+) -> f64 {
+    let mut sum = 0.0;
+    for _ in 0..sweeps {
+        metropolis_sweep(sys, c, beta, step, rng);
+        sum += f(c);
+    }
+    sum / sweeps.max(1) as f64
+}
+
+/// A start prepared by `prep` at inverse temperature `beta`, strain `strain` and the
+/// stiffness k(0) of the model's spring law: for a protocol model, the canonical start
+/// e^{-beta H(Gamma, k(0))} of the Jarzynski equality.
+pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
+    sys: &Granular<D, S, K>,
     prep: &Preparation,
     beta: f64,
     strain: f64,
     rng: &mut R,
 ) -> Configuration {
-    let m = sys.material.mass;
+    let m = sys.mass();
     let mut c = Configuration {
         r: uniform_positions(rng, sys.n, sys.length),
         p: maxwell_boltzmann(rng, sys.n, m, beta),
@@ -215,12 +244,14 @@ pub fn prepare<D: Dashpot, S: Shear, R: Rng + ?Sized>(
             zeta,
             redraw_momenta,
         }) => {
+            // Constant spring at k(0): the relaxation runs from t = 0 for `steps` steps and
+            // must not run a protocol.
             let relax = Granular {
                 dashpot: LinearDashpot { zeta },
                 shear: NoShear,
                 n: sys.n,
                 length: sys.length,
-                material: sys.material,
+                material: sys.material.material(),
                 search: sys.search,
             };
             let target = 1.5 * sys.n as f64 / beta;

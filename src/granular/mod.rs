@@ -6,8 +6,11 @@
 //! dr_i/dt = p_i/m + gdot y_i xhat,    dp_i/dt = F_i - gdot p_{y,i} xhat.
 //! ```
 //!
-//! The dashpot (`D`) and the shear (`S`) are type parameters ([`options`]): an elastic,
-//! unsheared scene compiles to a plain periodic elastic-sphere simulation.
+//! The dashpot (`D`), the shear (`S`) and the spring law (`K`, default the constant
+//! [`Material`]) are type parameters ([`options`]): an elastic, unsheared scene with a
+//! constant spring compiles to a plain periodic elastic-sphere simulation. With a
+//! [`options::SpringRamp`] the elastic force, the potential and H use k(t) at the time of
+//! each kick (the leapfrog passes t to the first half kick and t + dt to the implicit one).
 
 pub mod contact;
 pub mod lees_edwards;
@@ -21,7 +24,7 @@ use contact::{contact_geometry, elastic_force, viscous_force, ContactGeometry};
 use lees_edwards::LeesEdwards;
 use nalgebra::Vector3;
 use neighbors::PairSearch;
-use options::{Dashpot, Shear};
+use options::{Dashpot, Shear, SpringLaw};
 use serde::{Deserialize, Serialize};
 
 /// Positions, peculiar momenta and the accumulated Lees-Edwards strain.
@@ -90,15 +93,17 @@ pub struct Contact {
     pub geometry: ContactGeometry,
 }
 
-/// The sheared granular system with dashpot `D` and shear `S`.
+/// The sheared granular system with dashpot `D`, shear `S` and spring law `K`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Granular<D, S> {
+pub struct Granular<D, S, K = Material> {
     /// Number of particles.
     pub n: usize,
     /// Cubic cell edge L.
     pub length: f64,
-    /// m, d, k.
-    pub material: Material,
+    /// m, d and the spring law k(t): a [`Material`] (constant k) or a protocol
+    /// ([`options::SpringLaw`]). In code generic over `K` read m and d from
+    /// [`Granular::mass`] and [`Granular::diameter`] and k from [`Granular::stiffness`].
+    pub material: K,
     /// The viscous contact law.
     pub dashpot: D,
     /// The imposed shear rate.
@@ -129,7 +134,46 @@ pub fn box_length(n: usize, volume_fraction: f64, diameter: f64) -> f64 {
     (n as f64 * std::f64::consts::PI * diameter.powi(3) / (6.0 * volume_fraction)).cbrt()
 }
 
-impl<D: Dashpot, S: Shear> Granular<D, S> {
+impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
+    /// Particle mass m.
+    #[inline]
+    pub fn mass(&self) -> f64 {
+        self.material.material().mass
+    }
+
+    /// Diameter d.
+    #[inline]
+    pub fn diameter(&self) -> f64 {
+        self.material.material().diameter
+    }
+
+    /// Spring constant k(t).
+    #[inline]
+    pub fn stiffness(&self, t: f64) -> f64 {
+        self.material.stiffness(t)
+    }
+
+    /// The same system with the spring frozen at k(t): constant stiffness k(t), for
+    /// equilibrium sampling at a fixed protocol parameter (thermodynamic integration).
+    pub fn frozen(&self, t: f64) -> Granular<D, S> {
+        self.with_spring(Material {
+            stiffness: self.stiffness(t),
+            ..self.material.material()
+        })
+    }
+
+    /// The same system with another spring law.
+    pub fn with_spring<L: SpringLaw>(&self, spring: L) -> Granular<D, S, L> {
+        Granular {
+            n: self.n,
+            length: self.length,
+            material: spring,
+            dashpot: self.dashpot,
+            shear: self.shear,
+            search: self.search,
+        }
+    }
+
     /// The Lees-Edwards cell at strain `strain`.
     #[inline]
     pub fn cell(&self, strain: f64) -> LeesEdwards {
@@ -144,7 +188,7 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
     /// Relative velocity g_ij = (p_i - p_j)/m + gdot y_ij xhat (Eq. (32)), y_ij minimum image.
     #[inline]
     pub fn relative_velocity(&self, c: &Contact, p: &[Vector3<f64>]) -> Vector3<f64> {
-        let mut g = (p[c.i] - p[c.j]) / self.material.mass;
+        let mut g = (p[c.i] - p[c.j]) / self.mass();
         g.x += self.shear.rate() * c.rij.y;
         g
     }
@@ -152,7 +196,7 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
     /// All touching pairs, appended to `out` (cleared first).
     pub fn contacts_into(&self, s: &Configuration, out: &mut Vec<Contact>) {
         out.clear();
-        let d = self.material.diameter;
+        let d = self.diameter();
         self.search
             .for_each_pair(&self.cell(s.strain), &s.r, d, |i, j, rij| {
                 if let Some(geometry) = contact_geometry(&rij, d) {
@@ -193,12 +237,13 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
         }
     }
 
-    /// Elastic forces over the given contacts.
-    fn elastic_forces(&self, contacts: &[Contact], out: &mut Vec<Vector3<f64>>) {
+    /// Elastic forces over the given contacts at time `t` (stiffness k(t)).
+    fn elastic_forces(&self, contacts: &[Contact], t: f64, out: &mut Vec<Vector3<f64>>) {
         out.clear();
         out.resize(self.n, Vector3::zeros());
+        let k = self.stiffness(t);
         for c in contacts {
-            let f = elastic_force(&c.geometry, self.material.stiffness);
+            let f = elastic_force(&c.geometry, k);
             out[c.i] += f;
             out[c.j] -= f;
         }
@@ -224,7 +269,7 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
             per_particle[c.j] += 1;
         }
         let z_max = per_particle.iter().copied().max().unwrap_or(0) as f64;
-        h * (self.dashpot.zeta().abs() / self.material.mass)
+        h * (self.dashpot.zeta().abs() / self.mass())
             * 2.0
             * 3f64.sqrt()
             * z_max
@@ -256,17 +301,17 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
     }
 }
 
-impl<D: Dashpot, S: Shear> Model for Granular<D, S> {
+impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
     type State = Configuration;
 
-    fn velocity(&self, s: &Configuration, _t: f64, out: &mut Configuration) {
+    fn velocity(&self, s: &Configuration, t: f64, out: &mut Configuration) {
         let gdot = self.shear.rate();
         let contacts = self.contacts(s);
         let mut elastic = Vec::new();
-        self.elastic_forces(&contacts, &mut elastic);
+        self.elastic_forces(&contacts, t, &mut elastic);
         self.total_forces(&contacts, &elastic, &s.p, &mut out.p);
         for i in 0..self.n {
-            out.r[i] = s.p[i] / self.material.mass;
+            out.r[i] = s.p[i] / self.mass();
             out.r[i].x += gdot * s.r[i].y;
             out.p[i].x -= gdot * s.p[i].y;
         }
@@ -276,16 +321,19 @@ impl<D: Dashpot, S: Shear> Model for Granular<D, S> {
     /// Lambda = sum_i d/dp_i . F_i^vis = -(2 zeta / m) n_c (Eq. (36); n_c touching pairs).
     fn contraction(&self, s: &Configuration, _t: f64) -> f64 {
         if D::ACTIVE {
-            -2.0 * self.dashpot.zeta() / self.material.mass * self.contacts(s).len() as f64
+            -2.0 * self.dashpot.zeta() / self.mass() * self.contacts(s).len() as f64
         } else {
             0.0
         }
     }
 
-    fn energy(&self, s: &Configuration, _t: f64) -> f64 {
-        self.phase_functions(s).energy()
+    /// H(Gamma, k(t)).
+    fn energy(&self, s: &Configuration, t: f64) -> f64 {
+        self.phase_functions_at(s, t).energy()
     }
 
+    /// zeta -> -zeta, gdot -> -gdot; the spring law is kept (the time reverse of a ramp
+    /// k(t) is the model with the reversed law k(tau - t), a different protocol).
     fn conjugate(&self) -> Self {
         Granular {
             dashpot: self.dashpot.conjugate(),
@@ -329,7 +377,7 @@ impl<D: Dashpot, S: Shear> Model for Granular<D, S> {
     }
 }
 
-impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
+impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
     type Rate = GranularRate;
 
     fn new_rate(&self, _s: &Configuration) -> GranularRate {
@@ -346,7 +394,7 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
     /// x += dt (p_x/m + gdot (y + dt p_y / 2m)), strain += gdot dt.
     fn drift(&self, s: &mut Configuration, _t: f64, dt: f64) {
         let gdot = self.shear.rate();
-        let inv_m = 1.0 / self.material.mass;
+        let inv_m = 1.0 / self.mass();
         for (r, p) in s.r.iter_mut().zip(&s.p) {
             let vy = p.y * inv_m;
             r.x += dt * (p.x * inv_m + gdot * (r.y + 0.5 * dt * vy));
@@ -356,9 +404,9 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
         s.strain += gdot * dt;
     }
 
-    fn rate(&self, s: &Configuration, _t: f64, out: &mut GranularRate) {
+    fn rate(&self, s: &Configuration, t: f64, out: &mut GranularRate) {
         self.contacts_into(s, &mut out.contacts);
-        self.elastic_forces(&out.contacts, &mut out.elastic);
+        self.elastic_forces(&out.contacts, t, &mut out.elastic);
         self.total_forces(&out.contacts, &out.elastic, &s.p, &mut out.pdot);
         let gdot = self.shear.rate();
         for (f, p) in out.pdot.iter_mut().zip(&s.p) {
@@ -382,7 +430,7 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
         rate: &mut GranularRate,
     ) -> Result<(), SimError> {
         self.contacts_into(s, &mut rate.contacts);
-        self.elastic_forces(&rate.contacts, &mut rate.elastic);
+        self.elastic_forces(&rate.contacts, t, &mut rate.elastic);
         rate.start.clone_from(&s.p);
         let mut forces = std::mem::take(&mut rate.pdot);
         let q = self.implicit_contraction(&rate.contacts, h, &mut rate.coordination);
@@ -419,7 +467,7 @@ impl<D: Dashpot, S: Shear> Split for Granular<D, S> {
                 particle: worst,
                 cause: format!(
                     "implicit dashpot kick did not converge in {IMPLICIT_MAX_SWEEPS} sweeps: dt zeta/m = {} is too large",
-                    2.0 * h * self.dashpot.zeta().abs() / self.material.mass
+                    2.0 * h * self.dashpot.zeta().abs() / self.mass()
                 ),
             });
         }

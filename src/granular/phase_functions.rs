@@ -1,7 +1,8 @@
 //! Phase functions of the granular system (paper Sec. IV A), evaluated in one pass over
 //! the contacts. Conventions (PHYSICS.md Sec. 2):
 //!
-//! - H = sum p^2/2m + sum_pairs k (d - r)^2 / 2
+//! - H = sum p^2/2m + sum_pairs k (d - r)^2 / 2, with k = k(t) for a spring protocol
+//!   ([`super::options::SpringLaw`])
 //! - Lambda = -(2 zeta / m) n_c                                   (Eq. (36))
 //! - R = (zeta/2) sum_pairs (g . rhat)^2   (the paper's double sum carries 1/4, Eq. (42))
 //! - V sigma_xy = sum_i p_x p_y / m + sum_pairs y_ij (F^el_ij,x + F^vis_ij,x)
@@ -9,11 +10,14 @@
 //! - W = sum_pairs y_ij F^el_ij,x, so that d ln Z(beta, s)/ds = beta <W>_s
 //! - Omega_eq = beta dH/dt - Lambda = -beta V gdot sigma_xy - 2 beta R - Lambda  (Eq. (41))
 //!
-//! Exactly along the continuous dynamics, dH/dt = -2R - gdot V sigma_xy
-//! (tests/energy_balance.rs).
+//! - P = dH/dt at fixed Gamma = (k'(t)/k(t)) U_el (the work rate of a stiffness protocol;
+//!   0 for a constant spring), since U_el is linear in k
+//!
+//! Exactly along the continuous dynamics, dH/dt = P - 2R - gdot V sigma_xy
+//! (tests/energy_balance.rs; with a ramp, tests/identities_jarzynski_granular.rs).
 
 use super::contact::{elastic_force, normal_velocity, pair_energy, viscous_force};
-use super::options::{Dashpot, Shear};
+use super::options::{Dashpot, Shear, SpringLaw};
 use super::{Configuration, Granular};
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +28,8 @@ pub struct PhaseFunctions {
     pub kinetic: f64,
     /// Elastic energy sum_pairs k (d - r)^2/2.
     pub potential: f64,
+    /// Work rate of the spring protocol, dH/dt at fixed Gamma = (k'/k) U_el (0 if constant).
+    pub work_rate: f64,
     /// Number of touching pairs n_c.
     pub contacts: usize,
     /// Phase-space contraction Lambda.
@@ -48,9 +54,16 @@ impl PhaseFunctions {
         self.kinetic + self.potential
     }
 
-    /// dH/dt = -2R - gdot V sigma_xy along the flow.
+    /// dH/dt = P - 2R - gdot V sigma_xy along the flow (P = `work_rate`).
     pub fn energy_rate(&self) -> f64 {
-        -2.0 * self.rayleigh - self.shear_rate * self.volume * self.stress_xy
+        let dissipative = -2.0 * self.rayleigh - self.shear_rate * self.volume * self.stress_xy;
+        // Without a protocol the result is bitwise the constant-spring one (a +0.0 would
+        // turn a -0.0 into +0.0 in the outputs).
+        if self.work_rate == 0.0 {
+            dissipative
+        } else {
+            self.work_rate + dissipative
+        }
     }
 
     /// Omega_eq = beta dH/dt - Lambda (Eq. (41)): the dissipation function for a
@@ -61,10 +74,17 @@ impl PhaseFunctions {
 }
 
 impl<D: Dashpot, S: Shear> Granular<D, S> {
-    /// All phase functions at `s`.
+    /// All phase functions at `s` (constant spring: no time argument needed).
     pub fn phase_functions(&self, s: &Configuration) -> PhaseFunctions {
-        let m = self.material.mass;
-        let k = self.material.stiffness;
+        self.phase_functions_at(s, 0.0)
+    }
+}
+
+impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
+    /// All phase functions at `s` and time `t` (stiffness k(t)).
+    pub fn phase_functions_at(&self, s: &Configuration, t: f64) -> PhaseFunctions {
+        let m = self.mass();
+        let k = self.stiffness(t);
         let zeta = self.dashpot.zeta();
         let mut kinetic = 0.0;
         let mut kinetic_xy = 0.0;
@@ -88,9 +108,15 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
             virial_xy += c.rij.y * fx;
         }
         let volume = self.volume();
+        let work_rate = if K::RAMPED {
+            self.material.rate(t) / k * potential
+        } else {
+            0.0
+        };
         PhaseFunctions {
             kinetic,
             potential,
+            work_rate,
             contacts: contacts.len(),
             contraction: -2.0 * zeta / m * contacts.len() as f64,
             rayleigh,
