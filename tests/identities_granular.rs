@@ -23,6 +23,9 @@ use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{box_length, Configuration, Granular, Material};
 use noneq::identities::granular::CanonicalGranular;
+use noneq::identities::strain_free_energy::{
+    curvature, quadratic_ln_z, sample_tilt, tilt_profile, ChainParams,
+};
 use noneq::identities::{entropy, ift, mean_omega, omega_weighted, trajectory, ExponentSign};
 use noneq::integrators::Leapfrog;
 use noneq::stats::bar::bar;
@@ -126,6 +129,25 @@ fn forward() -> &'static Paths {
     P.get_or_init(|| run(&paper(ZETA, GDOT), forward_starts(), DT, &RECORD))
 }
 
+/// Canonical starts at the final strain s_t = gdot t (t = 0.3) for the conjugate runs.
+fn reverse_starts() -> &'static [Configuration] {
+    static S: OnceLock<Vec<Configuration>> = OnceLock::new();
+    S.get_or_init(|| canonical_starts(43, GDOT * RECORD[2] as f64 * DT))
+}
+
+/// The conjugate dynamics (zeta -> -zeta, gdot -> -gdot) from `reverse_starts` for t = 0.3.
+fn conjugate() -> &'static Paths {
+    static P: OnceLock<Paths> = OnceLock::new();
+    P.get_or_init(|| {
+        run(
+            &paper(ZETA, GDOT).conjugate(),
+            reverse_starts(),
+            DT,
+            &RECORD[2..],
+        )
+    })
+}
+
 fn gate(name: &str) -> Gate {
     Gate::new(name, DEFAULT_ALPHA)
 }
@@ -187,14 +209,7 @@ fn ift_as_printed_is_rejected_by_the_data() {
 #[test]
 fn crooks_with_the_conjugate_dynamics_at_the_final_strain() {
     let f = forward();
-    let s_t = GDOT * RECORD[2] as f64 * DT;
-    let rev_starts = canonical_starts(43, s_t);
-    let conj = run(
-        &paper(ZETA, GDOT).conjugate(),
-        &rev_starts,
-        DT,
-        &RECORD[2..],
-    );
+    let conj = conjugate();
     let (wf, wr) = (&f.integral[2], &conj.integral[0]);
     let b = bar(wf, wr);
     let bar_est = b.estimate();
@@ -229,7 +244,7 @@ fn crooks_with_the_conjugate_dynamics_at_the_final_strain() {
     println!("{rj}");
     rj.assert_pass();
     // Negative control: forward (not conjugate) dynamics from the final strain.
-    let wrong = run(&paper(ZETA, GDOT), &rev_starts, DT, &RECORD[2..]);
+    let wrong = run(&paper(ZETA, GDOT), reverse_starts(), DT, &RECORD[2..]);
     let bad = gate("Crooks slope with the forward dynamics as 'reverse'").check_equal(
         &ft_binomial_fit(wf, &wrong.integral[0], FT_BIN, FT_MIN_BIN_COUNT).slope_estimate(),
         1.0,
@@ -340,4 +355,82 @@ fn free_energy_change_is_independent_of_zeta_and_dt() {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     println!("end-point vs trapezoid int Omega at t = 0.2, dt = 0.003: max difference {quad:.2e}");
+}
+
+/// Static sampling for the exact right side: 2000-sweep anneals, then 26 values of W 40
+/// sweeps apart (2-3 tau_int of sigma_xy), one chain-averaged record per start (errors
+/// from the spread across independent starts, which holds the basin-to-basin variance;
+/// tests/identities_strain.rs).
+fn chain() -> ChainParams {
+    ChainParams {
+        metropolis: MetropolisParams {
+            sweeps: 2000,
+            anneal_from_beta: 10.0,
+        },
+        measurements: 26,
+        spacing: 40,
+    }
+}
+
+/// Starts for the curvature: its per-start influence sd ~ 110 (tests/identities_strain.rs)
+/// gives se(c) ~ 110/sqrt(280) = 6.6, i.e. se(Delta F) = se(c) s^2/2 = 0.005 at s = 0.04,
+/// a quarter of the dynamic error there.
+const CURVATURE_STARTS: u64 = 280;
+/// Starts per TI node (s = 0, 0.02, 0.04, 0.06): sd(beta <W>) per chain-averaged start
+/// ~ 4.6, so se(ln Z(0.06)) ~ 0.06 * 4.6 / sqrt(140) ~ 0.02, the size of the BAR error.
+const TI_STARTS: u64 = 140;
+
+/// Claim (PHYSICS.md 3.1, exact): <e^{-int_0^t Omega}> = Z(beta, gdot t)/Z(beta, 0). The
+/// right side comes from independent static sampling: at s = gdot t = 0.0198 and 0.0402 from
+/// the curvature at s = 0 (Born + fluctuation formula, ln Z ~ c s^2/2; the quartic term is
+/// ~ 0.003 at s = 0.04, 0.1 se), and at s = 0.06 (where the plain IFT has no error bar) BAR
+/// of the Crooks runs against thermodynamic integration of beta <W>_s on s = 0, 0.02, 0.04,
+/// 0.06 (trapezoid/Simpson, quadrature error added). Gates at alpha = 1e-3 on the differences
+/// (errors in quadrature). Negative control: the paper's Z_t = Z_0 against the static route
+/// fails (tests/identities_strain.rs asserts it too).
+#[test]
+fn ift_equals_the_strain_partition_function_ratio() {
+    let f = forward();
+    let sys = paper(ZETA, GDOT);
+    let c = curvature(
+        &sample_tilt(&sys, &chain(), BETA, 0.0, 61, 0, CURVATURE_STARTS),
+        BETA,
+        sys.volume(),
+    );
+    println!(
+        "curvature c = {:.1} ± {:.1} (G = {:.4} ± {:.4})",
+        c.total.value, c.total.std_error, c.shear_modulus.value, c.shear_modulus.std_error
+    );
+    for (integral, steps) in f.integral.iter().zip(RECORD).take(2) {
+        let s = GDOT * steps as f64 * DT;
+        let mut stat = quadratic_ln_z(&c.total, s);
+        stat.value = -stat.value;
+        let dynamic = delta_f(integral);
+        let g = gate(&format!(
+            "Delta F(t = {:.3}) = -ln Z({s:.4})/Z(0)",
+            steps as f64 * DT
+        ))
+        .check_equal(&difference(&dynamic, &stat), 0.0);
+        println!(
+            "dynamic {:.4} ± {:.4}, static {:.4} ± {:.4}: {g}",
+            dynamic.value, dynamic.std_error, stat.value, stat.std_error
+        );
+        g.assert_pass();
+    }
+    let strains = [0.0, 0.02, 0.04, 0.06];
+    let (profile, _) = tilt_profile(&sys, &chain(), BETA, &strains, 63, TI_STARTS);
+    let ln_z = profile.last().expect("nodes").ln_z();
+    let static_df = Estimate::new(-ln_z.value, ln_z.std_error, ln_z.n_eff);
+    let conj = conjugate();
+    let b = bar(&f.integral[2], &conj.integral[0]).estimate();
+    let g = gate("Delta F_BAR(0.3) = -ln Z(0.06)/Z(0) (TI)")
+        .check_equal(&difference(&b, &static_df), 0.0);
+    println!(
+        "BAR {:.4} ± {:.4}, TI {:.4} ± {:.4}: {g}",
+        b.value, b.std_error, static_df.value, static_df.std_error
+    );
+    g.assert_pass();
+    gate("paper: Z(0.06) = Z(0)")
+        .check_equal(&static_df, 0.0)
+        .assert_fail();
 }
