@@ -30,7 +30,17 @@
 //!
 //! Every gate: `stats::gate::Gate` at alpha = DEFAULT_ALPHA = 1e-3 (two-sided threshold 3.29
 //! se; a violation of 4.57 se is detected with probability 0.9, printed as "detectable").
-//! Seeds are fixed per ensemble. Runtime (2 cores): ~25-40 s for the non-ignored tests.
+//! Seeds are fixed per ensemble. Runtime: 27 s wall (46 CPU-s) for the non-ignored tests
+//! alone on 2 cores, 45 s inside the full suite.
+//!
+//! Measured (these seeds): TI beta Delta F = 2.8594 ± 0.0060 (nodes k = 1.0211, 1.0789:
+//! beta <U_el>/k = 29.389 ± 0.092, 27.799 ± 0.079); Jarzynski at zeta = 0.00045
+//! 2.8707 ± 0.0124 (n = 1000, n_eff 867, tail index 9.4), difference 0.011 ± 0.014, z = 0.82;
+//! plain work at zeta = 0.00045 2.8675 ± 0.0131 (undetectable: paired gap -0.003); at
+//! zeta = 0.01 Jarzynski 2.8531 ± 0.0186 (z = -0.32, n_eff 743, tail 3.9) and plain work
+//! 2.7752 ± 0.0128 (z = -5.95, Fails); velocity-rescaled starts (1000 steps) 5.01 ± 0.06
+//! (z = 34, Fails); the paper's 4000-step preparation (ignored test) 2.7726 ± 0.0127
+//! (z = -6.2, Fails; with the momenta redrawn z = -6.4).
 
 mod common;
 
