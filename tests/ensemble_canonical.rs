@@ -29,9 +29,8 @@ use noneq::ensemble::granular::{
     RescalingParams,
 };
 use noneq::ensemble::sample_rng;
-use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{Elastic, NoShear};
-use noneq::granular::{box_length, Configuration, Granular, Material};
+use noneq::granular::{paper, Configuration, Granular};
 use noneq::stats::gate::Gate;
 use noneq::stats::histogram::ft_binomial_fit;
 use noneq::stats::summary::{autocorr_time_default, Moments};
@@ -40,9 +39,8 @@ use rayon::prelude::*;
 use statrs::distribution::{ContinuousCDF, Gamma};
 use std::sync::OnceLock;
 
-const N: usize = 18;
-const PHI: f64 = 0.66;
-const BETA: f64 = 250.0;
+const N: usize = paper::N;
+const BETA: f64 = paper::BETA;
 /// The second temperature of (c): close enough to BETA that the U histograms overlap over
 /// a dozen bins (harmonic estimate: U standard deviation sqrt((3N-3)/2) / beta = 0.020 to
 /// 0.025, mean shift (3N-3)/2 (1/200 - 1/250) = 0.026; measured 0.027), far enough that
@@ -68,19 +66,7 @@ const CHAIN_SWEEPS: usize = 20_000;
 const MIN_SWEEPS_PER_TAU: f64 = 20.0;
 
 fn system() -> Granular<Elastic, NoShear> {
-    let length = box_length(N, PHI, 1.0);
-    Granular {
-        n: N,
-        length,
-        material: Material {
-            mass: 1.0,
-            diameter: 1.0,
-            stiffness: 1.0,
-        },
-        dashpot: Elastic,
-        shear: NoShear,
-        search: PairSearch::automatic(N, length, 1.0),
-    }
+    paper::system(Elastic, NoShear)
 }
 
 fn metropolis_start() -> Preparation {

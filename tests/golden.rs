@@ -15,9 +15,8 @@
 use noneq::dynamics::Model;
 use noneq::ensemble::granular::{maxwell_boltzmann, uniform_positions};
 use noneq::ensemble::seeded;
-use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{LinearDashpot, Sheared};
-use noneq::granular::{box_length, Configuration, Granular, Material};
+use noneq::granular::{paper, Configuration, Granular};
 use noneq::integrators::{Integrator, Leapfrog};
 use serde::Serialize;
 
@@ -38,18 +37,7 @@ struct Record {
 }
 
 fn system(gdot: f64) -> Granular<LinearDashpot, Sheared> {
-    Granular {
-        n: 18,
-        length: box_length(18, 0.66, 1.0),
-        material: Material {
-            mass: 1.0,
-            diameter: 1.0,
-            stiffness: 1.0,
-        },
-        dashpot: LinearDashpot { zeta: 0.00045 },
-        shear: Sheared { rate: gdot },
-        search: PairSearch::AllPairs,
-    }
+    paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { rate: gdot })
 }
 
 fn run(gdot: f64) -> Vec<Record> {

@@ -19,9 +19,8 @@
 use noneq::dynamics::Model;
 use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
 use noneq::ensemble::sample_rng;
-use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{LinearDashpot, Sheared};
-use noneq::granular::{box_length, Configuration, Granular, Material};
+use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::granular::CanonicalGranular;
 use noneq::identities::strain_free_energy::{
     curvature, quadratic_ln_z, sample_tilt, tilt_profile, ChainParams,
@@ -36,10 +35,10 @@ use noneq::stats::tolerances::{DEFAULT_ALPHA, FT_MIN_BIN_COUNT};
 use rayon::prelude::*;
 use std::sync::OnceLock;
 
-const BETA: f64 = 250.0;
-const GDOT: f64 = 0.2;
-const ZETA: f64 = 0.00045;
-const DT: f64 = 0.003;
+const BETA: f64 = paper::BETA;
+const GDOT: f64 = paper::GDOT1;
+const ZETA: f64 = paper::ZETA;
+const DT: f64 = paper::DT;
 const SAMPLES: usize = 2000;
 /// Record at t = 0.099, 0.201, 0.3 (steps of 0.003).
 const RECORD: [usize; 3] = [33, 67, 100];
@@ -48,18 +47,7 @@ const RECORD: [usize; 3] = [33, 67, 100];
 const FT_BIN: f64 = 0.2;
 
 fn paper(zeta: f64, gdot: f64) -> Granular<LinearDashpot, Sheared> {
-    Granular {
-        n: 18,
-        length: box_length(18, 0.66, 1.0),
-        material: Material {
-            mass: 1.0,
-            diameter: 1.0,
-            stiffness: 1.0,
-        },
-        dashpot: LinearDashpot { zeta },
-        shear: Sheared { rate: gdot },
-        search: PairSearch::AllPairs,
-    }
+    paper::system(LinearDashpot { zeta }, Sheared { rate: gdot })
 }
 
 /// Canonical starts at `strain`: sample i from the stream (seed, i).

@@ -50,10 +50,9 @@ use noneq::ensemble::granular::{
     MetropolisParams, Preparation, RescalingParams,
 };
 use noneq::ensemble::sample_rng;
-use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{LinearDashpot, NoShear, Shear, Sheared, SpringLaw, SpringRamp};
 use noneq::granular::phase_functions::PhaseFunctions;
-use noneq::granular::{box_length, Configuration, Granular, Material};
+use noneq::granular::{Configuration, Granular};
 use noneq::identities::{ift, trajectory, BetaH};
 use noneq::integrators::Leapfrog;
 use noneq::stats::gate::{min_detectable_violation, Gate, Verdict};
@@ -94,18 +93,9 @@ const TI_STARTS: usize = 200;
 const TI_SWEEPS: u64 = 1000;
 
 fn system(zeta: f64) -> Granular<LinearDashpot, NoShear> {
-    Granular {
-        n: common::N_PAPER,
-        length: box_length(common::N_PAPER, common::PHI_PAPER, 1.0),
-        material: Material {
-            mass: 1.0,
-            diameter: 1.0,
-            stiffness: K0,
-        },
-        dashpot: LinearDashpot { zeta },
-        shear: NoShear,
-        search: PairSearch::AllPairs,
-    }
+    let mut sys = common::paper_model(LinearDashpot { zeta }, NoShear);
+    sys.material.stiffness = K0;
+    sys
 }
 
 /// The system with the stiffness ramp K0 -> K1 over TAU.

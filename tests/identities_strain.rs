@@ -32,9 +32,8 @@
 
 use noneq::ensemble::granular::{prepare, uniform_positions, MetropolisParams, Preparation};
 use noneq::ensemble::sample_rng;
-use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{Elastic, NoShear};
-use noneq::granular::{box_length, Configuration, Granular, Material};
+use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::strain_free_energy::{
     affine_tilt, curvature, grid_stream, integrate_profile, mean_tilt_derivative, quadratic_ln_z,
     sample_start, sample_tilt, tilt_derivatives, tilt_profile, variance_split, ChainParams,
@@ -46,9 +45,8 @@ use noneq::stats::Estimate;
 use std::sync::OnceLock;
 use std::time::Instant;
 
-const N: usize = 18;
-const PHI: f64 = 0.66;
-const BETA: f64 = 250.0;
+const N: usize = paper::N;
+const BETA: f64 = paper::BETA;
 /// Anneal of every start: the sweeps of tests/ensemble_canonical.rs (half the paper
 /// scenes' 4000; the ignored reference test uses 4000).
 const SWEEPS: u64 = 2000;
@@ -94,19 +92,7 @@ const S_COMPARE: [f64; 3] = [0.02, 0.04, 0.06];
 const FD_H: f64 = 1e-3;
 
 fn system() -> Granular<Elastic, NoShear> {
-    let length = box_length(N, PHI, 1.0);
-    Granular {
-        n: N,
-        length,
-        material: Material {
-            mass: 1.0,
-            diameter: 1.0,
-            stiffness: 1.0,
-        },
-        dashpot: Elastic,
-        shear: NoShear,
-        search: PairSearch::automatic(N, length, 1.0),
-    }
+    paper::system(Elastic, NoShear)
 }
 
 fn chain(sweeps: u64) -> ChainParams {

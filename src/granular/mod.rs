@@ -16,6 +16,7 @@ pub mod contact;
 pub mod lees_edwards;
 pub mod neighbors;
 pub mod options;
+pub mod paper;
 pub mod phase_functions;
 
 use crate::dynamics::{Model, PhasePoint, Split};

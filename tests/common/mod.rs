@@ -10,30 +10,27 @@ use noneq::dynamics::{Model, Split};
 use noneq::error::SimError;
 use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{Dashpot, LinearDashpot, NoShear, Shear};
+use noneq::granular::paper;
 use noneq::granular::{box_length, Configuration, Granular, Material};
 use noneq::integrators::{Integrator, Leapfrog};
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
 
-/// The paper's units: m = d = k = 1.
-pub const MATERIAL: Material = Material {
-    mass: 1.0,
-    diameter: 1.0,
-    stiffness: 1.0,
-};
+/// The paper's units: m = d = k = 1 (the library's single definition).
+pub const MATERIAL: Material = paper::MATERIAL;
 /// Number of spheres (Sec. IV).
-pub const N_PAPER: usize = 18;
+pub const N_PAPER: usize = paper::N;
 /// Volume fraction phi (Sec. IV).
-pub const PHI_PAPER: f64 = 0.66;
+pub const PHI_PAPER: f64 = paper::VOLUME_FRACTION;
 /// Dashpot constant zeta = 0.00045 sqrt(m k) (Sec. IV; restitution 0.999001).
-pub const ZETA_PAPER: f64 = 0.00045;
+pub const ZETA_PAPER: f64 = paper::ZETA;
 /// Leapfrog step (Sec. IV B).
-pub const DT_PAPER: f64 = 0.003;
+pub const DT_PAPER: f64 = paper::DT;
 /// Shear rate gdot1 (Sec. IV).
-pub const GDOT_PAPER: f64 = 0.2;
+pub const GDOT_PAPER: f64 = paper::GDOT1;
 /// Initial temperature beta^-1 = 0.004 k d^2 (Sec. IV).
-pub const TEMPERATURE_PAPER: f64 = 0.004;
+pub const TEMPERATURE_PAPER: f64 = 1.0 / paper::BETA;
 
 /// A seeded generator.
 pub fn rng(seed: u64) -> Pcg64 {
@@ -60,7 +57,7 @@ pub fn model<D: Dashpot, S: Shear>(
 
 /// The paper's N = 18, phi = 0.66 system with the given contact law and shear (all pairs).
 pub fn paper_model<D: Dashpot, S: Shear>(dashpot: D, shear: S) -> Granular<D, S> {
-    model(N_PAPER, PHI_PAPER, dashpot, shear, PairSearch::AllPairs)
+    paper::system(dashpot, shear)
 }
 
 /// Maxwell-Boltzmann momenta at `temperature` (std sqrt(m T) per component), total
