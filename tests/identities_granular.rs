@@ -23,7 +23,7 @@ use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::granular::CanonicalGranular;
 use noneq::identities::strain_free_energy::{
-    curvature, quadratic_ln_z, sample_tilt, tilt_profile, ChainParams,
+    curvature, quadratic_ln_z, sample_tilt, tilt_profile, ChainParams, Curvature,
 };
 use noneq::identities::{entropy, ift, mean_omega, omega_weighted, trajectory, ExponentSign};
 use noneq::integrators::Leapfrog;
@@ -243,29 +243,37 @@ fn crooks_with_the_conjugate_dynamics_at_the_final_strain() {
 
 /// Claim: omega(t) = <Omega(t) e^{-int_0^t Omega}> = -d/dt (Z_t/Z_0) (corrected sign of
 /// (19)); with Z changing it is NOT 0. Estimator: sample mean of the product, Moments error,
-/// Inconclusive if its tail index <= 2. At t = 0.1 the paper's omega = 0 fails; the printed
-/// plus sign of (19) gives yet another non-zero value. Consistency: omega(t) ~ e^{-Delta F}
-/// dDelta F/dt from the Delta F(t) of the IFT at t = 0.1 and 0.2 (Delta F ~ a t^2 at small t,
-/// so dDelta F/dt(0.1) ~ 2 Delta F(0.1) / 0.1, within the curve's noise): reported.
+/// Inconclusive if its tail index <= 2. Exact right side from the static route: with
+/// ln Z(s)/Z(0) = c s^2/2 at small s (s = gdot t), -d/dt (Z_t/Z_0) = -e^{c s^2/2} c s gdot
+/// (the quartic term changes it by ~ 1% at s = 0.02); its error from se(c) alone (5%). Gates
+/// at alpha = 1e-3 on the difference. The paper's omega = 0 fails; the printed plus sign of
+/// (19) is reported.
 #[test]
-fn omega_with_the_corrected_sign_is_not_zero() {
+fn omega_with_the_corrected_sign_is_minus_the_rate_of_the_partition_function_ratio() {
     let f = forward();
     let w = omega_weighted(&f.omega[0], &f.integral[0], ExponentSign::Minus);
     let v = gate("omega(0.1) = 0 (paper)").check_equal(&w, 0.0);
     println!("{v}");
     v.assert_fail();
+    let c = &static_curvature().total;
+    let s = GDOT * RECORD[0] as f64 * DT;
+    let rate = |c: f64| -(0.5 * c * s * s).exp() * c * s * GDOT;
+    let exact = Estimate::new(
+        rate(c.value),
+        (rate(c.value + c.std_error) - rate(c.value - c.std_error)).abs() / 2.0,
+        c.n_eff,
+    );
+    let g = gate("omega(0.1) = -d/dt Z_t/Z_0 (static curvature)")
+        .check_equal(&difference(&w, &exact), 0.0);
+    println!(
+        "omega(0.1) = {:.3} ± {:.3}, exact {:.3} ± {:.3}: {g}",
+        w.value, w.std_error, exact.value, exact.std_error
+    );
+    g.assert_pass();
     let plus = omega_weighted(&f.omega[0], &f.integral[0], ExponentSign::Plus);
     println!(
         "printed (19) with e^{{+int Omega}}: {:.4} ± {:.4}",
         plus.value, plus.std_error
-    );
-    let df = delta_f(&f.integral[0]);
-    println!(
-        "omega(0.1) = {:.3} ± {:.3}; e^-DF dDF/dt from Delta F(0.1) = {:.4} (t^2 law): {:.3}",
-        w.value,
-        w.std_error,
-        df.value,
-        (-df.value).exp() * 2.0 * df.value / (RECORD[0] as f64 * DT)
     );
 }
 
@@ -368,6 +376,19 @@ const CURVATURE_STARTS: u64 = 280;
 /// ~ 4.6, so se(ln Z(0.06)) ~ 0.06 * 4.6 / sqrt(140) ~ 0.02, the size of the BAR error.
 const TI_STARTS: u64 = 140;
 
+/// The curvature c = d^2 ln Z/ds^2 at s = 0 from independent static starts (seed 61).
+fn static_curvature() -> &'static Curvature {
+    static C: OnceLock<Curvature> = OnceLock::new();
+    C.get_or_init(|| {
+        let sys = paper(ZETA, GDOT);
+        curvature(
+            &sample_tilt(&sys, &chain(), BETA, 0.0, 61, 0, CURVATURE_STARTS),
+            BETA,
+            sys.volume(),
+        )
+    })
+}
+
 /// Claim (PHYSICS.md 3.1, exact): <e^{-int_0^t Omega}> = Z(beta, gdot t)/Z(beta, 0). The
 /// right side comes from independent static sampling: at s = gdot t = 0.0198 and 0.0402 from
 /// the curvature at s = 0 (Born + fluctuation formula, ln Z ~ c s^2/2; the quartic term is
@@ -380,11 +401,7 @@ const TI_STARTS: u64 = 140;
 fn ift_equals_the_strain_partition_function_ratio() {
     let f = forward();
     let sys = paper(ZETA, GDOT);
-    let c = curvature(
-        &sample_tilt(&sys, &chain(), BETA, 0.0, 61, 0, CURVATURE_STARTS),
-        BETA,
-        sys.volume(),
-    );
+    let c = static_curvature();
     println!(
         "curvature c = {:.1} ± {:.1} (G = {:.4} ± {:.4})",
         c.total.value, c.total.std_error, c.shear_modulus.value, c.shear_modulus.std_error
