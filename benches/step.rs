@@ -2,8 +2,8 @@
 //! all-pairs against the cell list at larger N (the basis of
 //! `neighbors::CELL_LIST_MIN_PARTICLES`). Run: `cargo bench --bench step`.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use noneq::dynamics::Model;
+use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
+use noneq::dynamics::{Model, Split};
 use noneq::ensemble::granular::{maxwell_boltzmann, uniform_positions};
 use noneq::ensemble::seeded;
 use noneq::granular::neighbors::PairSearch;
@@ -48,42 +48,52 @@ fn paper_system(
     (sys, c)
 }
 
+/// Steps per measured block. Each block starts from the same state, so the measured
+/// system stays the one described (the sheared system heats up and the damped oscillator
+/// decays into subnormal floats, which are ~100x slower, if one state is stepped for the
+/// millions of iterations criterion runs). Divide the reported time by this.
+const BLOCK: usize = 100;
+
+/// `BLOCK` leapfrog steps of `model` from a copy of `start`.
+fn block<M: Split>(b: &mut criterion::Bencher, model: &M, start: &M::State, dt: f64)
+where
+    M::State: Clone,
+{
+    b.iter_batched(
+        || (start.clone(), Leapfrog::new()),
+        |(mut s, mut lf)| {
+            for k in 0..BLOCK {
+                lf.step(model, black_box(&mut s), k as f64 * dt, dt)
+                    .expect("stable");
+            }
+            s
+        },
+        BatchSize::SmallInput,
+    )
+}
+
 fn granular_step(c: &mut Criterion) {
     let (sys, start) = paper_system(18, 0.66, PairSearch::AllPairs);
-    let mut state = start.clone();
-    let mut lf = Leapfrog::new();
-    c.bench_function("granular_n18_leapfrog_step", |b| {
-        b.iter(|| {
-            lf.step(&sys, black_box(&mut state), 0.0, 0.003)
-                .expect("stable")
-        })
+    c.bench_function("granular_n18_leapfrog_100_steps", |b| {
+        block(b, &sys, &start, 0.003)
     });
 }
 
 fn oscillator_step(c: &mut Criterion) {
     let osc = DampedOscillator::damped(1.0, 1.0, 0.5);
-    let mut s = Phase1 { x: 1.0, p: 0.0 };
-    let mut lf = Leapfrog::new();
-    c.bench_function("damped_oscillator_leapfrog_step", |b| {
-        b.iter(|| {
-            lf.step(&osc, black_box(&mut s), 0.0, 0.001)
-                .expect("stable")
-        })
+    let start = Phase1 { x: 1.0, p: 0.0 };
+    c.bench_function("damped_oscillator_leapfrog_100_steps", |b| {
+        block(b, &osc, &start, 0.001)
     });
 }
 
 fn pair_search(c: &mut Criterion) {
-    let mut g = c.benchmark_group("pair_search_step_phi0.6");
+    let mut g = c.benchmark_group("pair_search_100_steps_phi0.6");
     for n in [50usize, 100, 200, 400] {
         for search in [PairSearch::AllPairs, PairSearch::CellList] {
             let (sys, start) = paper_system(n, 0.6, search);
-            let mut state = start.clone();
-            let mut lf = Leapfrog::new();
             g.bench_with_input(BenchmarkId::new(format!("{search:?}"), n), &n, |b, _| {
-                b.iter(|| {
-                    lf.step(&sys, black_box(&mut state), 0.0, 0.003)
-                        .expect("stable")
-                })
+                block(b, &sys, &start, 0.003)
             });
         }
     }

@@ -7,8 +7,9 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// Number of particles from which the cell list pays for its bookkeeping. Measured with
-/// `cargo bench --bench step` (pair_search_step_phi0.6, 2-core machine, medians): all pairs
-/// 70 us vs cell list 94 us per step at N = 100, 284 us vs 214 us at N = 200.
+/// `cargo bench --bench step` (pair_search_100_steps_phi0.6, 2-core machine, medians per
+/// step): all pairs 27.8 us vs cell list 44.0 us at N = 100, 162 us vs 132 us at N = 200,
+/// 778 us vs 245 us at N = 400.
 pub const CELL_LIST_MIN_PARTICLES: usize = 150;
 
 /// Cells per side the Lees-Edwards cell list needs: the offset row spans four x cells,
