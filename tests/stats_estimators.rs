@@ -15,7 +15,7 @@ use noneq::stats::summary::{autocorr_time, blocking, mean, variance, LogWeights,
 use noneq::stats::tolerances::{DEFAULT_ALPHA, FT_MIN_BIN_COUNT, SOKAL_WINDOW_C};
 use noneq::stats::Estimate;
 use rstest::rstest;
-use stats_support::{crooks_gaussian_work, ft_gaussian_samples, normals, rng};
+use stats_support::{bivariate_normal, crooks_gaussian_work, ft_gaussian_samples, normals, rng};
 
 /// Power at which negative controls shift a claim: a correct gate fails such a claim with
 /// probability 0.999, so a negative control that passes means the gate is blind.
@@ -334,17 +334,7 @@ fn ratio_of_means_bivariate_normal(
     #[case] covariance_matters: bool,
 ) {
     let mut g = rng(seed);
-    let mut pairs = |n: usize| {
-        let z1 = normals(&mut g, n, 0.0, 1.0);
-        let z2 = normals(&mut g, n, 0.0, 1.0);
-        let a: Vec<f64> = z1.iter().map(|z| 2.0 + z).collect();
-        let b: Vec<f64> = z1
-            .iter()
-            .zip(&z2)
-            .map(|(u, v)| 4.0 + rho * u + (1.0 - rho * rho).sqrt() * v)
-            .collect();
-        (a, b)
-    };
+    let mut pairs = |n: usize| bivariate_normal(&mut g, n, rho, (2.0, 4.0, 1.0));
     let gate = Gate::new(format!("ratio of means, rho = {rho}"), DEFAULT_ALPHA);
     let (a, b) = pairs(100_000);
     gate.check_equal(&ratio_of_means(&a, &b), 0.5).assert_pass();
@@ -384,14 +374,7 @@ fn ratio_of_means_bivariate_normal(
 fn covariance_bivariate_normal(#[case] rho: f64, #[case] seed: u64) {
     let n = 20_000;
     let mut g = rng(seed);
-    let z1 = normals(&mut g, n, 0.0, 1.0);
-    let z2 = normals(&mut g, n, 0.0, 1.0);
-    let a: Vec<f64> = z1.iter().map(|z| 2.0 + z).collect();
-    let b: Vec<f64> = z1
-        .iter()
-        .zip(&z2)
-        .map(|(u, v)| 4.0 + 2.0 * (rho * u + (1.0 - rho * rho).sqrt() * v))
-        .collect();
+    let (a, b) = bivariate_normal(&mut g, n, rho, (2.0, 4.0, 2.0));
     let gate = Gate::new(format!("covariance, rho = {rho}"), DEFAULT_ALPHA);
     let c = covariance(&a, &b);
     let exact = 2.0 * rho;

@@ -1,5 +1,8 @@
 //! Sample generators shared by the `stats_*` integration tests.
 
+// Each test crate compiles this module and uses a subset of it.
+#![allow(dead_code)]
+
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
@@ -22,6 +25,25 @@ pub fn normals(rng: &mut Pcg64, n: usize, mean: f64, sd: f64) -> Vec<f64> {
 /// Forward and reverse samples of a time-averaged dissipation `A` over time `t` obeying
 /// `ln P_f(A)/P_r(-A) = t A + b` exactly: `P_f = N(m - b/t, 2m/t)`, `P_r = N(m + b/t, 2m/t)`
 /// (reverse samples as measured in the reverse process).
+/// n draws of a bivariate normal: A ~ N(mean_a, 1), B ~ N(mean_b, sd_b^2) with
+/// correlation rho.
+pub fn bivariate_normal(
+    rng: &mut Pcg64,
+    n: usize,
+    rho: f64,
+    (mean_a, mean_b, sd_b): (f64, f64, f64),
+) -> (Vec<f64>, Vec<f64>) {
+    let z1 = normals(rng, n, 0.0, 1.0);
+    let z2 = normals(rng, n, 0.0, 1.0);
+    let a = z1.iter().map(|z| mean_a + z).collect();
+    let b = z1
+        .iter()
+        .zip(&z2)
+        .map(|(u, v)| mean_b + sd_b * (rho * u + (1.0 - rho * rho).sqrt() * v))
+        .collect();
+    (a, b)
+}
+
 pub fn ft_gaussian_samples(
     rng: &mut Pcg64,
     n: usize,
