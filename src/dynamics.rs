@@ -28,7 +28,7 @@ pub trait Model: Sync {
     /// Phase-space velocity v(Gamma, t), written into `out` (same layout as the state).
     fn velocity(&self, state: &Self::State, t: f64, out: &mut Self::State);
 
-    /// Phase-space contraction Lambda(Gamma, t) = div_Gamma v (paper, Eq. (7) [eq:17]):
+    /// Phase-space contraction Lambda(Gamma, t) = div_Gamma v (paper, Eq. (7) \[eq:17\]):
     /// the log-rate of the flow's Jacobian, |dGamma(t)/dGamma| = exp(int_0^t Lambda).
     fn contraction(&self, state: &Self::State, t: f64) -> f64;
 

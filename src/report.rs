@@ -115,7 +115,7 @@ fn identity_table(r: &RunResult) -> Option<String> {
     Some(t)
 }
 
-/// Run all built-in scenes into DIR/<scene>/results.json and summarize them in DIR/report.md.
+/// Run all built-in scenes into `DIR/<scene>/results.json` and summarize them in `DIR/report.md`.
 pub fn reproduce(out: &Path, progress: bool) -> Result<(), RunError> {
     let mut md = String::from("# noneq reproduce\n\nProduced by `noneq reproduce`; every number below is in the results.json beside it.\n\n");
     let mut identities = String::new();

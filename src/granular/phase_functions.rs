@@ -7,7 +7,7 @@
 //! - R = (zeta/2) sum_pairs (g . rhat)^2   (the paper's double sum carries 1/4, Eq. (42))
 //! - V sigma_xy = sum_i p_x p_y / m + sum_pairs y_ij (F^el_ij,x + F^vis_ij,x)
 //!   (Eq. (39) in pair form; the single-sum form with y_i is not periodic)
-//! - W = sum_pairs y_ij F^el_ij,x, so that d ln Z(beta, s)/ds = beta <W>_s
+//! - W = sum_pairs y_ij F^el_ij,x, so that d ln Z(beta, s)/ds = beta `<W>_s`
 //! - Omega_eq = beta dH/dt - Lambda = -beta V gdot sigma_xy - 2 beta R - Lambda  (Eq. (41))
 //!
 //! - P = dH/dt at fixed Gamma = (k'(t)/k(t)) U_el (the work rate of a stiffness protocol;

@@ -24,8 +24,8 @@
 //! [`crate::granular::phase_functions::PhaseFunctions`]). Hence, exactly,
 //!
 //! ```text
-//! (a) d ln Z / ds       = beta <W>_s                                 (first derivative)
-//!     ln Z(s)/Z(0)       = beta int_0^s <W>_{s'} ds'                  (thermodynamic integration)
+//! (a) d ln Z / ds       = beta `<W>_s`                                 (first derivative)
+//!     ln Z(s)/Z(0)       = beta int_0^s `<W>_{s'}` ds'                  (thermodynamic integration)
 //! (b) d2 ln Z / ds2      = beta^2 Var_s(U') - beta <U''>_s            (Born + fluctuation)
 //!     ln Z(s)/Z(0)      ~= c s^2 / 2,  c = d2 ln Z/ds2 at s = 0,      G = -c / (beta V),
 //! ```
@@ -39,12 +39,12 @@
 //! the sampler as much as the algebra. If the starts were canonical only within basins
 //! alpha, with basin weights p_alpha frozen in at some other temperature, the two routes
 //! would differ by terms of the order of beta^2 times the basin-to-basin variance of
-//! <W>_alpha (measured ~ 1e-4, so ~ 6 in c, below the resolution of the tests). Route (b)
+//! `<W>_alpha` (measured ~ 1e-4, so ~ 6 in c, below the resolution of the tests). Route (b)
 //! with the total variance is what a dynamic IFT from the same s = 0 starts sees at small s
 //! whatever the basin weights, as long as each basin is canonical inside and the sheared
 //! flow carries each basin into its own tilted continuation (no plastic event):
-//! sum_alpha p_alpha exp(beta <W>_alpha s + c_alpha s^2/2) = exp(c s^2/2) + O(s^3), with
-//! c_alpha the within-basin curvature and c = <c_alpha> + beta^2 Var_alpha(<W>_alpha).
+//! sum_alpha p_alpha exp(beta `<W>_alpha` s + c_alpha s^2/2) = exp(c s^2/2) + O(s^3), with
+//! c_alpha the within-basin curvature and c = <c_alpha> + beta^2 Var_alpha(`<W>_alpha`).
 //!
 //! Sampling. The state at phi = 0.66, beta = 250 is glassy, so every start is an
 //! independent Metropolis anneal ([`crate::ensemble::granular::prepare`], stream
@@ -239,7 +239,7 @@ pub fn sample_tilt<D: Dashpot, S: Shear>(
         .collect()
 }
 
-/// <W>_s: mean over starts of the per-start chain average, standard error s/sqrt(n) from
+/// `<W>_s`: mean over starts of the per-start chain average, standard error s/sqrt(n) from
 /// the spread across starts (independent), n_eff = number of starts.
 pub fn mean_tilt_derivative(records: &[StartRecord]) -> Estimate {
     let w: Vec<f64> = records.iter().map(|r| r.w).collect();
@@ -313,7 +313,7 @@ pub fn quadratic_ln_z(c: &Estimate, s: f64) -> Estimate {
 pub struct ProfileNode {
     /// Tilt s_k.
     pub strain: f64,
-    /// <W>_{s_k} with its error.
+    /// `<W>_{s_k}` with its error.
     pub mean_w: Estimate,
     /// ln Z(s_k)/Z(s_0) by the cumulative trapezoid rule (statistical error only).
     pub trapezoid: Estimate,
@@ -365,9 +365,9 @@ fn cumulative_weights(n: usize, h: f64) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
     (trap, quad)
 }
 
-/// Route (a): ln Z(s_k)/Z(s_0) = beta int_{s_0}^{s_k} <W> ds on a uniform grid `strains`
-/// (s_0 first) from independent estimates `mean_w` of <W> at each node. Each integral is a
-/// linear combination sum_j a_j <W>_j, so its statistical error is
+/// Route (a): ln Z(s_k)/Z(s_0) = beta int_{s_0}^{s_k} `<W>` ds on a uniform grid `strains`
+/// (s_0 first) from independent estimates `mean_w` of `<W>` at each node. Each integral is a
+/// linear combination sum_j a_j `<W>_j`, so its statistical error is
 /// beta sqrt(sum_j a_j^2 se_j^2) (independent nodes); n_eff is the smallest node n_eff.
 ///
 /// # Panics
@@ -411,7 +411,7 @@ pub fn integrate_profile(strains: &[f64], mean_w: &[Estimate], beta: f64) -> Vec
 }
 
 /// Route (a) end to end: `count` independent starts at every node of `strains` (node k
-/// from streams `grid_stream(k, i)` of `seed`), <W> per node, and the integrated profile.
+/// from streams `grid_stream(k, i)` of `seed`), `<W>` per node, and the integrated profile.
 /// Returns the profile and the per-node records.
 pub fn tilt_profile<D: Dashpot, S: Shear>(
     sys: &Granular<D, S>,

@@ -1,4 +1,4 @@
-//! Integrators: separate types that advance any [`Model`](crate::dynamics::Model).
+//! Integrators: separate types that advance any [`crate::dynamics::Model`].
 //!
 //! - [`Leapfrog`]: the paper's integrator (Sec. IV B), in kick-drift-kick form, with the
 //!   velocity-dependent dashpot treated implicitly so that the map stays symmetric
