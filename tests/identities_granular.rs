@@ -28,7 +28,7 @@ use noneq::identities::strain_free_energy::{
 use noneq::identities::{entropy, ift, mean_omega, omega_weighted, trajectory, ExponentSign};
 use noneq::integrators::Leapfrog;
 use noneq::stats::bar::bar;
-use noneq::stats::gate::{min_detectable_violation, Gate};
+use noneq::stats::gate::{min_detectable_violation, Gate, Verdict};
 use noneq::stats::histogram::ft_binomial_fit;
 use noneq::stats::summary::Estimate;
 use noneq::stats::tolerances::{DEFAULT_ALPHA, FT_MIN_BIN_COUNT};
@@ -140,6 +140,13 @@ fn gate(name: &str) -> Gate {
     Gate::new(name, DEFAULT_ALPHA)
 }
 
+/// The two-sided gate `est = expected` at alpha = 1e-3, printed.
+fn decide(name: &str, est: &Estimate, expected: f64) -> Verdict {
+    let v = gate(name).check_equal(est, expected);
+    println!("{v}");
+    v
+}
+
 /// Delta F = -ln <e^{-X}> with its error (infinite when the weights look heavy-tailed).
 fn delta_f(x: &[f64]) -> Estimate {
     ift(x).free_energy_estimate()
@@ -209,36 +216,34 @@ fn crooks_with_the_conjugate_dynamics_at_the_final_strain() {
         .check_equal(&bar_est, 0.0)
         .assert_fail();
     let fit = ft_binomial_fit(wf, wr, FT_BIN, FT_MIN_BIN_COUNT);
-    let slope = gate("Crooks slope = 1").check_equal(&fit.slope_estimate(), 1.0);
-    println!("{slope}");
-    slope.assert_pass();
-    let crossing = gate("Crooks intercept = -Delta F_BAR").check_equal(
+    decide("Crooks slope = 1", &fit.slope_estimate(), 1.0).assert_pass();
+    decide(
+        "Crooks intercept = -Delta F_BAR",
         &difference(
             &fit.intercept_estimate(),
             &Estimate::new(-b.delta_f, b.std_error, bar_est.n_eff),
         ),
         0.0,
-    );
-    println!("{crossing}");
-    crossing.assert_pass();
+    )
+    .assert_pass();
     let reverse = delta_f(wr);
-    let rj = gate("reverse Jarzynski = -Delta F_BAR").check_equal(
+    decide(
+        "reverse Jarzynski = -Delta F_BAR",
         &difference(
             &reverse,
             &Estimate::new(-b.delta_f, b.std_error, bar_est.n_eff),
         ),
         0.0,
-    );
-    println!("{rj}");
-    rj.assert_pass();
+    )
+    .assert_pass();
     // Negative control: forward (not conjugate) dynamics from the final strain.
     let wrong = run(&paper(ZETA, GDOT), reverse_starts(), DT, &RECORD[2..]);
-    let bad = gate("Crooks slope with the forward dynamics as 'reverse'").check_equal(
+    decide(
+        "Crooks slope with the forward dynamics as 'reverse'",
         &ft_binomial_fit(wf, &wrong.integral[0], FT_BIN, FT_MIN_BIN_COUNT).slope_estimate(),
         1.0,
-    );
-    println!("{bad}");
-    bad.assert_fail();
+    )
+    .assert_fail();
 }
 
 /// Claim: omega(t) = <Omega(t) e^{-int_0^t Omega}> = -d/dt (Z_t/Z_0) (corrected sign of
@@ -252,9 +257,7 @@ fn crooks_with_the_conjugate_dynamics_at_the_final_strain() {
 fn omega_with_the_corrected_sign_is_minus_the_rate_of_the_partition_function_ratio() {
     let f = forward();
     let w = omega_weighted(&f.omega[0], &f.integral[0], ExponentSign::Minus);
-    let v = gate("omega(0.1) = 0 (paper)").check_equal(&w, 0.0);
-    println!("{v}");
-    v.assert_fail();
+    decide("omega(0.1) = 0 (paper)", &w, 0.0).assert_fail();
     let c = &static_curvature().total;
     let s = GDOT * RECORD[0] as f64 * DT;
     let rate = |c: f64| -(0.5 * c * s * s).exp() * c * s * GDOT;
@@ -277,21 +280,32 @@ fn omega_with_the_corrected_sign_is_minus_the_rate_of_the_partition_function_rat
     );
 }
 
-/// Claims: <Omega(0)> = 0 for a canonical start (-2 beta <R> = <Lambda> by equipartition);
-/// S(t) = <int Omega> >= Delta F(t) >= 0 (second law with a changing Z: PHYSICS.md 3.3 holds
-/// with D_KL(rho_t || e^{-beta H}/Z_t) - ln(Z_t/Z_0)). Gates at alpha = 1e-3 (one-sided for the
-/// inequalities); S(t) - Delta F(t) uses errors in quadrature.
+/// Claims: <Omega(0)> = 0 for a canonical start (the shear-stress term averages to 0 at
+/// s = 0 and -2 beta <R> = <Lambda> by equipartition); S(t) = <int Omega> >= Delta F(t) >= 0
+/// (second law with a changing Z: S = D_KL(rho_t || e^{-beta H}/Z_t) minus ln(Z_t/Z_0),
+/// PHYSICS.md 3.3). Gates at alpha = 1e-3 (one-sided for the inequality); S - Delta F uses
+/// errors in quadrature. <Omega(0)> has se ~ 0.09 (detectable 0.4): the R and Lambda terms
+/// (~ 0.04 each) are below it, so the gate checks the stress term. Negative controls: starts
+/// canonical at the wrong strain (s = 0.06, where beta gdot <W> ~ 1) fail <Omega(0)> = 0; a
+/// sign-flipped int Omega fails S - Delta F >= 0.
 #[test]
 fn entropy_production_exceeds_the_free_energy_change() {
     let f = forward();
     let sys = paper(ZETA, GDOT);
-    let omega0: Vec<f64> = forward_starts()
-        .iter()
-        .map(|c| sys.phase_functions(c).omega_eq(BETA))
-        .collect();
-    let v = gate("<Omega(0)> = 0").check_equal(&mean_omega(&omega0), 0.0);
-    println!("{v}");
-    v.assert_pass();
+    let omega0 = |starts: &[Configuration]| {
+        let o: Vec<f64> = starts
+            .iter()
+            .map(|c| sys.phase_functions(c).omega_eq(BETA))
+            .collect();
+        mean_omega(&o)
+    };
+    decide("<Omega(0)> = 0", &omega0(forward_starts()), 0.0).assert_pass();
+    decide(
+        "control: <Omega(0)> = 0 from starts canonical at s = 0.06",
+        &omega0(reverse_starts()),
+        0.0,
+    )
+    .assert_fail();
     for (integral, steps) in f.integral.iter().zip(RECORD).take(2) {
         let s = entropy(integral);
         let excess = difference(&s, &delta_f(integral));
@@ -299,6 +313,12 @@ fn entropy_production_exceeds_the_free_energy_change() {
             .check_at_least(&excess, 0.0);
         println!("S = {:.4} ± {:.4}; {g}", s.value, s.std_error);
         g.assert_pass();
+        let flipped: Vec<f64> = integral.iter().map(|x| -x).collect();
+        let wrong = difference(&entropy(&flipped), &delta_f(integral));
+        let c = gate("control: S - Delta F >= 0 with int Omega sign-flipped")
+            .check_at_least(&wrong, 0.0);
+        println!("{c}");
+        c.assert_fail();
     }
 }
 
@@ -313,21 +333,23 @@ fn free_energy_change_is_independent_of_zeta_and_dt() {
     let f = forward();
     let paper_df = delta_f(&f.integral[0]);
     let dissipative = run(&paper(0.05, GDOT), forward_starts(), DT, &RECORD[..1]);
-    let z = gate("Delta F(0.1): zeta = 0.05 vs 0.00045").check_equal(
+    decide(
+        "Delta F(0.1): zeta = 0.05 vs 0.00045",
         &difference(&delta_f(&dissipative.integral[0]), &paper_df),
         0.0,
-    );
-    println!("{z}");
-    z.assert_pass();
+    )
+    .assert_pass();
     let dropped: Vec<f64> = dissipative.integral[0]
         .iter()
         .zip(&dissipative.lambda[0])
         .map(|(x, l)| x + l)
         .collect();
-    let bad = gate("zeta = 0.05 without Lambda")
-        .check_equal(&difference(&delta_f(&dropped), &paper_df), 0.0);
-    println!("{bad}");
-    bad.assert_fail();
+    decide(
+        "zeta = 0.05 without Lambda",
+        &difference(&delta_f(&dropped), &paper_df),
+        0.0,
+    )
+    .assert_fail();
     let paper_dropped: Vec<f64> = f.integral[0]
         .iter()
         .zip(&f.lambda[0])
@@ -339,12 +361,12 @@ fn free_energy_change_is_independent_of_zeta_and_dt() {
         min_detectable_violation(paper_df.std_error, DEFAULT_ALPHA, 0.9)
     );
     let coarse = run(&paper(ZETA, GDOT), forward_starts(), 0.1, &[2]);
-    let d = gate("Delta F(0.2): dt = 0.1 vs 0.003").check_equal(
+    decide(
+        "Delta F(0.2): dt = 0.1 vs 0.003",
         &difference(&delta_f(&coarse.integral[0]), &delta_f(&f.integral[1])),
         0.0,
-    );
-    println!("{d}");
-    d.assert_pass();
+    )
+    .assert_pass();
     let quad: f64 = f.integral[1]
         .iter()
         .zip(&f.trapezoid[1])
