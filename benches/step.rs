@@ -29,7 +29,7 @@ fn paper_system(
             stiffness: 1.0,
         },
         dashpot: LinearDashpot { zeta: 0.00045 },
-        shear: Sheared { rate: 0.2 },
+        shear: Sheared { gdot: 0.2 },
         search,
     };
     let mut rng = seeded(18);

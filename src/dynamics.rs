@@ -28,16 +28,26 @@ pub trait Model: Sync {
     /// Phase-space velocity v(Gamma, t), written into `out` (same layout as the state).
     fn velocity(&self, state: &Self::State, t: f64, out: &mut Self::State);
 
-    /// Phase-space contraction Lambda(Gamma, t) = div_Gamma v (paper, Eq. (7) \[eq:17\]):
+    /// Phase-space contraction Lambda(Gamma, t) = div_Gamma v (paper, Eq. (6) \[eq:17\]):
     /// the log-rate of the flow's Jacobian, |dGamma(t)/dGamma| = exp(int_0^t Lambda).
     fn contraction(&self, state: &Self::State, t: f64) -> f64;
 
     /// Energy H(Gamma, t) (time-dependent only for protocol models).
     fn energy(&self, state: &Self::State, t: f64) -> f64;
 
+    /// dH/dt along the flow at (Gamma, t). The granular system and the oscillators
+    /// override it with the exact balance (dissipated power plus protocol work rate); the
+    /// default is the central difference [`derivative_along_flow`] of H.
+    fn energy_rate(&self, state: &Self::State, t: f64) -> f64
+    where
+        Self: Sized,
+    {
+        derivative_along_flow(self, state, t, |x, t| self.energy(x, t))
+    }
+
     /// The conjugate dynamics (zeta -> -zeta, gdot -> -gdot): the time-reversed image
     /// of a forward path, momenta flipped, is a path of the conjugate dynamics
-    /// (PHYSICS.md Sec. 3 item 4).
+    /// (docs/physics.md Sec. 3 item 4).
     fn conjugate(&self) -> Self
     where
         Self: Sized;
@@ -52,24 +62,49 @@ pub trait Model: Sync {
     fn check_finite(&self, state: &Self::State, step: u64, t: f64) -> Result<(), SimError>;
 }
 
+/// Step of the central difference [`derivative_along_flow`]. The paper uses dtau = 1e-5.
+///
+/// `df/dt ~ [f(Gamma + h v, t + h) - f(Gamma - h v, t - h)] / 2h` is exact for f quadratic in
+/// Gamma and linear in t, otherwise it has the truncation error h^2 |d^3 f/dt^3| / 6 (~1e-11
+/// for O(1) derivatives), plus round-off eps |f| / h (~2e-11 |f|).
+pub const FLOW_DIFF_STEP: f64 = 1e-5;
+
+/// The time derivative of `f(Gamma, t)` along the flow of `model` by the central difference
+/// with step [`FLOW_DIFF_STEP`] (see there for its error).
+pub fn derivative_along_flow<M: Model>(
+    model: &M,
+    s: &M::State,
+    t: f64,
+    f: impl Fn(&M::State, f64) -> f64,
+) -> f64 {
+    let h = FLOW_DIFF_STEP;
+    let mut v = s.clone();
+    model.velocity(s, t, &mut v);
+    let mut a = s.clone();
+    a.axpy(h, &v);
+    let mut b = s.clone();
+    b.axpy(-h, &v);
+    (f(&a, t + h) - f(&b, t - h)) / (2.0 * h)
+}
+
 /// A model whose flow splits into a position drift (momenta frozen) and a momentum kick
 /// (positions frozen), as the leapfrog of the paper (Sec. IV B) needs.
 pub trait Split: Model {
     /// Buffer for the momentum rate dp/dt(r, p, t); kept by the integrator between steps.
-    type Rate: Clone + Send;
+    type MomentumRate: Clone + Send;
 
     /// A zeroed rate buffer shaped like `state`.
-    fn new_rate(&self, state: &Self::State) -> Self::Rate;
+    fn new_momentum_rate(&self, state: &Self::State) -> Self::MomentumRate;
 
     /// Exact flow of the drift part over `dt` starting at time `t`
     /// (momenta fixed; for SLLOD including the affine shear term and the Lees-Edwards offset).
     fn drift(&self, state: &mut Self::State, t: f64, dt: f64);
 
     /// The momentum rate dp/dt at (r, p, t).
-    fn rate(&self, state: &Self::State, t: f64, out: &mut Self::Rate);
+    fn momentum_rate(&self, state: &Self::State, t: f64, out: &mut Self::MomentumRate);
 
     /// Explicit kick p <- p + h * rate.
-    fn kick(&self, state: &mut Self::State, rate: &Self::Rate, h: f64);
+    fn kick(&self, state: &mut Self::State, rate: &Self::MomentumRate, h: f64);
 
     /// Implicit kick: solve p' = p + h * rate(r, p', t) for p' and leave in `rate` the rate
     /// at the new point (so the next step's explicit kick reuses it).
@@ -79,7 +114,7 @@ pub trait Split: Model {
         state: &mut Self::State,
         t: f64,
         h: f64,
-        rate: &mut Self::Rate,
+        rate: &mut Self::MomentumRate,
     ) -> Result<(), SimError>;
 }
 

@@ -1,9 +1,18 @@
-//! The `noneq` command line.
+//! The `noneq` command line: the library's engine with files and a progress bar around it.
+
+mod cli;
 
 use clap::{Parser, Subcommand};
-use noneq::run::{merge_shards, run_scene, run_shard, ShardSpec};
-use noneq::scenes;
-use std::path::PathBuf;
+use cli::io::{ensure_dir, read_shards, write_results, write_shard, write_text, CliError};
+use cli::samples::SampleWriter;
+use indicatif::{ProgressBar, ProgressStyle};
+use noneq::engine::dispatch::Observers;
+use noneq::engine::reducer::ShardSpec;
+use noneq::plan::Plan;
+use noneq::scene::Scene;
+use noneq::shards::{merge_shards, run_shard};
+use noneq::{report, scenes};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -57,7 +66,8 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Run every built-in scene at its default scale; write DIR/<scene>/results.json and DIR/report.md.
+    /// Run every built-in scene at its default scale; write DIR/<scene>/results.json and
+    /// DIR/report.md with the gates' verdicts.
     Reproduce {
         /// Output directory.
         #[arg(long, default_value = "out")]
@@ -66,6 +76,10 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// The strain free energy ln Z(beta, s)/Z(beta, 0) of a granular scene's system by
+    /// thermodynamic integration over fixed-tilt canonical ensembles, and the curvature at
+    /// s = 0 by the Born + fluctuation route; writes DIR/strain_free_energy.json.
+    StrainFreeEnergy(cli::strain::StrainArgs),
 }
 
 fn main() -> ExitCode {
@@ -78,7 +92,63 @@ fn main() -> ExitCode {
     }
 }
 
-fn execute(command: Command) -> Result<(), Box<dyn std::error::Error>> {
+/// A progress bar over `len` samples (hidden if `quiet`).
+fn progress(len: u64, name: &str, quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(len);
+    b.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} samples (eta {eta})",
+        )
+        .expect("static template"),
+    );
+    b.set_message(name.to_string());
+    b
+}
+
+/// Run `scene` (its `shard`) into `out`: results.json (or the shard file) and the
+/// per-sample file if the scene asks for one. Returns the file written and the results.
+fn run_into(
+    scene: &Scene,
+    shard: Option<ShardSpec>,
+    out: &Path,
+    quiet: bool,
+) -> Result<(PathBuf, Option<noneq::results::RunResult>), CliError> {
+    let plan = Plan::from_scene(scene)?;
+    ensure_dir(out)?;
+    let spec = shard.unwrap_or(ShardSpec::WHOLE);
+    let (first, _) = spec.chunks(noneq::engine::reducer::chunk_count(plan.samples));
+    let first = first * noneq::engine::reducer::CHUNK_SAMPLES;
+    let tag = shard.map(|s| format!("{}-of-{}", s.index(), s.count()));
+    let writer = SampleWriter::create(&plan, out, first, tag)
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    let bar = progress(spec.samples(plan.samples), &scene.name, quiet);
+    let sample = |i: u64, s: &noneq::engine::series::Series| {
+        if let Some(w) = &writer {
+            w.push(i, s);
+        }
+    };
+    let observers = Observers {
+        chunk_done: &|k| bar.inc(k),
+        sample: &sample,
+    };
+    let r = run_shard(scene, spec, &observers)?;
+    bar.finish_and_clear();
+    if let Some(w) = writer {
+        eprintln!("per-sample values: {}", w.finish()?.display());
+    }
+    Ok(match shard {
+        Some(_) => (write_shard(out, &r)?, None),
+        None => {
+            let result = merge_shards(&[r]).expect("a single whole shard always merges");
+            (write_results(out, &result)?, Some(result))
+        }
+    })
+}
+
+fn execute(command: Command) -> Result<(), CliError> {
     match command {
         Command::Scenes => {
             for s in scenes::builtin() {
@@ -87,10 +157,7 @@ fn execute(command: Command) -> Result<(), Box<dyn std::error::Error>> {
         }
         Command::Show { name } => {
             let s = scenes::load(&name)?;
-            println!(
-                "{}",
-                serde_json::to_string_pretty(&s).expect("scene serializes")
-            );
+            println!("{}", serde_json::to_string_pretty(&s)?);
         }
         Command::Run {
             scene,
@@ -108,30 +175,20 @@ fn execute(command: Command) -> Result<(), Box<dyn std::error::Error>> {
                 s.seed = seed;
             }
             let started = std::time::Instant::now();
-            let (path, steps) = match shard {
-                Some(shard) => {
-                    let r = run_shard(&s, shard, !quiet)?;
-                    (noneq::report::write_shard(&out, &r)?, r.steps_per_sample)
-                }
-                None => {
-                    let r = run_scene(&s, !quiet)?;
-                    (noneq::report::write_results(&out, &r)?, r.steps_per_sample)
-                }
-            };
+            let (path, _) = run_into(&s, shard, &out, quiet)?;
             eprintln!(
-                "{}{}: {} samples x {} steps in {:.2} s -> {}",
+                "{}{}: {} samples in {:.2} s -> {}",
                 s.name,
                 shard.map(|x| format!(" shard {x}")).unwrap_or_default(),
                 s.samples,
-                steps,
                 started.elapsed().as_secs_f64(),
                 path.display()
             );
         }
         Command::Merge { shards, out } => {
-            let parts = noneq::report::read_shards(&shards)?;
+            let parts = read_shards(&shards)?;
             let r = merge_shards(&parts)?;
-            let path = noneq::report::write_results(&out, &r)?;
+            let path = write_results(&out, &r)?;
             eprintln!(
                 "{}: {} shards -> {}",
                 r.scene.name,
@@ -139,7 +196,23 @@ fn execute(command: Command) -> Result<(), Box<dyn std::error::Error>> {
                 path.display()
             );
         }
-        Command::Reproduce { out, quiet } => noneq::report::reproduce(&out, !quiet)?,
+        Command::Reproduce { out, quiet } => {
+            ensure_dir(&out)?;
+            let mut runs = Vec::new();
+            for scene in scenes::builtin() {
+                let started = std::time::Instant::now();
+                let (_, r) = run_into(&scene, None, &out.join(&scene.name), quiet)?;
+                let secs = started.elapsed().as_secs_f64();
+                if !quiet {
+                    eprintln!("{}: {secs:.2} s", scene.name);
+                }
+                runs.push((r.expect("a whole run has results"), secs));
+            }
+            let path = out.join("report.md");
+            write_text(&path, &report::render(&runs))?;
+            eprintln!("report: {}", path.display());
+        }
+        Command::StrainFreeEnergy(args) => cli::strain::run(&args)?,
     }
     Ok(())
 }

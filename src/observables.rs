@@ -1,10 +1,14 @@
 //! Observables a scene can request. They are evaluated only at output times and only if
-//! requested: the integration loop never computes them.
+//! requested: the path loop never computes them.
+//!
+//! The phase functions of a state come from the model ([`Observe`]); the ones built on the
+//! information function (Omega, the path integrals) come from the path loop and
+//! [`crate::identities::information::dissipation_function`], the crate's one formula for
+//! Omega ([`crate::engine::series::SeriesRecorder`]).
 
-use crate::dynamics::Model;
-use crate::granular::options::{Dashpot, Shear};
+use crate::granular::options::{Dashpot, Shear, SpringLaw};
 use crate::granular::Granular;
-use crate::toy::{Friction, Oscillator, Phase1, Stiffness};
+use crate::toy::{Friction, Oscillator, Phase1, Well};
 use serde::{Deserialize, Serialize};
 
 /// A phase function recorded along a run.
@@ -19,7 +23,7 @@ pub enum Observable {
     PotentialEnergy,
     /// Lambda.
     Contraction,
-    /// Omega_eq = beta dH/dt - Lambda (beta of the start).
+    /// Omega_eq = beta dH/dt - Lambda (beta of the start), paper Eq. (41).
     OmegaEq,
     /// Position x (toy models).
     Position,
@@ -35,117 +39,115 @@ pub enum Observable {
     KineticTemperature,
     /// Number of touching pairs (granular).
     Contacts,
-    /// Accumulated strain (granular).
+    /// Accumulated strain s = int gdot dt over the whole schedule (granular).
     Strain,
-    /// int_0^t Omega = beta (H(t) - H(0)) - int_0^t Lambda dt, from the end points
-    /// (PHYSICS.md 3.7(a); int Lambda by the trapezoid rule on the step lattice). Needs
-    /// I = beta H: a canonical start and no stretch before t = 0.
+    /// Omega = dI/dt - Lambda of the start's information I (paper Eq. (16)): Omega_eq for a
+    /// canonical start, the Gaussian's own Omega for a Gaussian toy start.
+    Omega,
+    /// int_0^t Lambda dt (trapezoid rule on the step lattice).
+    IntContraction,
+    /// int_0^t Omega = I(Gamma(t), t) - I(Gamma(0), 0) - int_0^t Lambda dt, from the end points
+    /// (docs/physics.md 3.7(a)).
     IntOmega,
-    /// e^{-int_0^t Omega}: its mean is the IFT / Jarzynski average (paper Eq. (15), (23)).
+    /// e^{-int_0^t Omega}: its mean is the IFT / Jarzynski average (paper Eq. (15), (23)),
+    /// reported with the exponential-average estimator ([`crate::stats::exp_average::ExpAverage`]).
     IftWeight,
     /// Omega(t) e^{-int_0^t Omega}: its mean is omega(t), Eq. (19) with the corrected sign.
     OmegaWeighted,
 }
 
+/// Which kind of system a scene simulates (for [`Observable::defined_for`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SystemKind {
+    /// Granular spheres.
+    Granular,
+    /// A 1D oscillator.
+    Oscillator,
+}
+
 impl Observable {
-    /// True for the observables that integrate the dissipation function along the path
-    /// (the runner keeps int Lambda for them; they cost nothing when not requested).
-    pub fn is_path_integral(self) -> bool {
+    /// True for the observables built on the start's information function: the path loop
+    /// then tracks I and int Lambda (they cost nothing when none is requested).
+    pub fn needs_information(self) -> bool {
         matches!(
             self,
-            Observable::IntOmega | Observable::IftWeight | Observable::OmegaWeighted
+            Observable::Omega
+                | Observable::IntContraction
+                | Observable::IntOmega
+                | Observable::IftWeight
+                | Observable::OmegaWeighted
         )
     }
-}
 
-/// Models that can evaluate observables.
-pub trait Observe: Model {
-    /// True if the model defines `o`.
-    fn supports(o: Observable) -> bool;
-
-    /// Append the value of each of `which` at (state, t) to `out`; `beta` is the inverse
-    /// temperature of the start (for Omega_eq).
-    fn observe(&self, s: &Self::State, t: f64, beta: f64, which: &[Observable], out: &mut Vec<f64>);
-}
-
-impl<D: Dashpot, S: Shear> Observe for Granular<D, S> {
-    fn supports(o: Observable) -> bool {
-        !matches!(o, Observable::Position | Observable::Momentum)
+    /// True if the observable is defined for systems of `kind`.
+    pub fn defined_for(self, kind: SystemKind) -> bool {
+        match self {
+            Observable::Position | Observable::Momentum => kind == SystemKind::Oscillator,
+            Observable::Rayleigh
+            | Observable::StressXy
+            | Observable::TiltDerivative
+            | Observable::KineticTemperature
+            | Observable::Contacts
+            | Observable::Strain => kind == SystemKind::Granular,
+            _ => true,
+        }
     }
 
-    fn observe(
-        &self,
-        s: &Self::State,
-        _t: f64,
-        beta: f64,
-        which: &[Observable],
-        out: &mut Vec<f64>,
-    ) {
-        let f = self.phase_functions(s);
+    /// The name used in scene files and results.
+    pub fn name(self) -> String {
+        serde_json::to_value(self)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_else(|| format!("{self:?}"))
+    }
+}
+
+/// Models that evaluate the phase functions a scene can request.
+pub trait Observe {
+    /// The state.
+    type Point;
+
+    /// The value of `o` at (state, t), for the phase functions of the state itself; NaN for
+    /// the observables of the information function (the recorder fills those).
+    /// `out` receives one value per entry of `which`.
+    fn observe(&self, s: &Self::Point, t: f64, which: &[Observable], out: &mut Vec<f64>);
+}
+
+impl<D: Dashpot, S: Shear, K: SpringLaw> Observe for Granular<D, S, K> {
+    type Point = crate::granular::Configuration;
+
+    fn observe(&self, s: &Self::Point, t: f64, which: &[Observable], out: &mut Vec<f64>) {
+        let f = self.phase_functions_at(s, t);
         for o in which {
             out.push(match o {
                 Observable::Energy => f.energy(),
                 Observable::KineticEnergy => f.kinetic,
                 Observable::PotentialEnergy => f.potential,
                 Observable::Contraction => f.contraction,
-                Observable::OmegaEq => f.omega_eq(beta),
                 Observable::Rayleigh => f.rayleigh,
                 Observable::StressXy => f.stress_xy,
                 Observable::TiltDerivative => f.tilt_derivative,
                 Observable::KineticTemperature => f.kinetic_temperature,
                 Observable::Contacts => f.contacts as f64,
                 Observable::Strain => s.strain,
-                // Not defined for spheres, or filled in by the runner (path integrals).
-                Observable::Position
-                | Observable::Momentum
-                | Observable::IntOmega
-                | Observable::IftWeight
-                | Observable::OmegaWeighted => f64::NAN,
+                _ => f64::NAN,
             });
         }
     }
 }
 
-impl<F: Friction, K: Stiffness> Oscillator<F, K> {
-    /// dH/dt = (p/m) f(p) + k'(t) (x - c)^2 / 2 - k (x - c) c'(t): the dissipated power plus
-    /// the protocol's work rate (c = 0 unless the well moves).
-    pub fn energy_rate(&self, s: &Phase1, t: f64) -> f64 {
-        let dx = s.x - self.stiffness.center(t);
-        s.p / self.mass * self.friction.force(s.p) + 0.5 * self.stiffness.rate(t) * dx * dx
-            - self.stiffness.at(t) * dx * self.stiffness.center_rate(t)
-    }
+impl<F: Friction, K: Well> Observe for Oscillator<F, K> {
+    type Point = Phase1;
 
-    /// Omega_eq = beta dH/dt - Lambda for a canonical start at beta.
-    pub fn omega_eq(&self, s: &Phase1, t: f64, beta: f64) -> f64 {
-        beta * self.energy_rate(s, t) - self.contraction(s, t)
-    }
-}
-
-impl<F: Friction, K: Stiffness> Observe for Oscillator<F, K> {
-    fn supports(o: Observable) -> bool {
-        matches!(
-            o,
-            Observable::Energy
-                | Observable::KineticEnergy
-                | Observable::PotentialEnergy
-                | Observable::Contraction
-                | Observable::OmegaEq
-                | Observable::Position
-                | Observable::Momentum
-        )
-    }
-
-    fn observe(&self, s: &Phase1, t: f64, beta: f64, which: &[Observable], out: &mut Vec<f64>) {
+    fn observe(&self, s: &Phase1, t: f64, which: &[Observable], out: &mut Vec<f64>) {
         let kinetic = 0.5 * s.p * s.p / self.mass;
-        let dx = s.x - self.stiffness.center(t);
-        let potential = 0.5 * self.stiffness.at(t) * dx * dx;
+        let potential = self.well.energy(s.x, t);
         for o in which {
             out.push(match o {
                 Observable::Energy => kinetic + potential,
                 Observable::KineticEnergy => kinetic,
                 Observable::PotentialEnergy => potential,
-                Observable::Contraction => self.contraction(s, t),
-                Observable::OmegaEq => self.omega_eq(s, t, beta),
+                Observable::Contraction => self.friction.derivative(s.p),
                 Observable::Position => s.x,
                 Observable::Momentum => s.p,
                 _ => f64::NAN,

@@ -119,3 +119,49 @@ impl ShearSchedule {
         out
     }
 }
+
+/// A protocol that can be run backwards: the time reverse of a path under the protocol
+/// lambda(t), t in [0, T], is a path of the conjugate dynamics under lambda(T - t)
+/// (docs/physics.md 3.4). Constant laws are their own reverse.
+pub trait Reversible: Sized {
+    /// The law lambda'(t) = lambda(T - t) for a run of length T. Only laws whose reverse is
+    /// again a law of the same kind are reversible: a ramp reverses to the ramp back over the
+    /// same duration, which is lambda(T - t) when the ramp lasts the whole run (the scene
+    /// validation requires that).
+    fn reversed(&self) -> Self;
+}
+
+impl Reversible for crate::granular::Material {
+    fn reversed(&self) -> Self {
+        *self
+    }
+}
+
+/// k1 -> k0 over the same duration.
+impl Reversible for crate::granular::options::SpringRamp {
+    fn reversed(&self) -> Self {
+        use crate::granular::options::SpringLaw;
+        let end = crate::granular::Material {
+            stiffness: self.k1,
+            ..self.material()
+        };
+        crate::granular::options::SpringRamp::new(end, self.k0(), self.duration)
+    }
+}
+
+impl Reversible for crate::toy::ConstantStiffness {
+    fn reversed(&self) -> Self {
+        *self
+    }
+}
+
+/// k1 -> k0 over the same duration.
+impl Reversible for crate::toy::StiffnessRamp {
+    fn reversed(&self) -> Self {
+        crate::toy::StiffnessRamp {
+            k0: self.k1,
+            k1: self.k0,
+            duration: self.duration,
+        }
+    }
+}

@@ -1,162 +1,114 @@
-//! `noneq reproduce`: run every built-in scene at its default scale and write a report.
+//! The text of report.md: what the runs measured and what the gates decided. Pure
+//! rendering; the command line writes the file.
 
-use crate::error::RunError;
-use crate::run::{run_scene, RunResult, ShardResult};
-use crate::scenes;
+use crate::analysis::{EstimateRecord, VerdictRecord};
+use crate::results::RunResult;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
 
-/// Write `result` as DIR/results.json (creating DIR).
-pub fn write_results(dir: &Path, result: &RunResult) -> Result<PathBuf, RunError> {
-    let io = |source| RunError::Io {
-        path: dir.display().to_string(),
-        source,
+/// `value ± error` with a precision that shows the error, scientific notation for values
+/// fixed notation would print as 0; "no error bar" where the estimator refuses one.
+pub fn format_estimate(value: f64, std_error: Option<f64>) -> String {
+    let sci = value != 0.0 && (value.abs() < 1e-3 || value.abs() >= 1e5);
+    let v = if sci {
+        format!("{value:.4e}")
+    } else {
+        format!("{value:.4}")
     };
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let path = dir.join("results.json");
-    let text = serde_json::to_string_pretty(result).expect("results serialize");
-    std::fs::write(&path, text).map_err(io)?;
-    Ok(path)
-}
-
-/// Write `shard` as DIR/shard-I-of-N.json (creating DIR).
-pub fn write_shard(dir: &Path, shard: &ShardResult) -> Result<PathBuf, RunError> {
-    let io = |source| RunError::Io {
-        path: dir.display().to_string(),
-        source,
-    };
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let path = dir.join(format!(
-        "shard-{}-of-{}.json",
-        shard.shard.index(),
-        shard.shard.count()
-    ));
-    let text = serde_json::to_string(shard).expect("shards serialize");
-    std::fs::write(&path, text).map_err(io)?;
-    Ok(path)
-}
-
-/// Read the shard files at `paths`: a file is read as a shard, a directory contributes
-/// every `shard-*.json` in it.
-pub fn read_shards(paths: &[PathBuf]) -> Result<Vec<ShardResult>, Box<dyn std::error::Error>> {
-    let mut files = Vec::new();
-    for p in paths {
-        if p.is_dir() {
-            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| format!("{}: {e}", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| {
-                    f.file_name()
-                        .and_then(|n| n.to_str())
-                        .is_some_and(|n| n.starts_with("shard-") && n.ends_with(".json"))
-                })
-                .collect();
-            if found.is_empty() {
-                return Err(
-                    format!("{}: no shard-*.json files in this directory", p.display()).into(),
-                );
-            }
-            found.sort();
-            files.extend(found);
-        } else {
-            files.push(p.clone());
-        }
+    match std_error {
+        Some(e) if sci || e < 1e-4 => format!("{v} ± {e:.1e}"),
+        Some(e) => format!("{v} ± {e:.4}"),
+        None => format!("{v} (no error bar)"),
     }
-    files
-        .iter()
-        .map(|f| {
-            let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
-            serde_json::from_str(&text)
-                .map_err(|e| format!("{}: not a shard file: {e}", f.display()).into())
-        })
-        .collect()
 }
 
-/// Times (nearest output) at which the identity table is printed.
-const IDENTITY_TIMES: [f64; 7] = [0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 5.0];
+fn est(e: &EstimateRecord) -> String {
+    format_estimate(e.value, e.std_error)
+}
 
-const IDENTITY_HEADER: &str = "\n## Identities along the run (t0 = 0, I = beta H)\n\n\
-The paper's (15) says <e^{-int Omega}> = 1 (Delta F = -ln <e^{-int Omega}> = 0) and (19) \
-says omega = 0; with Lees-Edwards the exact value is Delta F(t) = -ln Z(beta, gdot t)/Z(beta, 0) \
-and omega(t) = -d/dt e^{-Delta F} (VERIFICATION.md). The error of an exponential average is \
-meaningful only while the weights have a finite second moment (for the paper's system at \
-2000 samples: t <= 0.2); beyond that read the numbers as lower bounds on Delta F.\n";
+fn verdicts(v: &[VerdictRecord]) -> String {
+    v.iter()
+        .map(|r| format!("{}: **{}**", r.id, r.verdict))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
 
-/// The identities of a run that recorded the path-integral observables, at `IDENTITY_TIMES`.
-fn identity_table(r: &RunResult) -> Option<String> {
-    let get = |name: &str| r.observables.get(name);
-    let (omega, s, w, ow) = (
-        get("omega_eq")?,
-        get("int_omega")?,
-        get("ift_weight")?,
-        get("omega_weighted")?,
-    );
-    let mut t = String::from("| t | <Omega> | S = <int Omega> | <e^{-int Omega}> | -ln <e^{-int Omega}> | omega(t) |\n|---|---|---|---|---|---|\n");
-    for target in IDENTITY_TIMES {
-        let Some(k) = r.times.iter().position(|&x| x >= target - 1e-9) else {
-            continue;
-        };
+/// One scene's summary row: samples, steps, wall time and every observable at the last
+/// output time.
+fn summary_row(r: &RunResult, seconds: f64) -> String {
+    let last = r.times.len() - 1;
+    let cells: Vec<String> = r
+        .observables
+        .iter()
+        .map(|(name, s)| {
+            format!(
+                "{name} = {}",
+                format_estimate(s.mean[last], s.std_error[last])
+            )
+        })
+        .collect();
+    format!(
+        "| {} | {} | {} | {seconds:.2} | t = {:.2}: {} |\n",
+        r.scene.name,
+        r.samples,
+        r.steps_per_sample,
+        r.times[last],
+        cells.join("; ")
+    )
+}
+
+/// The judged identities of one run, a row per judged time.
+fn identity_table(r: &RunResult) -> String {
+    let mut t = format!("\n### {}\n\n", r.scene.name);
+    t.push_str("| t | <Omega> | S = <int Omega> | Delta F = -ln <e^{-int Omega}> | exact Delta F | tail index | omega(t) | verdicts |\n|---|---|---|---|---|---|---|---|\n");
+    for row in &r.identities {
         let _ = writeln!(
             t,
-            "| {:.3} | {:.4} ± {:.4} | {:.4} ± {:.4} | {:.4e} ± {:.1e} | {:.4} ± {:.4} | {:.4} ± {:.4} |",
-            r.times[k],
-            omega.mean[k],
-            omega.std_error[k],
-            s.mean[k],
-            s.std_error[k],
-            w.mean[k],
-            w.std_error[k],
-            -w.mean[k].ln(),
-            w.std_error[k] / w.mean[k],
-            ow.mean[k],
-            ow.std_error[k]
+            "| {:.3} | {} | {} | {} | {} | {:.2} | {} | {} |",
+            row.t,
+            est(&row.mean_omega),
+            est(&row.entropy),
+            est(&row.delta_f),
+            row.exact_delta_f.as_ref().map_or("unknown".into(), est),
+            row.tail_index,
+            est(&row.omega),
+            verdicts(&row.verdicts)
         );
     }
-    Some(t)
+    if let Some(c) = &r.crooks {
+        let _ = writeln!(
+            t,
+            "\nConjugate companion run at t = {:.3}: Delta F_BAR = {}, Crooks slope = {}; {}",
+            c.t,
+            est(&c.bar),
+            est(&c.slope),
+            verdicts(&c.verdicts)
+        );
+    }
+    t
 }
 
-/// Run all built-in scenes into `DIR/<scene>/results.json` and summarize them in `DIR/report.md`.
-pub fn reproduce(out: &Path, progress: bool) -> Result<(), RunError> {
+const IDENTITY_HEADER: &str = "\n## Identities, judged\n\n\
+Each row is decided by the same gate the tests use (alpha per gate = 0.01 / number of judged \
+times). `*.paper` judges the paper's formula as printed, `*.exact` the exact statement: under \
+Lees-Edwards <e^{-int Omega}> = Z(beta, gdot t)/Z(beta, 0) and omega(t) = -d/dt Z_t/Z_0 \
+(docs/physics.md 3.1-3.2). An exponential average has an error bar only while the Hill tail \
+index of its weights exceeds 2; beyond that the gate is inconclusive and the value a lower \
+bound on Delta F.\n";
+
+/// report.md for the runs `(result, wall seconds)`.
+pub fn render(runs: &[(RunResult, f64)]) -> String {
     let mut md = String::from("# noneq reproduce\n\nProduced by `noneq reproduce`; every number below is in the results.json beside it.\n\n");
-    let mut identities = String::new();
     md.push_str("| scene | samples | steps/sample | wall time (s) | observable at the last output time: mean ± standard error |\n|---|---|---|---|---|\n");
-    for scene in scenes::builtin() {
-        let started = std::time::Instant::now();
-        let r = run_scene(&scene, progress)?;
-        let secs = started.elapsed().as_secs_f64();
-        write_results(&out.join(&scene.name), &r)?;
-        let last = r.times.len() - 1;
-        let cells: Vec<String> = r
-            .observables
-            .iter()
-            .map(|(name, s)| format!("{name} = {:.4e} ± {:.1e}", s.mean[last], s.std_error[last]))
-            .collect();
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {:.2} | t = {:.2}: {} |",
-            scene.name,
-            r.samples,
-            r.steps_per_sample,
-            secs,
-            r.times[last],
-            cells.join("; ")
-        );
-        if let Some(table) = identity_table(&r) {
-            let _ = write!(identities, "\n### {}\n\n{table}", scene.name);
-        }
-        if progress {
-            eprintln!("{}: {:.2} s", scene.name, secs);
+    let mut identities = String::new();
+    for (r, secs) in runs {
+        md.push_str(&summary_row(r, *secs));
+        if !r.identities.is_empty() {
+            identities.push_str(&identity_table(r));
         }
     }
     if !identities.is_empty() {
         md.push_str(IDENTITY_HEADER);
         md.push_str(&identities);
     }
-    let path = out.join("report.md");
-    std::fs::write(&path, md).map_err(|source| RunError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    eprintln!("report: {}", path.display());
-    Ok(())
+    md
 }

@@ -7,6 +7,7 @@ use crate::error::SceneError;
 use crate::granular::box_length;
 use crate::granular::neighbors::PairSearch;
 use crate::observables::Observable;
+use crate::plan::Plan;
 use crate::protocol::ShearSchedule;
 use serde::{Deserialize, Serialize};
 
@@ -35,6 +36,45 @@ pub struct Scene {
     /// Seed of the run; sample i uses the stream (seed, i).
     #[serde(default)]
     pub seed: u64,
+    /// Analyses beyond the observables: the conjugate-dynamics companion run (Crooks/BAR)
+    /// and a reference for the exact statement of the IFT.
+    #[serde(default, skip_serializing_if = "AnalysisSpec::is_default")]
+    pub analysis: AnalysisSpec,
+}
+
+/// Analyses of a run beyond its observables.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisSpec {
+    /// Also run the conjugate dynamics (zeta -> -zeta, gdot -> -gdot, protocol reversed)
+    /// from canonical starts at the final strain and protocol, one reverse path per sample,
+    /// and report Crooks' theorem and the BAR estimate of Delta F at the last output time
+    /// (paper Eq. (22); docs/physics.md 3.4).
+    #[serde(default)]
+    pub conjugate: bool,
+    /// The strain free energy the exact IFT is compared with, where no closed form exists
+    /// (sheared granular scenes): ln Z(beta, s)/Z(beta, 0) = c s^2 / 2 near s = 0.
+    #[serde(default)]
+    pub strain_curvature: Option<CurvatureReference>,
+}
+
+impl AnalysisSpec {
+    fn is_default(&self) -> bool {
+        *self == AnalysisSpec::default()
+    }
+}
+
+/// A measured curvature c = d^2 ln Z(beta, s)/ds^2 at s = 0, with its standard error and the
+/// command that produced it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurvatureReference {
+    /// c.
+    pub value: f64,
+    /// Standard error of c.
+    pub std_error: f64,
+    /// How it was measured (a command anyone can rerun).
+    pub source: String,
 }
 
 fn one() -> u64 {
@@ -72,9 +112,13 @@ pub struct GranularSpec {
     /// Diameter d.
     #[serde(default = "unit")]
     pub diameter: f64,
-    /// Spring constant k.
+    /// Spring constant k (k0 of a ramp).
     #[serde(default = "unit")]
     pub stiffness: f64,
+    /// A linear stiffness ramp k0 = `stiffness` -> `k1` over `duration` from t = 0 (a
+    /// Jarzynski protocol); absent: constant k.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness_ramp: Option<SpringRampSpec>,
     /// Dashpot zeta (0: elastic).
     #[serde(default)]
     pub zeta: f64,
@@ -84,6 +128,16 @@ pub struct GranularSpec {
     /// Pair search; automatic if absent.
     #[serde(default)]
     pub pair_search: Option<PairSearch>,
+}
+
+/// A linear stiffness ramp of the granular spring.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpringRampSpec {
+    /// Final stiffness k1.
+    pub k1: f64,
+    /// Ramp duration.
+    pub duration: f64,
 }
 
 fn no_shear() -> ShearSchedule {
@@ -205,9 +259,38 @@ pub struct OutputSpec {
     pub interval: f64,
     /// The observables.
     pub observables: Vec<Observable>,
+    /// Every sample's values of chosen observables at chosen times, streamed to a file
+    /// (`noneq run` writes DIR/samples.csv or DIR/samples.jsonl).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub per_sample: Option<PerSampleSpec>,
 }
 
-fn positive(field: &str, v: f64) -> Result<(), SceneError> {
+/// Per-sample output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerSampleSpec {
+    /// Which observables (each must be among `output.observables`).
+    pub observables: Vec<Observable>,
+    /// At which times (each an output time k * interval, or the run's end); absent: all.
+    #[serde(default)]
+    pub times: Option<Vec<f64>>,
+    /// File format.
+    #[serde(default)]
+    pub format: SampleFormat,
+}
+
+/// Format of the per-sample file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SampleFormat {
+    /// One line per sample and time: `sample,t,<observables>`.
+    #[default]
+    Csv,
+    /// One JSON object per sample: `{"sample": i, "t": [...], "<observable>": [...]}`.
+    JsonLines,
+}
+
+pub(crate) fn positive(field: &str, v: f64) -> Result<(), SceneError> {
     if !v.is_finite() {
         Err(SceneError::new(
             field,
@@ -220,7 +303,7 @@ fn positive(field: &str, v: f64) -> Result<(), SceneError> {
     }
 }
 
-fn non_negative(field: &str, v: f64) -> Result<(), SceneError> {
+pub(crate) fn non_negative(field: &str, v: f64) -> Result<(), SceneError> {
     if !v.is_finite() || v < 0.0 {
         Err(SceneError::new(
             field,
@@ -231,7 +314,7 @@ fn non_negative(field: &str, v: f64) -> Result<(), SceneError> {
     }
 }
 
-fn finite(field: &str, v: f64) -> Result<(), SceneError> {
+pub(crate) fn finite(field: &str, v: f64) -> Result<(), SceneError> {
     if v.is_finite() {
         Ok(())
     } else {
@@ -261,7 +344,7 @@ impl GranularSpec {
         }
     }
 
-    fn validate(&self) -> Result<(), SceneError> {
+    pub(crate) fn validate(&self) -> Result<(), SceneError> {
         if self.n < 2 {
             return Err(SceneError::new(
                 "system.granular.n",
@@ -282,6 +365,10 @@ impl GranularSpec {
                 ),
             ));
         }
+        if let Some(r) = self.stiffness_ramp {
+            positive("system.granular.stiffness_ramp.k1", r.k1)?;
+            positive("system.granular.stiffness_ramp.duration", r.duration)?;
+        }
         let s = &self.shear;
         finite("system.granular.shear.gdot0", s.gdot0)?;
         finite("system.granular.shear.gdot1", s.gdot1)?;
@@ -300,7 +387,7 @@ impl GranularSpec {
 }
 
 impl OscillatorSpec {
-    fn validate(&self) -> Result<(), SceneError> {
+    pub(crate) fn validate(&self) -> Result<(), SceneError> {
         positive("system.oscillator.mass", self.mass)?;
         match self.friction {
             FrictionSpec::None => {}
@@ -328,95 +415,15 @@ impl Scene {
         Ok(scene)
     }
 
-    /// The path-integral observables take I = beta H (PHYSICS.md 3.7): a Gaussian toy start
-    /// has another I, and a shear stretch before t = 0 makes I(Gamma) depend on the backward
-    /// flow of the first dynamics, which the runner does not integrate.
-    fn check_information_is_beta_h(&self, o: Observable) -> Result<(), SceneError> {
-        if matches!(self.start.preparation, PreparationSpec::Gaussian(_)) {
-            return Err(SceneError::new(
-                "output.observables",
-                format!("{o:?} needs I = beta H; a Gaussian start has another I (use the identities API)"),
-            ));
-        }
-        if let SystemSpec::Granular(g) = &self.system {
-            if g.shear.t0 > 0.0 {
-                return Err(SceneError::new(
-                    "output.observables",
-                    format!("{o:?} needs I = beta H at t = 0, i.e. shear.t0 = 0 (for t0 > 0, I involves the backward flow of the first dynamics)"),
-                ));
-            }
-        }
-        Ok(())
+    /// Check every value by turning the scene into its [`Plan`]; the error names the
+    /// first offending field.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        Plan::from_scene(self).map(|_| ())
     }
 
-    /// Check every value; the error names the first offending field.
-    pub fn validate(&self) -> Result<(), SceneError> {
-        if self.name.trim().is_empty() {
-            return Err(SceneError::new("name", "must not be empty"));
-        }
-        positive("integrator.dt", self.integrator.dt)?;
-        positive("duration", self.duration)?;
-        positive("start.beta", self.start.beta)?;
-        if self.samples == 0 {
-            return Err(SceneError::new("samples", "need at least one sample"));
-        }
-        positive("output.interval", self.output.interval)?;
-        let granular = matches!(self.system, SystemSpec::Granular(_));
-        match &self.system {
-            SystemSpec::Granular(g) => g.validate()?,
-            SystemSpec::Oscillator(o) => o.validate()?,
-        }
-        for o in &self.output.observables {
-            let ok = if granular {
-                <crate::granular::Granular<
-                    crate::granular::options::Elastic,
-                    crate::granular::options::NoShear,
-                > as crate::observables::Observe>::supports(*o)
-            } else {
-                <crate::toy::DampedOscillator as crate::observables::Observe>::supports(*o)
-            };
-            if !ok {
-                return Err(SceneError::new(
-                    "output.observables",
-                    format!("{o:?} is not defined for this system"),
-                ));
-            }
-            if o.is_path_integral() {
-                self.check_information_is_beta_h(*o)?;
-            }
-        }
-        match (granular, self.start.preparation) {
-            (true, PreparationSpec::Metropolis(m)) => {
-                positive(
-                    "start.preparation.metropolis.anneal_from_beta",
-                    m.anneal_from_beta,
-                )?;
-            }
-            (true, PreparationSpec::VelocityRescaling(r)) => {
-                positive("start.preparation.velocity_rescaling.dt", r.dt)?;
-                non_negative("start.preparation.velocity_rescaling.zeta", r.zeta)?;
-            }
-            (false, PreparationSpec::Canonical) => {}
-            (false, PreparationSpec::Gaussian(g)) => {
-                finite("start.preparation.gaussian.x_mean", g.x_mean)?;
-                finite("start.preparation.gaussian.p_mean", g.p_mean)?;
-                positive("start.preparation.gaussian.x_std", g.x_std)?;
-                positive("start.preparation.gaussian.p_std", g.p_std)?;
-            }
-            (true, _) => {
-                return Err(SceneError::new(
-                    "start.preparation",
-                    "a granular start is `metropolis` (canonical) or `velocity_rescaling`",
-                ))
-            }
-            (false, _) => {
-                return Err(SceneError::new(
-                    "start.preparation",
-                    "an oscillator start is `canonical` or `gaussian`",
-                ))
-            }
-        }
-        Ok(())
+    /// The typed plan the engine runs ([`Plan::from_scene`]).
+    pub fn plan(&self) -> Result<Plan, SceneError> {
+        Plan::from_scene(self)
     }
 }
 

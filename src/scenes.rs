@@ -35,6 +35,18 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "stiffness-ramp",
         include_str!("../scenes/stiffness-ramp.json"),
     ),
+    (
+        "stiffness-ramp-crooks",
+        include_str!("../scenes/stiffness-ramp-crooks.json"),
+    ),
+    (
+        "dissipative-spheres",
+        include_str!("../scenes/dissipative-spheres.json"),
+    ),
+    (
+        "granular-stiffness-ramp",
+        include_str!("../scenes/granular-stiffness-ramp.json"),
+    ),
 ];
 
 /// Every built-in scene, parsed.

@@ -1,4 +1,4 @@
-//! Claim (PHYSICS.md Sec. 2; paper Eq. (41) with (36), (39), (42)): along the continuous
+//! Claim (docs/physics.md Sec. 2; paper Eq. (41) with (36), (39), (42)): along the continuous
 //! SLLOD dynamics dH/dt = -2R - gdot V sigma_xy (`PhaseFunctions::energy_rate`).
 //!
 //! Measurement: on a leapfrog trajectory of the N = 18, phi = 0.66 system, the discrepancy
@@ -97,14 +97,14 @@ fn check<D: Dashpot, S: Shear>(model: Granular<D, S>, seed: u64) {
         "{:?} zeta={} gdot={}: D {} orders {orders:.3?}",
         D::ACTIVE,
         model.dashpot.zeta(),
-        model.shear.rate(),
+        model.shear.gdot(),
         common::sci(&claimed)
     );
     for q in &orders {
         assert!((q - 2.0).abs() < ORDER_BAND, "order {q} not ~2");
     }
     let controls = [
-        (1, "no shear term", model.shear.rate() != 0.0),
+        (1, "no shear term", model.shear.gdot() != 0.0),
         (2, "no factor 2 on R", D::ACTIVE),
     ];
     for (k, name, applies) in controls {
@@ -125,9 +125,9 @@ fn check<D: Dashpot, S: Shear>(model: Granular<D, S>, seed: u64) {
 }
 
 #[rstest]
-#[case::elastic_sheared(common::paper_model(Elastic, Sheared { rate: common::GDOT_PAPER }), 11)]
-#[case::paper(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, Sheared { rate: common::GDOT_PAPER }), 12)]
-#[case::damped_sheared(common::paper_model(LinearDashpot { zeta: 0.05 }, Sheared { rate: common::GDOT_PAPER }), 13)]
+#[case::elastic_sheared(common::paper_model(Elastic, Sheared { gdot: common::GDOT_PAPER }), 11)]
+#[case::paper(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, Sheared { gdot: common::GDOT_PAPER }), 12)]
+#[case::damped_sheared(common::paper_model(LinearDashpot { zeta: 0.05 }, Sheared { gdot: common::GDOT_PAPER }), 13)]
 #[case::damped_unsheared(common::paper_model(LinearDashpot { zeta: 0.05 }, NoShear), 14)]
 fn energy_balance<D: Dashpot, S: Shear>(#[case] model: Granular<D, S>, #[case] seed: u64) {
     check(model, seed);

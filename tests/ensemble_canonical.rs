@@ -102,7 +102,7 @@ fn starts(prep: &Preparation, beta: f64, count: u64, seed: u64) -> Vec<Configura
     let sys = system();
     (0..count)
         .into_par_iter()
-        .map(|i| prepare(&sys, prep, beta, 0.0, &mut sample_rng(seed, i)))
+        .map(|i| prepare(&sys, prep, beta, 0.0, &mut sample_rng(seed, i)).config)
         .collect()
 }
 

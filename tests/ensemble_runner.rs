@@ -6,8 +6,11 @@
 //! (c) a run of more than PER_SAMPLE_LIMIT samples keeps no series.
 //! Negative control of (b): the 8-sample run with another seed differs from the prefix.
 
-use noneq::run::{run_scene, RunResult, PER_SAMPLE_LIMIT};
+use noneq::engine::dispatch::Observers;
+use noneq::plan::PER_SAMPLE_LIMIT;
+use noneq::results::RunResult;
 use noneq::scene::Scene;
+use noneq::shards::run_scene;
 use noneq::stats::summary::{mean, variance};
 
 /// Rounding slack between Welford/Chan streaming and the two-pass formulas, relative to
@@ -24,7 +27,7 @@ fn oscillator(samples: u64, seed: u64) -> Scene {
 }
 
 fn run(samples: u64, seed: u64) -> RunResult {
-    run_scene(&oscillator(samples, seed), false).expect("runs")
+    run_scene(&oscillator(samples, seed), &Observers::NONE).expect("runs")
 }
 
 #[test]
@@ -45,10 +48,10 @@ fn streamed_statistics_equal_the_two_pass_ones() {
                 o.mean[t]
             );
             assert!(
-                (o.std_error[t] - se).abs() <= ROUNDING_TOLERANCE * scale,
+                (o.std_error[t].expect("an error bar") - se).abs() <= ROUNDING_TOLERANCE * scale,
                 "{name} at t = {}: streamed std_error {} vs two-pass {se}",
                 r.times[t],
-                o.std_error[t]
+                o.std_error[t].expect("an error bar")
             );
         }
     }
@@ -95,7 +98,7 @@ fn output_grid_is_independent_of_dt() {
     let series = |dt: f64| {
         let mut s = oscillator(4, 9);
         s.integrator.dt = dt;
-        let r = run_scene(&s, false).expect("runs");
+        let r = run_scene(&s, &Observers::NONE).expect("runs");
         let e = r.observables["energy"].per_sample.clone().expect("kept");
         (r.times, e)
     };

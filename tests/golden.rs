@@ -37,7 +37,7 @@ struct Record {
 }
 
 fn system(gdot: f64) -> Granular<LinearDashpot, Sheared> {
-    paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { rate: gdot })
+    paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { gdot })
 }
 
 fn run(gdot: f64) -> Vec<Record> {

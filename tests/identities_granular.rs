@@ -1,6 +1,6 @@
 //! The identities for the paper's granular system from equilibrium (case (37) with t0 = 0:
 //! canonical at 1/beta = 0.004 and strain 0, sheared at gdot1 = 0.2 from t = 0; N = 18,
-//! phi = 0.66, zeta = 0.00045, dt = 0.003). PHYSICS.md Sec. 3 items 1-4.
+//! phi = 0.66, zeta = 0.00045, dt = 0.003). docs/physics.md Sec. 3 items 1-4.
 //!
 //! int_0^t Omega is taken from the end points, beta (H(t) - H(0)) - int Lambda, with int
 //! Lambda by the trapezoid rule (the leapfrog map's Jacobian to O(dt^3 Lambda^3) per step,
@@ -21,11 +21,12 @@ use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
 use noneq::ensemble::sample_rng;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
-use noneq::identities::granular::CanonicalGranular;
 use noneq::identities::strain_free_energy::{
     curvature, quadratic_ln_z, sample_tilt, tilt_profile, ChainParams, Curvature,
 };
-use noneq::identities::{entropy, ift, mean_omega, omega_weighted, trajectory, ExponentSign};
+use noneq::identities::{
+    dissipation_function, entropy, ift, mean_omega, omega_weighted, trajectory, BetaH, ExponentSign,
+};
 use noneq::integrators::Leapfrog;
 use noneq::stats::bar::bar;
 use noneq::stats::gate::{min_detectable_violation, Gate, Verdict};
@@ -47,7 +48,7 @@ const RECORD: [usize; 3] = [33, 67, 100];
 const FT_BIN: f64 = 0.2;
 
 fn paper(zeta: f64, gdot: f64) -> Granular<LinearDashpot, Sheared> {
-    paper::system(LinearDashpot { zeta }, Sheared { rate: gdot })
+    paper::system(LinearDashpot { zeta }, Sheared { gdot })
 }
 
 /// Canonical starts at `strain`: sample i from the stream (seed, i).
@@ -59,7 +60,7 @@ fn canonical_starts(seed: u64, strain: f64) -> Vec<Configuration> {
     });
     (0..SAMPLES)
         .into_par_iter()
-        .map(|i| prepare(&sys, &prep, BETA, strain, &mut sample_rng(seed, i as u64)))
+        .map(|i| prepare(&sys, &prep, BETA, strain, &mut sample_rng(seed, i as u64)).config)
         .collect()
 }
 
@@ -83,7 +84,7 @@ fn run(
         .map(|c| {
             trajectory(
                 sys,
-                &CanonicalGranular(BETA),
+                &BetaH(BETA),
                 &mut Leapfrog::new(),
                 c,
                 0.0,
@@ -193,7 +194,7 @@ fn ift_as_printed_is_rejected_by_the_data() {
     );
 }
 
-/// Claim (exact, PHYSICS.md 3.4): the conjugate dynamics (zeta -> -zeta, gdot -> -gdot)
+/// Claim (exact, docs/physics.md 3.4): the conjugate dynamics (zeta -> -zeta, gdot -> -gdot)
 /// started canonical at the final strain s_t = 0.06 gives Crooks' theorem
 /// ln P_fwd(int Omega = A) / P_conj(int Omega = -A) = A - Delta F. Estimators: the binomial ML
 /// fit of the paired histograms (slope 1, intercept -Delta F: the crossing point), BAR
@@ -283,7 +284,7 @@ fn omega_with_the_corrected_sign_is_minus_the_rate_of_the_partition_function_rat
 /// Claims: <Omega(0)> = 0 for a canonical start (the shear-stress term averages to 0 at
 /// s = 0 and -2 beta <R> = <Lambda> by equipartition); S(t) = <int Omega> >= Delta F(t) >= 0
 /// (second law with a changing Z: S = D_KL(rho_t || e^{-beta H}/Z_t) minus ln(Z_t/Z_0),
-/// PHYSICS.md 3.3). Gates at alpha = 1e-3 (one-sided for the inequality); S - Delta F uses
+/// docs/physics.md 3.3). Gates at alpha = 1e-3 (one-sided for the inequality); S - Delta F uses
 /// errors in quadrature. <Omega(0)> has se ~ 0.09 (detectable 0.4): the R and Lambda terms
 /// (~ 0.04 each) are below it, so the gate checks the stress term. Negative controls: starts
 /// canonical at the wrong strain (s = 0.06, where beta gdot <W> ~ 1) fail <Omega(0)> = 0; a
@@ -295,7 +296,7 @@ fn entropy_production_exceeds_the_free_energy_change() {
     let omega0 = |starts: &[Configuration]| {
         let o: Vec<f64> = starts
             .iter()
-            .map(|c| sys.phase_functions(c).omega_eq(BETA))
+            .map(|c| dissipation_function(&BetaH(BETA), &sys, c, 0.0))
             .collect();
         mean_omega(&o)
     };
@@ -411,7 +412,7 @@ fn static_curvature() -> &'static Curvature {
     })
 }
 
-/// Claim (PHYSICS.md 3.1, exact): <e^{-int_0^t Omega}> = Z(beta, gdot t)/Z(beta, 0). The
+/// Claim (docs/physics.md 3.1, exact): <e^{-int_0^t Omega}> = Z(beta, gdot t)/Z(beta, 0). The
 /// right side comes from independent static sampling: at s = gdot t = 0.0198 and 0.0402 from
 /// the curvature at s = 0 (Born + fluctuation formula, ln Z ~ c s^2/2; the quartic term is
 /// ~ 0.003 at s = 0.04, 0.1 se), and at s = 0.06 (where the plain IFT has no error bar) BAR

@@ -1,4 +1,4 @@
-//! Claim (paper Eq. (23) [jarzynski], App. B; PHYSICS.md 3.5): Jarzynski's equality for the
+//! Claim (paper Eq. (23) [jarzynski], App. B; docs/physics.md 3.5): Jarzynski's equality for the
 //! paper's granular system (N = 18, phi = 0.66, m = d = 1, zeta = 0.00045, beta = 250, no
 //! shear) with a protocol in I: the spring stiffness ramps linearly, k(t) = k0 -> k1 over
 //! [0, tau] (`options::SpringRamp`). With I = beta H(Gamma, k(t)),
@@ -132,7 +132,7 @@ fn starts(prep: &Preparation, count: usize, seed: u64) -> Vec<Configuration> {
     let sys = ramp(ZETA);
     (0..count)
         .into_par_iter()
-        .map(|i| prepare(&sys, prep, BETA, 0.0, &mut sample_rng(seed, i as u64)))
+        .map(|i| prepare(&sys, prep, BETA, 0.0, &mut sample_rng(seed, i as u64)).config)
         .collect()
 }
 
@@ -469,7 +469,7 @@ fn ramp_discrepancies<S: Shear>(zeta: f64, shear: S, seed: u64) -> Vec<[f64; 3]>
             let mut s = start.clone();
             common::run_observed(&sys, &mut Leapfrog::new(), &mut s, dt, n, |_, t, st| {
                 let f = sys.phase_functions_at(st, t);
-                let kdot = sys.material.rate(t);
+                let kdot = sys.material.stiffness_derivative(t);
                 let r = RATE_VARIANTS.map(|(_, v)| v(&f, kdot));
                 if let Some(p) = prev {
                     for i in 0..3 {
@@ -513,7 +513,7 @@ fn energy_rate_along_a_ramp() {
             ramp_discrepancies(
                 0.05,
                 Sheared {
-                    rate: common::GDOT_PAPER,
+                    gdot: common::GDOT_PAPER,
                 },
                 33,
             ),

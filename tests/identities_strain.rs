@@ -1,6 +1,6 @@
 //! Claim: the strain free energy ln Z(beta, s)/Z(beta, 0) of the paper's system (N = 18
 //! elastic spheres, phi = 0.66, m = d = k = 1, beta = 250) is not zero, and two independent
-//! static routes agree on it (PHYSICS.md Sec. 3 items 1 and 6;
+//! static routes agree on it (docs/physics.md Sec. 3 items 1 and 6;
 //! `noneq::identities::strain_free_energy` states the equations):
 //!
 //! (a) thermodynamic integration ln Z(s)/Z(0) = beta int_0^s <W>_{s'} ds' over a grid of
@@ -188,7 +188,8 @@ fn sample_start_matches_prepare() {
         BETA,
         s,
         &mut sample_rng(SEED_FD, 7),
-    );
+    )
+    .config;
     assert_eq!(
         rec.w_first.to_bits(),
         sys.phase_functions(&c).tilt_derivative.to_bits()
@@ -226,7 +227,8 @@ fn tilt_derivatives_match_finite_differences() {
                 BETA,
                 s,
                 &mut sample_rng(SEED_FD, i as u64),
-            );
+            )
+            .config;
             (format!("Metropolis start at s = {s}"), c)
         })
         .collect();

@@ -1,4 +1,4 @@
-//! Claims (paper Sec. III, App. B, C; PHYSICS.md Sec. 3): the nonequilibrium identities on
+//! Claims (paper Sec. III, App. B, C; docs/physics.md Sec. 3): the nonequilibrium identities on
 //! 1D oscillators, where every expectation has a closed form or an independent route.
 //!
 //! 1. Damped oscillator (m = k = 1, gamma = 0.5) from the canonical start (beta = 1) and from a
@@ -128,7 +128,7 @@ fn damped_ensemble(start: GaussianStart, seed: u64, times: &[f64]) -> Ensemble {
 
 /// Claim 1 (deterministic): the closed-form S(t) (Eq. (18), end-point form) equals
 /// D_KL(rho_t || rho_0) with the log-determinants evaluated numerically, and equals the
-/// Simpson quadrature of the closed-form <Omega> (PHYSICS.md 3.3). Tolerance: Simpson with
+/// Simpson quadrature of the closed-form <Omega> (docs/physics.md 3.3). Tolerance: Simpson with
 /// h = 1e-3 has error h^4 t max|<Omega>''''| / 180 < 1e-12 here; QUAD_TOL = 1e-9 leaves room for
 /// round-off of the matrix exponentials. Negative control: the quadrature of <Omega> without
 /// the -Lambda = +gamma term misses S by gamma t.
@@ -351,7 +351,7 @@ type Cubic = Oscillator<CubicFriction, ConstantStiffness>;
 fn cubic() -> Cubic {
     Oscillator {
         mass: 1.0,
-        stiffness: ConstantStiffness(1.0),
+        well: ConstantStiffness(1.0),
         friction: CubicFriction(GAMMA),
     }
 }
@@ -378,7 +378,7 @@ fn has_past(s: &Phase1, t: f64, bound: f64) -> bool {
     )
 }
 
-/// Claim 3 (PHYSICS.md 3.5): with friction -gamma p^3 the forward map is not onto, and
+/// Claim 3 (docs/physics.md 3.5): with friction -gamma p^3 the forward map is not onto, and
 /// <e^{-int_0^t Omega}> (canonical beta = 1, I = beta H) = Z_t/Z_0 = P(a rho_0 sample has a
 /// backward history of length t) < 1.
 ///
@@ -510,7 +510,7 @@ fn ramp() -> StiffnessRamp {
 fn jarzynski_run<F: noneq::toy::Friction>(friction: F, seed: u64, t: f64) -> (Vec<f64>, Vec<f64>) {
     let model = Oscillator {
         mass: 1.0,
-        stiffness: ramp(),
+        well: ramp(),
         friction,
     };
     let start = GaussianStart::canonical(BETA, 1.0, K0);
@@ -599,7 +599,7 @@ fn dissipation(model: &DampedOscillator, seed: u64, t: f64) -> Vec<f64> {
     .swap_remove(0)
 }
 
-/// Claim 5: FT (Eq. (22) [conventional_FT], PHYSICS.md 3.4) with the conjugate dynamics
+/// Claim 5: FT (Eq. (22) [conventional_FT], docs/physics.md 3.4) with the conjugate dynamics
 /// (gamma -> -gamma) started canonical: ln P_fwd(Omegabar_t = A) / P_conj(Omegabar_t = -A) =
 /// A t (Z conserved, intercept 0). Estimator: `ft_binomial_fit` (conditional binomial ML fit;
 /// it negates the reverse samples itself, so the conjugate's Omegabar goes in as measured),
@@ -701,7 +701,7 @@ fn generalized_jarzynski_with_feedback(#[case] seed: u64) {
             let y = s0.x + SIGMA_M * noise;
             let model = Oscillator {
                 mass: 1.0,
-                stiffness: CenterRamp {
+                well: CenterRamp {
                     k: 1.0,
                     from: 0.0,
                     to: GAIN * y,

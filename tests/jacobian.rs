@@ -1,4 +1,4 @@
-//! Claim (paper Eq. (7) and (36) [eq:SLLOD-Lambda]): Lambda = div Gamma-dot = -(2 zeta/m) n_c
+//! Claim (paper Eq. (6) and (36) [eq:SLLOD-Lambda]): Lambda = div Gamma-dot = -(2 zeta/m) n_c
 //! is the log-rate of the flow's Jacobian, |dGamma(t)/dGamma(0)| = exp(int_0^t Lambda).
 //!
 //! What the discrete map does: a leapfrog step is explicit half kick, exact drift, implicit
@@ -70,14 +70,14 @@ fn difference(model: &M, a: &Configuration, b: &Configuration) -> Vec<f64> {
 /// A = d rate / d p at the positions of `s` (exact: the rate is affine in p).
 fn dashpot_matrix(model: &M, s: &Configuration) -> DMatrix<f64> {
     let n = model.n;
-    let mut rate = model.new_rate(s);
-    model.rate(s, 0.0, &mut rate);
+    let mut rate = model.new_momentum_rate(s);
+    model.momentum_rate(s, 0.0, &mut rate);
     let base: Vec<Vector3<f64>> = rate.pdot.clone();
     let mut a = DMatrix::zeros(3 * n, 3 * n);
     for k in 0..3 * n {
         let mut q = s.clone();
         q.p[k / 3][k % 3] += 1.0;
-        model.rate(&q, 0.0, &mut rate);
+        model.momentum_rate(&q, 0.0, &mut rate);
         for i in 0..n {
             for c in 0..3 {
                 a[(3 * i + c, k)] = rate.pdot[i][c] - base[i][c];
@@ -98,7 +98,7 @@ fn log_det_is_integrated_contraction(#[case] seed: u64, #[case] zeta: f64) {
     let model: M = common::paper_model(
         LinearDashpot { zeta },
         Sheared {
-            rate: common::GDOT_PAPER,
+            gdot: common::GDOT_PAPER,
         },
     );
     let mut rng = common::rng(seed);

@@ -1,4 +1,4 @@
-//! Claims (PHYSICS.md Sec. 2; paper Sec. IV A, Lees-Edwards boundaries with SLLOD (29)):
+//! Claims (docs/physics.md Sec. 2; paper Sec. IV A, Lees-Edwards boundaries with SLLOD (29)):
 //! 1. the momentum rate (Split::rate: contact forces incl. the dashpot with the minimum-image
 //!    g_ij, and the SLLOD term) is invariant under moving any particle to an equivalent
 //!    image: r + L xhat, r + L zhat, r + L yhat + s L xhat (the cell above is displaced by the
@@ -40,8 +40,8 @@ const EPS: f64 = f64::EPSILON;
 type M = Granular<LinearDashpot, Sheared>;
 
 fn rates(model: &M, s: &Configuration) -> Vec<Vector3<f64>> {
-    let mut r = model.new_rate(s);
-    model.rate(s, 0.0, &mut r);
+    let mut r = model.new_momentum_rate(s);
+    model.momentum_rate(s, 0.0, &mut r);
     r.pdot
 }
 
@@ -78,7 +78,7 @@ fn forces_invariant_under_reimaging(#[case] strain: f64) {
     let model: M = common::paper_model(
         LinearDashpot { zeta: 0.1 },
         Sheared {
-            rate: common::GDOT_PAPER,
+            gdot: common::GDOT_PAPER,
         },
     );
     let mut s = common::random_configuration(&model, 0.1, &mut common::rng(61));
@@ -139,7 +139,7 @@ fn cell_list_matches_all_pairs(#[case] n: usize, #[case] phi: f64) {
         phi,
         LinearDashpot { zeta: 0.1 },
         Sheared {
-            rate: common::GDOT_PAPER,
+            gdot: common::GDOT_PAPER,
         },
         PairSearch::AllPairs,
     );
@@ -186,7 +186,7 @@ fn steady_shear_profile_is_flat_in_peculiar_momenta() {
         N,
         PHI,
         LinearDashpot { zeta: ZETA },
-        Sheared { rate: GDOT },
+        Sheared { gdot: GDOT },
         PairSearch::CellList,
     );
     let mut rng = common::rng(63);

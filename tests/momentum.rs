@@ -40,11 +40,11 @@ fn measure<D: Dashpot, S: Shear>(model: &Granular<D, S>, seed: u64) -> (Vector3<
         *p += Vector3::new(0.01, 0.02, -0.015);
     }
     let p0 = total(&s.p);
-    let gdot = model.shear.rate();
+    let gdot = model.shear.gdot();
     let eps = f64::EPSILON;
     let mut dev = Vector3::zeros();
     let (mut const_dev, mut bound): (f64, f64) = (0.0, 0.0);
-    let mut rate = model.new_rate(&s);
+    let mut rate = model.new_momentum_rate(&s);
     common::run_observed(
         model,
         &mut Leapfrog::new(),
@@ -59,7 +59,7 @@ fn measure<D: Dashpot, S: Shear>(model: &Granular<D, S>, seed: u64) -> (Vector3<
             // Round-off budget of this step: 2 eps (sum |p| + h sum |F_pairs|), with the pair
             // force magnitudes bounded by the sum of |F_i| + gdot |p_y| (rate magnitudes) times
             // the maximum coordination (<= n - 1).
-            model.rate(st, t, &mut rate);
+            model.momentum_rate(st, t, &mut rate);
             let sum_p: f64 = st.p.iter().map(|x| x.abs().sum()).sum();
             let sum_f: f64 =
                 rate.pdot.iter().map(|x| x.abs().sum()).sum::<f64>() * (model.n - 1) as f64;
@@ -86,12 +86,12 @@ fn momentum_conserved_without_shear<D: Dashpot, S: Shear>(
 }
 
 #[rstest]
-#[case::paper(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, Sheared { rate: common::GDOT_PAPER }), 33)]
-#[case::damped(common::paper_model(LinearDashpot { zeta: 0.3 }, Sheared { rate: common::GDOT_PAPER }), 34)]
-#[case::negative_rate(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, Sheared { rate: -0.7 }), 35)]
+#[case::paper(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, Sheared { gdot: common::GDOT_PAPER }), 33)]
+#[case::damped(common::paper_model(LinearDashpot { zeta: 0.3 }, Sheared { gdot: common::GDOT_PAPER }), 34)]
+#[case::negative_rate(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, Sheared { gdot: -0.7 }), 35)]
 fn sllod_momentum_balance<D: Dashpot, S: Shear>(#[case] model: Granular<D, S>, #[case] seed: u64) {
     let (dev, const_dev, bound) = measure(&model, seed);
-    eprintln!("gdot {}: max |P - P_pred| = {:.3e} bound {bound:.3e}; negative control max |P_x - P_x(0)| = {const_dev:.3e}", model.shear.rate(), dev.amax());
+    eprintln!("gdot {}: max |P - P_pred| = {:.3e} bound {bound:.3e}; negative control max |P_x - P_x(0)| = {const_dev:.3e}", model.shear.gdot(), dev.amax());
     assert!(
         dev.amax() < bound,
         "SLLOD momentum balance violated: {dev:?}"

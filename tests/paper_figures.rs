@@ -6,8 +6,10 @@
 //! Fig 3 plots omega(t) (19); with the corrected sign, omega(t) = <Omega e^{-int Omega}> =
 //! -d/dt <e^{-int Omega}> path by path, which the runner's two observables must satisfy.
 
-use noneq::run::{run_scene, RunResult};
+use noneq::engine::dispatch::Observers;
+use noneq::results::RunResult;
 use noneq::scenes;
+use noneq::shards::run_scene;
 use noneq::stats::gate::Gate;
 use noneq::stats::summary::Estimate;
 use noneq::stats::tolerances::DEFAULT_ALPHA;
@@ -23,7 +25,7 @@ fn run(samples: u64, seed: u64, duration: f64, interval: f64) -> RunResult {
     s.seed = seed;
     s.duration = duration;
     s.output.interval = interval;
-    run_scene(&s, false).expect("the paper's scene runs")
+    run_scene(&s, &Observers::NONE).expect("the paper's scene runs")
 }
 
 /// Claims (17) and (18) on the whole grid, t in [0, 5] (167 times): <Omega(t)> >= 0 and
@@ -39,7 +41,11 @@ fn fig1_omega_and_entropy_are_nonnegative() {
     let gate = Gate::new("Fig 1", DEFAULT_ALPHA / (2 * times) as f64);
     let series = |name: &str, k: usize| {
         let o = &r.observables[name];
-        Estimate::new(o.mean[k], o.std_error[k], r.samples as f64)
+        Estimate::new(
+            o.mean[k],
+            o.std_error[k].unwrap_or(f64::INFINITY),
+            r.samples as f64,
+        )
     };
     let mut flipped_failures = 0;
     for k in 1..times {
@@ -57,9 +63,9 @@ fn fig1_omega_and_entropy_are_nonnegative() {
         "t = {:.2}: <Omega> = {:.3} ± {:.3}, S = {:.2} ± {:.2}; sign-flipped Omega rejected at {flipped_failures}/{} times",
         r.times[last],
         r.observables["omega_eq"].mean[last],
-        r.observables["omega_eq"].std_error[last],
+        r.observables["omega_eq"].std_error[last].unwrap_or(f64::NAN),
         r.observables["int_omega"].mean[last],
-        r.observables["int_omega"].std_error[last],
+        r.observables["int_omega"].std_error[last].unwrap_or(f64::NAN),
         times - 1
     );
     assert!(
@@ -85,7 +91,7 @@ fn fig3_residual(dt: f64, sign: f64) -> f64 {
     s.duration = 0.3;
     s.integrator.dt = dt;
     s.output.interval = dt;
-    let r = run_scene(&s, false).expect("runs");
+    let r = run_scene(&s, &Observers::NONE).expect("runs");
     let w = r.observables["ift_weight"]
         .per_sample
         .as_ref()

@@ -1,4 +1,4 @@
-//! Claim (PHYSICS.md Sec. 1 table; paper Sec. IV A, Eqs. (30)-(33)): a binary head-on
+//! Claim (docs/physics.md Sec. 1 table; paper Sec. IV A, Eqs. (30)-(33)): a binary head-on
 //! collision of two spheres with the linear spring-dashpot contact has the restitution
 //! coefficient e = exp(-pi g / w), g = zeta/m, w = sqrt(2k/m - g^2) (reduced mass m/2:
 //! x'' + 2 g x' + (2k/m) x = 0 for the overlap x; the contact lasts half a damped period
@@ -111,7 +111,7 @@ fn measured(zeta: f64, v0: f64, dt: f64) -> f64 {
 #[case::strong(0.5, analytic(0.5))]
 fn head_on_restitution(#[case] zeta: f64, #[case] expected: f64) {
     let exact = analytic(zeta);
-    // The table value of PHYSICS.md, to its printed 6 digits.
+    // The table value of docs/physics.md Sec. 1, to its printed 6 digits.
     assert!((exact - expected).abs() < 5e-7);
     for v0 in [0.05, 0.1234, 0.2] {
         for dt in [10.0 * DT, DT] {

@@ -3,16 +3,18 @@
 //! Negative control: the unmodified scene is accepted (so each refusal is caused by the
 //! one edit the case makes).
 
+use noneq::engine::dispatch::Observers;
 use noneq::error::RunError;
-use noneq::run::run_scene;
 use noneq::scene::Scene;
 use noneq::scenes::BUILTIN;
+use noneq::shards::run_scene;
 use rstest::rstest;
 
 const PAPER: &str = include_str!("../scenes/paper-fig1.json");
 const OSC: &str = include_str!("../scenes/damped-oscillator.json");
 const FIG2: &str = include_str!("../scenes/paper-fig2.json");
 const OSC_NONEQ: &str = include_str!("../scenes/damped-oscillator-nonequilibrium.json");
+const RAMP: &str = include_str!("../scenes/stiffness-ramp.json");
 
 /// Replace the first occurrence of `from` in `text` (which must occur).
 fn edit(text: &str, from: &str, to: &str) -> String {
@@ -80,11 +82,29 @@ fn every_builtin_scene_is_valid() {
     "\"strain\", \"int_omega\"]",
     "output.observables"
 )]
-#[case::path_integral_with_gaussian_start(
+#[case::conjugate_with_gaussian_start(
     OSC_NONEQ,
-    "\"momentum\"]",
-    "\"momentum\", \"ift_weight\"]",
-    "output.observables"
+    "\"samples\": 1000",
+    "\"analysis\": { \"conjugate\": true }, \"samples\": 1000",
+    "analysis.conjugate"
+)]
+#[case::conjugate_with_ramp_shorter_than_run(
+    RAMP,
+    "\"samples\": 1000",
+    "\"analysis\": { \"conjugate\": true }, \"samples\": 1000",
+    "analysis.conjugate"
+)]
+#[case::per_sample_time_off_grid(
+    OSC,
+    "\"interval\": 0.01,",
+    "\"interval\": 0.01, \"per_sample\": { \"observables\": [\"energy\"], \"times\": [0.015] },",
+    "output.per_sample.times"
+)]
+#[case::per_sample_observable_not_recorded(
+    OSC,
+    "\"interval\": 0.01,",
+    "\"interval\": 0.01, \"per_sample\": { \"observables\": [\"rayleigh\"] },",
+    "output.per_sample.observables"
 )]
 #[case::zero_duration(OSC, "\"duration\": 5.0", "\"duration\": 0.0", "duration")]
 #[case::zero_samples(OSC, "\"samples\": 1000", "\"samples\": 0", "samples")]
@@ -122,7 +142,7 @@ fn blow_up_names_step_particle_and_cause(
         .fold(base.to_string(), |t, (from, to)| edit(&t, from, to));
     let mut scene = Scene::from_json(&text).expect("valid scene");
     scene.samples = 1;
-    match run_scene(&scene, false) {
+    match run_scene(&scene, &Observers::NONE) {
         Err(RunError::Sim { sample, error }) => {
             let msg = error.to_string();
             assert_eq!(sample, 0);

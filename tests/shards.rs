@@ -6,8 +6,10 @@
 //! difference); shards of different scenes, a missing shard and a duplicated shard are
 //! refused with a message naming the cause.
 
-use noneq::run::{merge_shards, run_scene, run_shard, ShardError, ShardResult, ShardSpec};
+use noneq::engine::dispatch::Observers;
+use noneq::engine::reducer::{ShardError, ShardSpec};
 use noneq::scene::Scene;
+use noneq::shards::{merge_shards, run_scene, run_shard, ShardResult};
 use rstest::rstest;
 
 /// Number of shards of the shard tests: with 200 oscillator samples (25 chunks) the shards
@@ -45,8 +47,12 @@ fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
 fn shards(scene: &Scene) -> Vec<ShardResult> {
     (0..SHARDS)
         .map(|i| {
-            let s = run_shard(scene, ShardSpec::new(i, SHARDS).expect("valid"), false)
-                .expect("shard runs");
+            let s = run_shard(
+                scene,
+                ShardSpec::new(i, SHARDS).expect("valid"),
+                &Observers::NONE,
+            )
+            .expect("shard runs");
             // Through JSON text and back, as between `noneq run --shard` and `noneq merge`.
             serde_json::from_str(&json(&s)).expect("shard reads back")
         })
@@ -58,8 +64,12 @@ fn shards(scene: &Scene) -> Vec<ShardResult> {
 #[case::paper_fig1("paper-fig1")]
 fn bitwise_identical_for_one_and_two_threads(#[case] name: &str) {
     let scene = small(name);
-    let one = in_pool(1, || json(&run_scene(&scene, false).expect("runs")));
-    let two = in_pool(2, || json(&run_scene(&scene, false).expect("runs")));
+    let one = in_pool(1, || {
+        json(&run_scene(&scene, &Observers::NONE).expect("runs"))
+    });
+    let two = in_pool(2, || {
+        json(&run_scene(&scene, &Observers::NONE).expect("runs"))
+    });
     assert!(one == two, "{name}: results differ between 1 and 2 threads");
 }
 
@@ -68,7 +78,7 @@ fn bitwise_identical_for_one_and_two_threads(#[case] name: &str) {
 #[case::paper_fig1("paper-fig1")]
 fn three_shards_merge_to_the_single_run_bitwise(#[case] name: &str) {
     let scene = small(name);
-    let single = json(&run_scene(&scene, false).expect("runs"));
+    let single = json(&run_scene(&scene, &Observers::NONE).expect("runs"));
     let merged = json(&merge_shards(&shards(&scene)).expect("merges"));
     assert!(
         single == merged,
@@ -81,8 +91,8 @@ fn a_different_seed_gives_different_results() {
     let scene = small("damped-oscillator");
     let mut other = scene.clone();
     other.seed += 1;
-    let a = run_scene(&scene, false).expect("runs");
-    let b = run_scene(&other, false).expect("runs");
+    let a = run_scene(&scene, &Observers::NONE).expect("runs");
+    let b = run_scene(&other, &Observers::NONE).expect("runs");
     assert_ne!(
         a.observables["energy"].mean, b.observables["energy"].mean,
         "seeds {} and {} gave the same energy means",
@@ -103,8 +113,12 @@ fn merging_shards_of_different_scenes_is_refused() {
     let mut parts = shards(&small("damped-oscillator"));
     let mut other = small("damped-oscillator");
     other.name = "other-oscillator".to_string();
-    parts[1] =
-        run_shard(&other, ShardSpec::new(1, SHARDS).expect("valid"), false).expect("shard runs");
+    parts[1] = run_shard(
+        &other,
+        ShardSpec::new(1, SHARDS).expect("valid"),
+        &Observers::NONE,
+    )
+    .expect("shard runs");
     let msg = refusal(&parts);
     assert!(
         msg.contains("scene.name"),

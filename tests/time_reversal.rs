@@ -1,4 +1,4 @@
-//! Claim (PHYSICS.md Sec. 3 item 4; paper Sec. III, the conjugate dynamics behind the FT
+//! Claim (docs/physics.md Sec. 3 item 4; paper Sec. III, the conjugate dynamics behind the FT
 //! (22)): the time reverse of a forward path, momenta flipped, is a path of the conjugate
 //! dynamics (zeta -> -zeta, gdot -> -gdot); without dissipation and shear the dynamics is its
 //! own conjugate. The symmetric leapfrog inherits this exactly: with rate^c(r, -p) =
@@ -76,7 +76,7 @@ fn check<D: Dashpot, S: Shear>(model: Granular<D, S>, seed: u64) {
     eprintln!(
         "zeta={} gdot={}: return error r {dr:.3e} p {dp:.3e}; amplification {growth:.2}; forward-after-flip r {wr:.3e} p {wp:.3e}",
         model.dashpot.zeta(),
-        model.shear.rate()
+        model.shear.gdot()
     );
     assert!(
         growth < AMPLIFICATION,
@@ -86,7 +86,7 @@ fn check<D: Dashpot, S: Shear>(model: Granular<D, S>, seed: u64) {
         dr < RETURN_TOL && dp < RETURN_TOL,
         "no return: {dr:e} {dp:e}"
     );
-    if D::ACTIVE || model.shear.rate() != 0.0 {
+    if D::ACTIVE || model.shear.gdot() != 0.0 {
         assert!(
             wr.max(wp) > 1e6 * RETURN_TOL,
             "forward dynamics after the flip returned"
@@ -96,9 +96,9 @@ fn check<D: Dashpot, S: Shear>(model: Granular<D, S>, seed: u64) {
 
 #[rstest]
 #[case::elastic_unsheared(common::paper_model(Elastic, NoShear), 41)]
-#[case::elastic_sheared(common::paper_model(Elastic, Sheared { rate: common::GDOT_PAPER }), 42)]
-#[case::paper(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, Sheared { rate: common::GDOT_PAPER }), 43)]
-#[case::strongly_damped(common::paper_model(LinearDashpot { zeta: 0.2 }, Sheared { rate: common::GDOT_PAPER }), 44)]
+#[case::elastic_sheared(common::paper_model(Elastic, Sheared { gdot: common::GDOT_PAPER }), 42)]
+#[case::paper(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, Sheared { gdot: common::GDOT_PAPER }), 43)]
+#[case::strongly_damped(common::paper_model(LinearDashpot { zeta: 0.2 }, Sheared { gdot: common::GDOT_PAPER }), 44)]
 fn conjugate_dynamics_retraces<D: Dashpot, S: Shear>(
     #[case] model: Granular<D, S>,
     #[case] seed: u64,
@@ -139,7 +139,7 @@ fn nan_is_caught_naming_the_particle() {
             zeta: common::ZETA_PAPER,
         },
         Sheared {
-            rate: common::GDOT_PAPER,
+            gdot: common::GDOT_PAPER,
         },
     );
     let mut s =

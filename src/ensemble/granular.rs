@@ -27,7 +27,7 @@ pub struct MetropolisParams {
 /// The paper's preparation (Sec. IV A): random positions relaxed by damped dynamics whose
 /// kinetic energy is rescaled to 3N/(2 beta) every step. Not canonical: with
 /// `redraw_momenta = false` the kinetic energy is fixed exactly, which breaks every
-/// identity with I = beta H (PHYSICS.md Sec. 4). Kept as a negative control.
+/// identity with I = beta H (docs/physics.md Sec. 4). Kept as a negative control.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RescalingParams {
@@ -215,29 +215,40 @@ pub fn metropolis_average<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
     sum / sweeps.max(1) as f64
 }
 
+/// A prepared start and what its preparation did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prepared {
+    /// The start.
+    pub config: Configuration,
+    /// The Metropolis statistics (acceptance, final step size) of a Metropolis start; `None`
+    /// for velocity rescaling.
+    pub metropolis: Option<MetropolisStats>,
+}
+
 /// A start prepared by `prep` at inverse temperature `beta`, strain `strain` and the
 /// stiffness k(0) of the model's spring law: for a protocol model, the canonical start
-/// e^{-beta H(Gamma, k(0))} of the Jarzynski equality.
+/// e^{-beta H(Gamma, k(0))} of the Jarzynski equality. Draws, in this order: uniform
+/// positions, Maxwell-Boltzmann momenta, then the preparation's own draws. The one start
+/// preparation of the crate: the scene runner, the identity tests and the strain free
+/// energy all call it.
 pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
     sys: &Granular<D, S, K>,
     prep: &Preparation,
     beta: f64,
     strain: f64,
     rng: &mut R,
-) -> Configuration {
+) -> Prepared {
     let m = sys.mass();
     let mut c = Configuration {
         r: uniform_positions(rng, sys.n, sys.length),
         p: maxwell_boltzmann(rng, sys.n, m, beta),
         strain,
     };
-    match *prep {
+    let metropolis_stats = match *prep {
         Preparation::Metropolis(MetropolisParams {
             sweeps,
             anneal_from_beta,
-        }) => {
-            metropolis(sys, &mut c, beta, sweeps, anneal_from_beta, rng);
-        }
+        }) => Some(metropolis(sys, &mut c, beta, sweeps, anneal_from_beta, rng)),
         Preparation::VelocityRescaling(RescalingParams {
             steps,
             dt,
@@ -246,14 +257,9 @@ pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
         }) => {
             // Constant spring at k(0): the relaxation runs from t = 0 for `steps` steps and
             // must not run a protocol.
-            let relax = Granular {
-                dashpot: LinearDashpot { zeta },
-                shear: NoShear,
-                n: sys.n,
-                length: sys.length,
-                material: sys.material.material(),
-                search: sys.search,
-            };
+            let relax = Granular::new(sys.n, sys.length, sys.material.material())
+                .with_search(sys.search)
+                .with_dashpot(LinearDashpot { zeta });
             let target = 1.5 * sys.n as f64 / beta;
             let mut lf = Leapfrog::new();
             for k in 0..steps {
@@ -272,7 +278,11 @@ pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
             if redraw_momenta {
                 c.p = maxwell_boltzmann(rng, sys.n, m, beta);
             }
+            None
         }
+    };
+    Prepared {
+        config: c,
+        metropolis: metropolis_stats,
     }
-    c
 }

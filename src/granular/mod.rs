@@ -135,7 +135,53 @@ pub fn box_length(n: usize, volume_fraction: f64, diameter: f64) -> f64 {
     (n as f64 * std::f64::consts::PI * diameter.powi(3) / (6.0 * volume_fraction)).cbrt()
 }
 
+impl Granular<options::Elastic, options::NoShear> {
+    /// `n` spheres of `material` in a cubic cell of edge `length`: elastic, unsheared, the
+    /// pair search chosen by [`PairSearch::automatic`]. Add the physics with
+    /// [`Granular::with_dashpot`], [`Granular::with_shear`], [`Granular::with_spring`] and
+    /// [`Granular::with_search`].
+    pub fn new(n: usize, length: f64, material: Material) -> Self {
+        Granular {
+            n,
+            length,
+            material,
+            dashpot: options::Elastic,
+            shear: options::NoShear,
+            search: PairSearch::automatic(n, length, material.diameter),
+        }
+    }
+}
+
 impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
+    /// The same system with another dashpot.
+    pub fn with_dashpot<E: Dashpot>(&self, dashpot: E) -> Granular<E, S, K> {
+        Granular {
+            n: self.n,
+            length: self.length,
+            material: self.material,
+            dashpot,
+            shear: self.shear,
+            search: self.search,
+        }
+    }
+
+    /// The same system with another shear.
+    pub fn with_shear<T: Shear>(&self, shear: T) -> Granular<D, T, K> {
+        Granular {
+            n: self.n,
+            length: self.length,
+            material: self.material,
+            dashpot: self.dashpot,
+            shear,
+            search: self.search,
+        }
+    }
+
+    /// The same system with another pair search.
+    pub fn with_search(&self, search: PairSearch) -> Self {
+        Granular { search, ..*self }
+    }
+
     /// Particle mass m.
     #[inline]
     pub fn mass(&self) -> f64 {
@@ -190,7 +236,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     #[inline]
     pub fn relative_velocity(&self, c: &Contact, p: &[Vector3<f64>]) -> Vector3<f64> {
         let mut g = (p[c.i] - p[c.j]) / self.mass();
-        g.x += self.shear.rate() * c.rij.y;
+        g.x += self.shear.gdot() * c.rij.y;
         g
     }
 
@@ -209,6 +255,27 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                     });
                 }
             });
+    }
+
+    /// Number of touching pairs n_c (no allocation).
+    pub fn contact_count(&self, s: &Configuration) -> usize {
+        let d = self.diameter();
+        let mut n = 0;
+        self.search
+            .for_each_pair(&self.cell(s.strain), &s.r, d, |_, _, rij| {
+                n += usize::from(contact_geometry(&rij, d).is_some());
+            });
+        n
+    }
+
+    /// The phase-space contraction Lambda = sum_i d/dp_i . F_i^vis = -(2 zeta / m) n_c of a
+    /// state with `contacts` touching pairs (Eq. (36)): each contact's dashpot force
+    /// -zeta (g . n) n, g = (p_i - p_j)/m + ..., has d/dp_i . F = -zeta/m, and the same for j.
+    /// The one formula for Lambda: [`Model::contraction`] and
+    /// [`phase_functions::PhaseFunctions::contraction`] both use it.
+    #[inline]
+    pub fn phase_contraction(&self, contacts: usize) -> f64 {
+        -2.0 * self.dashpot.zeta() / self.mass() * contacts as f64
     }
 
     /// All touching pairs.
@@ -274,7 +341,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             * 2.0
             * 3f64.sqrt()
             * z_max
-            * (1.0 + h * self.shear.rate().abs())
+            * (1.0 + h * self.shear.gdot().abs())
     }
 
     /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
@@ -287,7 +354,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         h: f64,
         p: &mut [Vector3<f64>],
     ) -> (f64, usize) {
-        let gdot = self.shear.rate();
+        let gdot = self.shear.gdot();
         let mut change = (0.0, 0);
         for (i, ((pi, s), fi)) in p.iter_mut().zip(start).zip(f).enumerate() {
             let y = s.y + h * fi.y;
@@ -306,7 +373,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
     type State = Configuration;
 
     fn velocity(&self, s: &Configuration, t: f64, out: &mut Configuration) {
-        let gdot = self.shear.rate();
+        let gdot = self.shear.gdot();
         let contacts = self.contacts(s);
         let mut elastic = Vec::new();
         self.elastic_forces(&contacts, t, &mut elastic);
@@ -319,10 +386,10 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
         out.strain = gdot;
     }
 
-    /// Lambda = sum_i d/dp_i . F_i^vis = -(2 zeta / m) n_c (Eq. (36); n_c touching pairs).
+    /// Lambda = -(2 zeta / m) n_c ([`Granular::phase_contraction`], Eq. (36)).
     fn contraction(&self, s: &Configuration, _t: f64) -> f64 {
         if D::ACTIVE {
-            -2.0 * self.dashpot.zeta() / self.mass() * self.contacts(s).len() as f64
+            self.phase_contraction(self.contact_count(s))
         } else {
             0.0
         }
@@ -331,6 +398,12 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
     /// H(Gamma, k(t)).
     fn energy(&self, s: &Configuration, t: f64) -> f64 {
         self.phase_functions_at(s, t).energy()
+    }
+
+    /// dH/dt = P - 2R - gdot V sigma_xy, exact along the flow
+    /// ([`phase_functions::PhaseFunctions::energy_rate`]).
+    fn energy_rate(&self, s: &Configuration, t: f64) -> f64 {
+        self.phase_functions_at(s, t).energy_rate()
     }
 
     /// zeta -> -zeta, gdot -> -gdot; the spring law is kept (the time reverse of a ramp
@@ -379,9 +452,9 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
 }
 
 impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
-    type Rate = GranularRate;
+    type MomentumRate = GranularRate;
 
-    fn new_rate(&self, _s: &Configuration) -> GranularRate {
+    fn new_momentum_rate(&self, _s: &Configuration) -> GranularRate {
         GranularRate {
             pdot: vec![Vector3::zeros(); self.n],
             contacts: Vec::new(),
@@ -394,7 +467,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
     /// Exact drift with frozen momenta: y += dt p_y/m, z += dt p_z/m,
     /// x += dt (p_x/m + gdot (y + dt p_y / 2m)), strain += gdot dt.
     fn drift(&self, s: &mut Configuration, _t: f64, dt: f64) {
-        let gdot = self.shear.rate();
+        let gdot = self.shear.gdot();
         let inv_m = 1.0 / self.mass();
         for (r, p) in s.r.iter_mut().zip(&s.p) {
             let vy = p.y * inv_m;
@@ -405,11 +478,11 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         s.strain += gdot * dt;
     }
 
-    fn rate(&self, s: &Configuration, t: f64, out: &mut GranularRate) {
+    fn momentum_rate(&self, s: &Configuration, t: f64, out: &mut GranularRate) {
         self.contacts_into(s, &mut out.contacts);
         self.elastic_forces(&out.contacts, t, &mut out.elastic);
         self.total_forces(&out.contacts, &out.elastic, &s.p, &mut out.pdot);
-        let gdot = self.shear.rate();
+        let gdot = self.shear.gdot();
         for (f, p) in out.pdot.iter_mut().zip(&s.p) {
             f.x -= gdot * p.y;
         }
@@ -475,7 +548,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         // The rate at the new point, minus the shear term. `forces` holds F(r', p) at the
         // last iterate before p'; it differs from F(r', p') by at most (q/h) |p' - p|, i.e.
         // a kick error q |p' - p| below round-off by the stopping rule, so no extra sum.
-        let gdot = self.shear.rate();
+        let gdot = self.shear.gdot();
         for (f, p) in forces.iter_mut().zip(&s.p) {
             f.x -= gdot * p.y;
         }

@@ -54,7 +54,7 @@ impl Dashpot for LinearDashpot {
 /// [`crate::protocol::ShearSchedule`].
 pub trait Shear: Copy + Send + Sync + std::fmt::Debug {
     /// The shear rate gdot.
-    fn rate(&self) -> f64;
+    fn gdot(&self) -> f64;
     /// The conjugate shear, gdot -> -gdot.
     fn conjugate(&self) -> Self;
 }
@@ -65,7 +65,7 @@ pub struct NoShear;
 
 impl Shear for NoShear {
     #[inline]
-    fn rate(&self) -> f64 {
+    fn gdot(&self) -> f64 {
         0.0
     }
     fn conjugate(&self) -> Self {
@@ -77,21 +77,21 @@ impl Shear for NoShear {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Sheared {
     /// The shear rate gdot.
-    pub rate: f64,
+    pub gdot: f64,
 }
 
 impl Shear for Sheared {
     #[inline]
-    fn rate(&self) -> f64 {
-        self.rate
+    fn gdot(&self) -> f64 {
+        self.gdot
     }
     fn conjugate(&self) -> Self {
-        Sheared { rate: -self.rate }
+        Sheared { gdot: -self.gdot }
     }
 }
 
 /// The spring constant k(t) of the contact law F_el = k(t) (d - r) rhat: a protocol
-/// parameter of H(Gamma, k(t)) = K + k(t) sum_pairs (d - r)^2 / 2 (PHYSICS.md 3.5: a stiffness
+/// parameter of H(Gamma, k(t)) = K + k(t) sum_pairs (d - r)^2 / 2 (docs/physics.md 3.5: a stiffness
 /// ramp is a Jarzynski protocol). The law occupies the `material` slot of
 /// [`super::Granular`]: it carries the mass and the diameter, and [`Material`] itself is the
 /// constant law (k = `stiffness`), so `Granular<D, S>` is the unramped model.
@@ -103,7 +103,7 @@ pub trait SpringLaw: Copy + Send + Sync + std::fmt::Debug {
     /// k(t).
     fn stiffness(&self, t: f64) -> f64;
     /// dk/dt at t (for a piecewise-linear law, the slope of the piece starting at t).
-    fn rate(&self, t: f64) -> f64;
+    fn stiffness_derivative(&self, t: f64) -> f64;
 }
 
 /// The constant spring law: k = `stiffness` at all times (zero cost: `Granular<D, S>`).
@@ -118,7 +118,7 @@ impl SpringLaw for Material {
         self.stiffness
     }
     #[inline]
-    fn rate(&self, _t: f64) -> f64 {
+    fn stiffness_derivative(&self, _t: f64) -> f64 {
         0.0
     }
 }
@@ -175,7 +175,7 @@ impl SpringLaw for SpringRamp {
         self.k0() + (self.k1 - self.k0()) * f
     }
     #[inline]
-    fn rate(&self, t: f64) -> f64 {
+    fn stiffness_derivative(&self, t: f64) -> f64 {
         if (0.0..self.duration).contains(&t) {
             (self.k1 - self.k0()) / self.duration
         } else {

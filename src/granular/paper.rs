@@ -1,4 +1,4 @@
-//! The paper's numerical setup (Sec. IV B; PHYSICS.md Sec. 1), named once.
+//! The paper's numerical setup (Sec. IV B; docs/physics.md Sec. 1), named once.
 
 use super::neighbors::PairSearch;
 use super::options::{Dashpot, Shear};

@@ -1,5 +1,5 @@
 //! Phase functions of the granular system (paper Sec. IV A), evaluated in one pass over
-//! the contacts. Conventions (PHYSICS.md Sec. 2):
+//! the contacts. Conventions (docs/physics.md Sec. 2):
 //!
 //! - H = sum p^2/2m + sum_pairs k (d - r)^2 / 2, with k = k(t) for a spring protocol
 //!   ([`super::options::SpringLaw`])
@@ -54,7 +54,9 @@ impl PhaseFunctions {
         self.kinetic + self.potential
     }
 
-    /// dH/dt = P - 2R - gdot V sigma_xy along the flow (P = `work_rate`).
+    /// dH/dt = P - 2R - gdot V sigma_xy along the flow (P = `work_rate`); beta times it,
+    /// minus Lambda, is Omega_eq (Eq. (41)), which the crate evaluates only through
+    /// [`crate::identities::information::dissipation_function`].
     pub fn energy_rate(&self) -> f64 {
         let dissipative = -2.0 * self.rayleigh - self.shear_rate * self.volume * self.stress_xy;
         // Without a protocol the result is bitwise the constant-spring one (a +0.0 would
@@ -64,12 +66,6 @@ impl PhaseFunctions {
         } else {
             self.work_rate + dissipative
         }
-    }
-
-    /// Omega_eq = beta dH/dt - Lambda (Eq. (41)): the dissipation function for a
-    /// canonical start at inverse temperature beta.
-    pub fn omega_eq(&self, beta: f64) -> f64 {
-        beta * self.energy_rate() - self.contraction
     }
 }
 
@@ -109,7 +105,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         }
         let volume = self.volume();
         let work_rate = if K::RAMPED {
-            self.material.rate(t) / k * potential
+            self.material.stiffness_derivative(t) / k * potential
         } else {
             0.0
         };
@@ -118,12 +114,12 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             potential,
             work_rate,
             contacts: contacts.len(),
-            contraction: -2.0 * zeta / m * contacts.len() as f64,
+            contraction: self.phase_contraction(contacts.len()),
             rayleigh,
             stress_xy: (kinetic_xy + virial_xy) / volume,
             tilt_derivative: tilt,
             kinetic_temperature: 2.0 * kinetic / (3.0 * self.n as f64),
-            shear_rate: self.shear.rate(),
+            shear_rate: self.shear.gdot(),
             volume,
         }
     }

@@ -1,12 +1,13 @@
 //! Independent trajectories from an initial ensemble, in parallel and reproducible.
 
-use super::path::{trajectory, Information, Integrand};
+use super::information::Information;
+use super::path::{trajectory, Integrand};
 use crate::dynamics::Model;
+use crate::engine::reducer::collect;
 use crate::ensemble::sample_rng;
 use crate::error::SimError;
 use crate::integrators::Integrator;
 use rand_pcg::Pcg64;
-use rayon::prelude::*;
 
 /// Per-time columns of an ensemble of paths: `omega[k][i]` is Omega(t_k) of sample i.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,8 +25,9 @@ pub struct Ensemble {
 }
 
 /// `n` paths of `model` from starts drawn by `sampler(&mut sample_rng(seed, i))`, each with a
-/// fresh integrator, recorded at the step counts `record` (see [`trajectory`]). Sample i
-/// depends only on (seed, i): the result is identical for any thread count.
+/// fresh integrator, recorded at the step counts `record` (see [`trajectory`]), through the
+/// crate's one ensemble reducer ([`collect`]). Sample i depends only on (seed, i): the result
+/// is identical for any thread count.
 ///
 /// # Errors
 /// The first error of any path (in sample order).
@@ -42,26 +44,24 @@ pub fn run_ensemble<M, G, I>(
     extras: &[&Integrand<M>],
 ) -> Result<Ensemble, SimError>
 where
-    M: Model,
+    M: Model + Clone,
+    M::State: Sync,
     G: Integrator<M>,
     I: Information<M>,
 {
-    let paths = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let start = sampler(&mut sample_rng(seed, i as u64));
-            trajectory(
-                model,
-                info,
-                &mut new_integrator(),
-                &start,
-                0.0,
-                dt,
-                record,
-                extras,
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let paths = collect(n as u64, |i| {
+        let start = sampler(&mut sample_rng(seed, i));
+        trajectory(
+            model,
+            info,
+            &mut new_integrator(),
+            &start,
+            0.0,
+            dt,
+            record,
+            extras,
+        )
+    })?;
     let column = |f: &dyn Fn(usize) -> Vec<f64>| (0..record.len()).map(f).collect::<Vec<_>>();
     Ok(Ensemble {
         times: paths.first().map(|p| p.times.clone()).unwrap_or_default(),

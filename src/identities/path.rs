@@ -1,61 +1,12 @@
-//! One trajectory with its dissipation function, and the backward-history test.
+//! One trajectory with its dissipation function, and the backward-history test, both run by
+//! the crate's one path loop ([`crate::engine::path::run_path`]).
 
-use crate::dynamics::{Model, PhasePoint};
-use crate::ensemble::toy::GaussianStart;
+use super::information::{dissipation_function, Information, NoInformation};
+use crate::dynamics::Model;
+use crate::engine::path::{run_path, FixedSteps, LimitedSteps, PathPoint, Recorder};
 use crate::error::SimError;
 use crate::integrators::Integrator;
-use crate::toy::Phase1;
-
-/// Step of the central difference of the default [`Information::rate`]:
-/// `dI/dt ~ [I(Gamma + h v, t + h) - I(Gamma - h v, t - h)] / 2h`, exact for I quadratic in
-/// Gamma and linear in t, otherwise with truncation error h^2 |d^3 I/dt^3| / 6 (~1e-11 for
-/// O(1) derivatives), plus round-off eps |I| / h (~2e-11 |I|). The paper uses dtau = 1e-5.
-pub const INFO_DIFF_STEP: f64 = 1e-5;
-
-/// The information I(Gamma, t) = -ln rho_0 (+ const) of a start (paper Eq. (14)); for a
-/// protocol, I(Gamma, lambda(t)).
-pub trait Information<M: Model>: Sync {
-    /// I(Gamma, t).
-    fn value(&self, model: &M, s: &M::State, t: f64) -> f64;
-
-    /// dI/dt along the flow of `model` at (Gamma, t): by default the central difference
-    /// along the velocity with step [`INFO_DIFF_STEP`] (see there for its error).
-    fn rate(&self, model: &M, s: &M::State, t: f64) -> f64 {
-        let h = INFO_DIFF_STEP;
-        let mut v = s.clone();
-        model.velocity(s, t, &mut v);
-        let mut a = s.clone();
-        a.axpy(h, &v);
-        let mut b = s.clone();
-        b.axpy(-h, &v);
-        (self.value(model, &a, t + h) - self.value(model, &b, t - h)) / (2.0 * h)
-    }
-}
-
-/// I = beta H(Gamma, t): a canonical start, and with a protocol in H the Jarzynski
-/// information I(Gamma, lambda(t)) = beta H(Gamma, lambda(t)) (paper Eq. (23), App. B).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BetaH(pub f64);
-
-impl<M: Model> Information<M> for BetaH {
-    fn value(&self, model: &M, s: &M::State, t: f64) -> f64 {
-        self.0 * model.energy(s, t)
-    }
-}
-
-/// The information of a Gaussian start (fixed in time), with the exact rate
-/// dI/dt = (x - x_mean) xdot / x_std^2 + (p - p_mean) pdot / p_std^2.
-impl<M: Model<State = Phase1>> Information<M> for GaussianStart {
-    fn value(&self, _model: &M, s: &Phase1, _t: f64) -> f64 {
-        self.information(s)
-    }
-    fn rate(&self, model: &M, s: &Phase1, t: f64) -> f64 {
-        let mut v = *s;
-        model.velocity(s, t, &mut v);
-        (s.x - self.x_mean) * v.x / (self.x_std * self.x_std)
-            + (s.p - self.p_mean) * v.p / (self.p_std * self.p_std)
-    }
-}
+use crate::protocol::{Segment, Stretch};
 
 /// An extra phase function integrated along the path (e.g. a work rate).
 pub type Integrand<M> = dyn Fn(&<M as Model>::State, f64) -> f64 + Sync;
@@ -79,19 +30,90 @@ pub struct Path<S> {
     pub end: S,
 }
 
+/// The recorder behind [`trajectory`]: Omega after every step (for the trapezoid sum and
+/// the extra integrands), the end-point integrals at the requested steps.
+struct PathRecorder<'a, M: Model, I> {
+    info: &'a I,
+    extras: &'a [&'a Integrand<M>],
+    record_start: bool,
+    omega_prev: f64,
+    extra_prev: Vec<f64>,
+    int_omega: f64,
+    int_extra: Vec<f64>,
+    path: Path<M::State>,
+}
+
+impl<M: Model, I: Information<M>> Recorder<M> for PathRecorder<'_, M, I> {
+    const PER_STEP: bool = true;
+
+    fn after_step(
+        &mut self,
+        model: &M,
+        s: &M::State,
+        at: &PathPoint,
+        dt: f64,
+    ) -> Result<(), SimError> {
+        let omega = dissipation_function(self.info, model, s, at.t);
+        self.int_omega += 0.5 * dt * (self.omega_prev + omega);
+        self.omega_prev = omega;
+        for (j, f) in self.extras.iter().enumerate() {
+            let e = f(s, at.t);
+            self.int_extra[j] += 0.5 * dt * (self.extra_prev[j] + e);
+            self.extra_prev[j] = e;
+        }
+        Ok(())
+    }
+
+    fn record(&mut self, model: &M, s: &M::State, at: &PathPoint) {
+        if at.step == 0 {
+            self.omega_prev = dissipation_function(self.info, model, s, at.t);
+            self.extra_prev = self.extras.iter().map(|f| f(s, at.t)).collect();
+            if !self.record_start {
+                return;
+            }
+        }
+        let p = &mut self.path;
+        p.times.push(at.t);
+        p.omega.push(self.omega_prev);
+        p.integral.push(at.int_omega);
+        p.integral_trapezoid.push(self.int_omega);
+        p.contraction_integral.push(at.int_lambda);
+        for (j, v) in self.int_extra.iter().enumerate() {
+            p.extras[j].push(*v);
+        }
+    }
+}
+
+/// One segment of `dt`-steps from `t0` cut at the step counts `record` (sorted, > 0).
+fn lattice(t0: f64, dt: f64, record: &[usize]) -> Vec<Segment> {
+    let mut from = 0usize;
+    let stretches = record
+        .iter()
+        .filter(|&&n| n > 0)
+        .map(|&n| {
+            let s = Stretch {
+                start: t0 + from as f64 * dt,
+                steps: (n - from) as u64,
+                dt,
+            };
+            from = n;
+            s
+        })
+        .collect();
+    vec![Segment {
+        gdot: f64::NAN,
+        stretches,
+    }]
+}
+
 /// Integrate `model` from `start` at time `t0` with steps `dt`, recording at the step
 /// counts `record` (sorted, 0 allowed), and accumulate int Omega (paper Eq. (15)-(16)).
 ///
-/// int Omega is computed exactly from the end points (PHYSICS.md 3.7(a)),
-/// `int_{t0}^{t} Omega = I(Gamma(t), t) - I(Gamma(t0), t0) - int_{t0}^{t} Lambda`, with
-/// int Lambda by the trapezoid rule on the step lattice. That is the rule consistent with
-/// the leapfrog: one step's Jacobian log-determinant is
-/// `ln det(1 + h Lambda_n) - ln det(1 - h Lambda_{n+1}) = h (Lambda_n + Lambda_{n+1}) + O(h^3 Lambda^3)`
-/// (h = dt/2; tests/jacobian.rs), so the discretization error of int Lambda against the map's
-/// exact Jacobian is O(dt^3 Lambda^3) per step, O(t dt^2 Lambda^3) in all (gamma^3 dt^2 t / 12
-/// for linear friction, 5e-7 at gamma = 0.5, dt = 0.01, t = 5). With it the IFT holds for the
-/// discrete map up to that error, whatever the map's own trajectory error. The trapezoid sum
-/// of Omega itself (`integral_trapezoid`) has in addition the O(dt^2) quadrature error of I.
+/// int Omega comes from the end points with int Lambda by the trapezoid rule on the step
+/// lattice ([`crate::engine::path`] explains why that is exact for the leapfrog map up to
+/// O(t dt^2 Lambda^3): gamma^3 dt^2 t / 12 for linear friction, 5e-7 at gamma = 0.5,
+/// dt = 0.01, t = 5). The trapezoid sum of Omega itself (`integral_trapezoid`) has in
+/// addition the O(dt^2) quadrature error of I.
 ///
 /// # Errors
 /// The integrator's error (a blow-up), or a non-finite state (`Model::check_finite`).
@@ -107,72 +129,80 @@ pub fn trajectory<M, G, I>(
     extras: &[&Integrand<M>],
 ) -> Result<Path<M::State>, SimError>
 where
-    M: Model,
+    M: Model + Clone,
     G: Integrator<M>,
     I: Information<M>,
 {
-    let omega_at = |s: &M::State, t: f64| info.rate(model, s, t) - model.contraction(s, t);
-    let i0 = info.value(model, start, t0);
-    let mut s = start.clone();
-    let mut t = t0;
-    let mut lambda_prev = model.contraction(&s, t);
-    let mut omega_prev = omega_at(&s, t);
-    let mut extra_prev: Vec<f64> = extras.iter().map(|f| f(&s, t)).collect();
-    let mut int_lambda = 0.0;
-    let mut int_omega = 0.0;
-    let mut int_extra = vec![0.0; extras.len()];
-    let mut path = Path {
-        times: Vec::with_capacity(record.len()),
-        omega: Vec::with_capacity(record.len()),
-        integral: Vec::with_capacity(record.len()),
-        integral_trapezoid: Vec::with_capacity(record.len()),
-        contraction_integral: Vec::with_capacity(record.len()),
-        extras: vec![Vec::with_capacity(record.len()); extras.len()],
-        end: s.clone(),
+    let n = record.len();
+    let mut rec = PathRecorder {
+        info,
+        extras,
+        record_start: record.first() == Some(&0),
+        omega_prev: f64::NAN,
+        extra_prev: Vec::new(),
+        int_omega: 0.0,
+        int_extra: vec![0.0; extras.len()],
+        path: Path {
+            times: Vec::with_capacity(n),
+            omega: Vec::with_capacity(n),
+            integral: Vec::with_capacity(n),
+            integral_trapezoid: Vec::with_capacity(n),
+            contraction_integral: Vec::with_capacity(n),
+            extras: vec![Vec::with_capacity(n); extras.len()],
+            end: start.clone(),
+        },
     };
-    let mut step = 0usize;
-    for &target in record {
-        while step < target {
-            integrator.step(model, &mut s, t, dt)?;
-            step += 1;
-            t = t0 + step as f64 * dt;
-            model.check_finite(&s, step as u64, t)?;
-            let lambda = model.contraction(&s, t);
-            let omega = omega_at(&s, t);
-            int_lambda += 0.5 * dt * (lambda_prev + lambda);
-            int_omega += 0.5 * dt * (omega_prev + omega);
-            for (j, f) in extras.iter().enumerate() {
-                let e = f(&s, t);
-                int_extra[j] += 0.5 * dt * (extra_prev[j] + e);
-                extra_prev[j] = e;
-            }
-            lambda_prev = lambda;
-            omega_prev = omega;
-        }
-        path.times.push(t);
-        path.omega.push(omega_prev);
-        path.integral
-            .push(info.value(model, &s, t) - i0 - int_lambda);
-        path.integral_trapezoid.push(int_omega);
-        path.contraction_integral.push(int_lambda);
-        for (j, v) in int_extra.iter().enumerate() {
-            path.extras[j].push(*v);
-        }
-    }
-    path.end = s;
-    Ok(path)
+    let mut s = start.clone();
+    run_path(
+        |_| model.clone(),
+        integrator,
+        info,
+        &FixedSteps,
+        &lattice(t0, dt, record),
+        &mut s,
+        &mut rec,
+    )?;
+    rec.path.end = s;
+    Ok(rec.path)
 }
 
 /// Outcome of [`backward_history`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum History {
-    /// The backward flow exists over the whole time; the point it reaches.
+    /// The backward flow exists over the whole time.
     Exists,
-    /// The backward flow escaped (blow-up) after this backward time.
+    /// The backward flow escaped (blow-up) at about this backward time.
     EscapedAfter(f64),
 }
 
-/// Does Gamma have a past of length `t` under `model` (PHYSICS.md Sec. 3 item 5)? The
+/// Stops the backward flow once `escaped` says it runs away.
+struct EscapeWatch<F>(F);
+
+impl<M: Model, F: Fn(&M::State) -> bool> Recorder<M> for EscapeWatch<F> {
+    const PER_STEP: bool = true;
+
+    fn after_step(
+        &mut self,
+        _model: &M,
+        s: &M::State,
+        at: &PathPoint,
+        _dt: f64,
+    ) -> Result<(), SimError> {
+        if (self.0)(s) {
+            return Err(SimError::BlowUp {
+                step: at.step,
+                time: at.t,
+                particle: 0,
+                cause: "escaped: the conjugate flow runs to infinity".to_string(),
+            });
+        }
+        Ok(())
+    }
+
+    fn record(&mut self, _model: &M, _s: &M::State, _at: &PathPoint) {}
+}
+
+/// Does Gamma have a past of length `t` under `model` (docs/physics.md Sec. 3 item 5)? The
 /// backward flow is `time_reversal o (conjugate flow for t) o time_reversal` (the time
 /// reverse of a path, momenta flipped, is a path of the conjugate dynamics), integrated
 /// with `integrator` at step `min(dt, step_limit(state))` so that the steps shrink as the
@@ -191,25 +221,49 @@ pub fn backward_history<M, G>(
     escaped: impl Fn(&M::State) -> bool,
 ) -> History
 where
-    M: Model,
+    M: Model + Clone,
     G: Integrator<M>,
 {
     let conj = model.conjugate();
     let mut s = model.time_reversal(start);
-    let mut tau = 0.0;
-    let mut step = 0u64;
-    while tau < t {
-        let h = dt.min(step_limit(&s)).min(t - tau);
-        if integrator.step(&conj, &mut s, tau, h).is_err() {
-            return History::EscapedAfter(tau);
-        }
-        tau += h;
-        step += 1;
-        if conj.check_finite(&s, step, tau).is_err() || escaped(&s) {
-            return History::EscapedAfter(tau);
+    let segments = one_stretch(t, dt);
+    match run_path(
+        |_| conj.clone(),
+        integrator,
+        &NoInformation,
+        &LimitedSteps(step_limit),
+        &segments,
+        &mut s,
+        &mut EscapeWatch(escaped),
+    ) {
+        Ok(_) => History::Exists,
+        Err(SimError::BlowUp { time, .. }) => History::EscapedAfter(time),
+    }
+}
+
+/// The interval [0, t] as one stretch of nominal step `dt` (for [`LimitedSteps`], which
+/// clips its last step to land on t).
+fn one_stretch(t: f64, dt: f64) -> Vec<Segment> {
+    let steps = (t / dt).ceil().max(1.0) as u64;
+    vec![Segment {
+        gdot: f64::NAN,
+        stretches: vec![Stretch {
+            start: 0.0,
+            steps,
+            dt: t / steps as f64,
+        }],
+    }]
+}
+
+/// Collects int Omega at the stretch ends.
+struct IntegralAt(Vec<f64>);
+
+impl<M: Model> Recorder<M> for IntegralAt {
+    fn record(&mut self, _model: &M, _s: &M::State, at: &PathPoint) {
+        if at.step > 0 {
+            self.0.push(at.int_omega);
         }
     }
-    History::Exists
 }
 
 /// int_0^{t_k} Omega at the times `times` (sorted, > 0) along a path integrated with
@@ -232,29 +286,38 @@ pub fn integral_adaptive<M, G, I>(
     step_limit: impl Fn(&M::State) -> f64,
 ) -> Result<Vec<f64>, SimError>
 where
-    M: Model,
+    M: Model + Clone,
     G: Integrator<M>,
     I: Information<M>,
 {
-    let i0 = info.value(model, start, 0.0);
+    let mut from = 0.0;
+    let stretches = times
+        .iter()
+        .map(|&to| {
+            let steps = ((to - from) / dt).ceil().max(1.0) as u64;
+            let s = Stretch {
+                start: from,
+                steps,
+                dt: (to - from) / steps as f64,
+            };
+            from = to;
+            s
+        })
+        .collect();
+    let segments = [Segment {
+        gdot: f64::NAN,
+        stretches,
+    }];
     let mut s = start.clone();
-    let mut t = 0.0;
-    let mut lambda_prev = model.contraction(&s, t);
-    let mut int_lambda = 0.0;
-    let mut out = Vec::with_capacity(times.len());
-    let mut step = 0u64;
-    for &target in times {
-        while t < target {
-            let h = dt.min(step_limit(&s)).min(target - t);
-            integrator.step(model, &mut s, t, h)?;
-            t = if target - t - h <= 0.0 { target } else { t + h };
-            step += 1;
-            model.check_finite(&s, step, t)?;
-            let lambda = model.contraction(&s, t);
-            int_lambda += 0.5 * h * (lambda_prev + lambda);
-            lambda_prev = lambda;
-        }
-        out.push(info.value(model, &s, t) - i0 - int_lambda);
-    }
-    Ok(out)
+    let mut rec = IntegralAt(Vec::with_capacity(times.len()));
+    run_path(
+        |_| model.clone(),
+        integrator,
+        info,
+        &LimitedSteps(|x: &M::State| dt.min(step_limit(x))),
+        &segments,
+        &mut s,
+        &mut rec,
+    )?;
+    Ok(rec.0)
 }

@@ -1,5 +1,5 @@
 //! The strain free energy ln Z(beta, s)/Z(beta, 0) of the Lees-Edwards system by two
-//! independent static routes (PHYSICS.md Sec. 3 items 1 and 6).
+//! independent static routes (docs/physics.md Sec. 3 items 1 and 6).
 //!
 //! Z(beta, s) is the canonical partition function of the periodic cell whose image above is
 //! offset in x by s L. The momenta (peculiar) do not depend on s, so only the
@@ -56,9 +56,9 @@
 //! the continued chains with the variance across starts: if within << across the chain is
 //! stuck in its basin and thinning one long chain would underestimate the error.
 
-use crate::ensemble::granular::MetropolisParams;
+use crate::engine::reducer::collect;
 use crate::ensemble::granular::{
-    maxwell_boltzmann, metropolis, metropolis_sweep, uniform_positions,
+    metropolis_sweep, prepare, MetropolisParams, Preparation, Prepared,
 };
 use crate::ensemble::sample_rng;
 use crate::granular::options::{Dashpot, Shear};
@@ -66,7 +66,6 @@ use crate::granular::{Configuration, Granular};
 use crate::stats::summary::{mean, variance};
 use crate::stats::Estimate;
 use rand::Rng;
-use rayon::prelude::*;
 
 /// U, U' = dU/ds and U'' = d2U/ds2 of one configuration under the affine tilt
 /// x_ij -> x_ij + s y_ij, at the configuration's strain.
@@ -153,9 +152,9 @@ pub struct StartRecord {
     pub w_within_variance: f64,
 }
 
-/// Prepare start `index` exactly as `prepare(sys, &Preparation::Metropolis(..), beta,
-/// strain, &mut sample_rng(seed, index))` does (same draws in the same order, so the same
-/// configuration bit for bit; tests/identities_strain.rs checks it) and measure it.
+/// Prepare start `index` with the crate's one start preparation
+/// ([`crate::ensemble::granular::prepare`] with a Metropolis anneal, stream
+/// `sample_rng(seed, index)`) and continue its chain to measure it.
 pub fn sample_start<D: Dashpot, S: Shear>(
     sys: &Granular<D, S>,
     chain: &ChainParams,
@@ -165,17 +164,20 @@ pub fn sample_start<D: Dashpot, S: Shear>(
     index: u64,
 ) -> StartRecord {
     let mut rng = sample_rng(seed, index);
-    let mut c = Configuration {
-        r: uniform_positions(&mut rng, sys.n, sys.length),
-        p: maxwell_boltzmann(&mut rng, sys.n, sys.material.mass, beta),
+    let Prepared {
+        mut config,
+        metropolis,
+    } = prepare(
+        sys,
+        &Preparation::Metropolis(chain.metropolis),
+        beta,
         strain,
-    };
-    let MetropolisParams {
-        sweeps,
-        anneal_from_beta,
-    } = chain.metropolis;
-    let stats = metropolis(sys, &mut c, beta, sweeps, anneal_from_beta, &mut rng);
-    measure_chain(sys, &mut c, chain, beta, stats.step_size, &mut rng)
+        &mut rng,
+    );
+    let step = metropolis
+        .expect("a Metropolis start has statistics")
+        .step_size;
+    measure_chain(sys, &mut config, chain, beta, step, &mut rng)
 }
 
 fn measure_chain<D: Dashpot, S: Shear, R: Rng + ?Sized>(
@@ -222,8 +224,8 @@ pub fn grid_stream(k: usize, i: u64) -> u64 {
 }
 
 /// `count` independent starts at tilt `strain`, start i from stream
-/// `sample_rng(seed, grid_stream(grid_index, i))`, in parallel (bitwise independent of the
-/// thread count).
+/// `sample_rng(seed, grid_stream(grid_index, i))`, through the one ensemble reducer
+/// (bitwise independent of the thread count).
 pub fn sample_tilt<D: Dashpot, S: Shear>(
     sys: &Granular<D, S>,
     chain: &ChainParams,
@@ -233,10 +235,17 @@ pub fn sample_tilt<D: Dashpot, S: Shear>(
     grid_index: usize,
     count: u64,
 ) -> Vec<StartRecord> {
-    (0..count)
-        .into_par_iter()
-        .map(|i| sample_start(sys, chain, beta, strain, seed, grid_stream(grid_index, i)))
-        .collect()
+    collect(count, |i| {
+        Ok::<_, std::convert::Infallible>(sample_start(
+            sys,
+            chain,
+            beta,
+            strain,
+            seed,
+            grid_stream(grid_index, i),
+        ))
+    })
+    .unwrap_or_else(|never| match never {})
 }
 
 /// `<W>_s`: mean over starts of the per-start chain average, standard error s/sqrt(n) from

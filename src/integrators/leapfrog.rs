@@ -38,12 +38,12 @@ impl<R> Leapfrog<R> {
     }
 }
 
-impl<M: Split> Integrator<M> for Leapfrog<M::Rate> {
+impl<M: Split> Integrator<M> for Leapfrog<M::MomentumRate> {
     fn step(&mut self, model: &M, state: &mut M::State, t: f64, dt: f64) -> Result<(), SimError> {
         let h = 0.5 * dt;
         let rate = self.cached.get_or_insert_with(|| {
-            let mut r = model.new_rate(state);
-            model.rate(state, t, &mut r);
+            let mut r = model.new_momentum_rate(state);
+            model.momentum_rate(state, t, &mut r);
             r
         });
         model.kick(state, rate, h);

@@ -17,7 +17,7 @@
 //! * `S(t) = int_0^t <Omega> = <I(Gamma(t))> - <I(Gamma(0))> - int Lambda`
 //!   `= [tr(P0 Sigma(t)) + (mu(t) - mu0)^T P0 (mu(t) - mu0) - 2] / 2 + gamma t` (Eq. (18) \[entropy\]);
 //! * `D_KL(rho_t || rho_0) = [tr(P0 Sigma(t)) + (mu(t)-mu0)^T P0 (mu(t)-mu0) - 2 + ln det Sigma0/det Sigma(t)] / 2`,
-//!   equal to S(t) because ln det Sigma0 / det Sigma(t) = 2 gamma t (PHYSICS.md Sec. 3 item 3);
+//!   equal to S(t) because ln det Sigma0 / det Sigma(t) = 2 gamma t (docs/physics.md Sec. 3 item 3);
 //!   [`DampedGaussian::kl_divergence`] evaluates the log-determinants numerically, so
 //!   `S = D_KL` is a check, not a tautology;
 //! * along the exact flow with Z conserved, e^{-int_0^t Omega} = rho_0(Gamma(t)) / rho_t(Gamma(t)),
@@ -85,7 +85,7 @@ impl DampedGaussian {
     /// From a damped oscillator and an (independent-components) Gaussian start.
     pub fn new(model: &DampedOscillator, start: &GaussianStart) -> Self {
         DampedGaussian {
-            generator: Matrix2::new(0.0, 1.0 / model.mass, -model.stiffness.0, -model.friction.0),
+            generator: Matrix2::new(0.0, 1.0 / model.mass, -model.well.0, -model.friction.0),
             gamma: model.friction.0,
             mean0: Vector2::new(start.x_mean, start.p_mean),
             cov0: Matrix2::new(start.x_std.powi(2), 0.0, 0.0, start.p_std.powi(2)),
@@ -136,7 +136,7 @@ impl DampedGaussian {
     }
 
     /// `S(t) = int_0^t <Omega> = <I(Gamma(t))> - <I(Gamma(0))> + gamma t` (Eq. (18), with
-    /// the end-point form of int Omega, PHYSICS.md 3.7(a)).
+    /// the end-point form of int Omega, docs/physics.md 3.7(a)).
     pub fn entropy(&self, t: f64) -> f64 {
         self.entropy_with(&self.propagator(t), t)
     }

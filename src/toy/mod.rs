@@ -10,7 +10,7 @@
 //! - [`LinearFriction`] f = -gamma p (Lambda = -gamma): the damped oscillator, with its exact
 //!   flow map ([`ExactFlow`]);
 //! - [`CubicFriction`] f = -gamma p^3 (Lambda = -3 gamma p^2): a state-dependent contraction
-//!   whose backward flow blows up in finite time (PHYSICS.md Sec. 3 item 5);
+//!   whose backward flow blows up in finite time (docs/physics.md Sec. 3 item 5);
 //! - [`StiffnessRamp`] k(t) ramps linearly from k0 to k1: a protocol lambda(t) in H, for
 //!   the Jarzynski equality;
 //! - [`CenterRamp`] the well's centre c(t) moves linearly (H = p^2/2m + k (x - c)^2/2): a
@@ -19,10 +19,10 @@
 
 pub mod analytic;
 mod friction;
-mod stiffness;
+mod well;
 
 pub use friction::{CubicFriction, Friction, LinearFriction, NoFriction};
-pub use stiffness::{CenterRamp, ConstantStiffness, Stiffness, StiffnessRamp};
+pub use well::{CenterRamp, ConstantStiffness, StiffnessRamp, Well};
 
 use crate::dynamics::{ExactFlow, Model, PhasePoint, Split};
 use crate::error::SimError;
@@ -57,8 +57,8 @@ impl PhasePoint for Phase1 {
 pub struct Oscillator<F, K> {
     /// Mass m.
     pub mass: f64,
-    /// Stiffness k(t).
-    pub stiffness: K,
+    /// The harmonic well k(t) (x - c(t))^2 / 2.
+    pub well: K,
     /// Friction force f(p).
     pub friction: F,
 }
@@ -71,18 +71,18 @@ impl DampedOscillator {
     pub fn damped(mass: f64, k: f64, gamma: f64) -> Self {
         Oscillator {
             mass,
-            stiffness: ConstantStiffness(k),
+            well: ConstantStiffness(k),
             friction: LinearFriction(gamma),
         }
     }
 }
 
-impl<F: Friction, K: Stiffness> Model for Oscillator<F, K> {
+impl<F: Friction, K: Well> Model for Oscillator<F, K> {
     type State = Phase1;
 
     fn velocity(&self, s: &Phase1, t: f64, out: &mut Phase1) {
         out.x = s.p / self.mass;
-        out.p = -self.stiffness.at(t) * (s.x - self.stiffness.center(t)) + self.friction.force(s.p);
+        out.p = self.well.force(s.x, t) + self.friction.force(s.p);
     }
 
     fn contraction(&self, s: &Phase1, _t: f64) -> f64 {
@@ -90,14 +90,18 @@ impl<F: Friction, K: Stiffness> Model for Oscillator<F, K> {
     }
 
     fn energy(&self, s: &Phase1, t: f64) -> f64 {
-        let dx = s.x - self.stiffness.center(t);
-        0.5 * s.p * s.p / self.mass + 0.5 * self.stiffness.at(t) * dx * dx
+        0.5 * s.p * s.p / self.mass + self.well.energy(s.x, t)
+    }
+
+    /// dH/dt = (p/m) f(p) + dU/dt|_x: the dissipated power plus the protocol's work rate.
+    fn energy_rate(&self, s: &Phase1, t: f64) -> f64 {
+        s.p / self.mass * self.friction.force(s.p) + self.well.work_rate(s.x, t)
     }
 
     fn conjugate(&self) -> Self {
         Oscillator {
             mass: self.mass,
-            stiffness: self.stiffness,
+            well: self.well,
             friction: self.friction.conjugate(),
         }
     }
@@ -120,10 +124,10 @@ impl<F: Friction, K: Stiffness> Model for Oscillator<F, K> {
     }
 }
 
-impl<F: Friction, K: Stiffness> Split for Oscillator<F, K> {
-    type Rate = f64;
+impl<F: Friction, K: Well> Split for Oscillator<F, K> {
+    type MomentumRate = f64;
 
-    fn new_rate(&self, _s: &Phase1) -> f64 {
+    fn new_momentum_rate(&self, _s: &Phase1) -> f64 {
         0.0
     }
 
@@ -131,8 +135,8 @@ impl<F: Friction, K: Stiffness> Split for Oscillator<F, K> {
         s.x += dt * s.p / self.mass;
     }
 
-    fn rate(&self, s: &Phase1, t: f64, out: &mut f64) {
-        *out = -self.stiffness.at(t) * (s.x - self.stiffness.center(t)) + self.friction.force(s.p);
+    fn momentum_rate(&self, s: &Phase1, t: f64, out: &mut f64) {
+        *out = self.well.force(s.x, t) + self.friction.force(s.p);
     }
 
     fn kick(&self, s: &mut Phase1, rate: &f64, h: f64) {
@@ -146,7 +150,7 @@ impl<F: Friction, K: Stiffness> Split for Oscillator<F, K> {
         h: f64,
         rate: &mut f64,
     ) -> Result<(), SimError> {
-        let c = s.p - h * self.stiffness.at(t) * (s.x - self.stiffness.center(t));
+        let c = s.p + h * self.well.force(s.x, t);
         s.p = self
             .friction
             .solve_implicit(c, h)
@@ -156,18 +160,18 @@ impl<F: Friction, K: Stiffness> Split for Oscillator<F, K> {
                 particle: 0,
                 cause: format!("implicit friction kick p' = {c} + {h} f(p') has no root near p"),
             })?;
-        self.rate(s, t, rate);
+        self.momentum_rate(s, t, rate);
         Ok(())
     }
 }
 
-impl<K: Stiffness> Oscillator<LinearFriction, K> {
+impl<K: Well> Oscillator<LinearFriction, K> {
     /// Generator matrix A of the linear flow d(x,p)/dt = A (x,p) at time t.
     fn generator(&self, t: f64) -> Matrix2<f64> {
         Matrix2::new(
             0.0,
             1.0 / self.mass,
-            -self.stiffness.at(t),
+            -self.well.stiffness(t),
             -self.friction.0,
         )
     }

@@ -1,5 +1,5 @@
 //! Shared setup of the deterministic physics checks: the paper's parameters (Sec. IV,
-//! PHYSICS.md Sec. 1), seeded random granular configurations, and small run helpers.
+//! docs/physics.md Sec. 1), seeded random granular configurations, and small run helpers.
 //!
 //! Every random draw goes through `rand_pcg::Pcg64::seed_from_u64(seed)` with the seed
 //! written in the calling test, so every check is deterministic.
@@ -177,8 +177,8 @@ pub struct SymplecticEuler;
 
 impl<M: Split> Integrator<M> for SymplecticEuler {
     fn step(&mut self, model: &M, state: &mut M::State, t: f64, dt: f64) -> Result<(), SimError> {
-        let mut rate = model.new_rate(state);
-        model.rate(state, t, &mut rate);
+        let mut rate = model.new_momentum_rate(state);
+        model.momentum_rate(state, t, &mut rate);
         model.kick(state, &rate, dt);
         model.drift(state, t, dt);
         model.wrap(state);

@@ -1,18 +1,41 @@
 use serde::{Deserialize, Serialize};
 
-/// A stiffness k(t) of a harmonic well: the protocol parameter of the Jarzynski equality.
-pub trait Stiffness: Copy + Send + Sync {
-    /// k at time t.
-    fn at(&self, t: f64) -> f64;
-    /// dk/dt at time t (enters dH/dt as the work rate k'(t) (x - c)^2 / 2).
-    fn rate(&self, t: f64) -> f64;
-    /// Centre c(t) of the well, H = p^2/2m + k (x - c)^2 / 2 (0 unless the trap moves).
+/// A harmonic well U(x, t) = k(t) (x - c(t))^2 / 2 with stiffness k(t) and centre c(t): the
+/// protocol of the Jarzynski equality (a stiffness ramp) or of a feedback move (a moving
+/// centre).
+pub trait Well: Copy + Send + Sync {
+    /// Stiffness k at time t.
+    fn stiffness(&self, t: f64) -> f64;
+    /// dk/dt at time t.
+    fn stiffness_derivative(&self, t: f64) -> f64;
+    /// Centre c(t) of the well (0 unless the trap moves).
     fn center(&self, _t: f64) -> f64 {
         0.0
     }
-    /// dc/dt (enters dH/dt as the work rate -k (x - c) c').
-    fn center_rate(&self, _t: f64) -> f64 {
+    /// dc/dt.
+    fn center_velocity(&self, _t: f64) -> f64 {
         0.0
+    }
+
+    /// U(x, t) = k (x - c)^2 / 2.
+    #[inline]
+    fn energy(&self, x: f64, t: f64) -> f64 {
+        let dx = x - self.center(t);
+        0.5 * self.stiffness(t) * dx * dx
+    }
+
+    /// -dU/dx = -k (x - c).
+    #[inline]
+    fn force(&self, x: f64, t: f64) -> f64 {
+        -self.stiffness(t) * (x - self.center(t))
+    }
+
+    /// dU/dt at fixed x, the protocol's work rate: k'(t) (x - c)^2 / 2 - k (x - c) c'(t).
+    #[inline]
+    fn work_rate(&self, x: f64, t: f64) -> f64 {
+        let dx = x - self.center(t);
+        0.5 * self.stiffness_derivative(t) * dx * dx
+            - self.stiffness(t) * dx * self.center_velocity(t)
     }
 }
 
@@ -20,11 +43,11 @@ pub trait Stiffness: Copy + Send + Sync {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ConstantStiffness(pub f64);
 
-impl Stiffness for ConstantStiffness {
-    fn at(&self, _t: f64) -> f64 {
+impl Well for ConstantStiffness {
+    fn stiffness(&self, _t: f64) -> f64 {
         self.0
     }
-    fn rate(&self, _t: f64) -> f64 {
+    fn stiffness_derivative(&self, _t: f64) -> f64 {
         0.0
     }
 }
@@ -41,12 +64,12 @@ pub struct StiffnessRamp {
     pub duration: f64,
 }
 
-impl Stiffness for StiffnessRamp {
-    fn at(&self, t: f64) -> f64 {
+impl Well for StiffnessRamp {
+    fn stiffness(&self, t: f64) -> f64 {
         let s = (t / self.duration).clamp(0.0, 1.0);
         self.k0 + (self.k1 - self.k0) * s
     }
-    fn rate(&self, t: f64) -> f64 {
+    fn stiffness_derivative(&self, t: f64) -> f64 {
         if (0.0..self.duration).contains(&t) {
             (self.k1 - self.k0) / self.duration
         } else {
@@ -71,18 +94,18 @@ pub struct CenterRamp {
     pub duration: f64,
 }
 
-impl Stiffness for CenterRamp {
-    fn at(&self, _t: f64) -> f64 {
+impl Well for CenterRamp {
+    fn stiffness(&self, _t: f64) -> f64 {
         self.k
     }
-    fn rate(&self, _t: f64) -> f64 {
+    fn stiffness_derivative(&self, _t: f64) -> f64 {
         0.0
     }
     fn center(&self, t: f64) -> f64 {
         let s = (t / self.duration).clamp(0.0, 1.0);
         self.from + (self.to - self.from) * s
     }
-    fn center_rate(&self, t: f64) -> f64 {
+    fn center_velocity(&self, t: f64) -> f64 {
         if (0.0..self.duration).contains(&t) {
             (self.to - self.from) / self.duration
         } else {

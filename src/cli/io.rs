@@ -1,0 +1,75 @@
+//! The command line's files: results.json, shard files, report.md, per-sample files.
+
+use noneq::results::RunResult;
+use noneq::shards::ShardResult;
+use std::path::{Path, PathBuf};
+
+/// A boxed error with the file named.
+pub type CliError = Box<dyn std::error::Error>;
+
+fn io_error(path: &Path, e: impl std::fmt::Display) -> CliError {
+    format!("{}: {e}", path.display()).into()
+}
+
+/// Create `dir` (and its parents).
+pub fn ensure_dir(dir: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))
+}
+
+/// Write `text` to `path`.
+pub fn write_text(path: &Path, text: &str) -> Result<(), CliError> {
+    std::fs::write(path, text).map_err(|e| io_error(path, e))
+}
+
+/// Write `result` as DIR/results.json.
+pub fn write_results(dir: &Path, result: &RunResult) -> Result<PathBuf, CliError> {
+    ensure_dir(dir)?;
+    let path = dir.join("results.json");
+    write_text(&path, &serde_json::to_string_pretty(result)?)?;
+    Ok(path)
+}
+
+/// Write `shard` as DIR/shard-I-of-N.json.
+pub fn write_shard(dir: &Path, shard: &ShardResult) -> Result<PathBuf, CliError> {
+    ensure_dir(dir)?;
+    let path = dir.join(format!(
+        "shard-{}-of-{}.json",
+        shard.shard.index(),
+        shard.shard.count()
+    ));
+    write_text(&path, &serde_json::to_string(shard)?)?;
+    Ok(path)
+}
+
+/// Read the shard files at `paths`: a file is read as a shard, a directory contributes
+/// every `shard-*.json` in it.
+pub fn read_shards(paths: &[PathBuf]) -> Result<Vec<ShardResult>, CliError> {
+    let mut files = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| io_error(p, e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| {
+                    f.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("shard-") && n.ends_with(".json"))
+                })
+                .collect();
+            if found.is_empty() {
+                return Err(io_error(p, "no shard-*.json files in this directory"));
+            }
+            found.sort();
+            files.extend(found);
+        } else {
+            files.push(p.clone());
+        }
+    }
+    files
+        .iter()
+        .map(|f| {
+            let text = std::fs::read_to_string(f).map_err(|e| io_error(f, e))?;
+            serde_json::from_str(&text).map_err(|e| io_error(f, format!("not a shard file: {e}")))
+        })
+        .collect()
+}

@@ -1,0 +1,6 @@
+//! The command line's pieces beside the engine: files, per-sample output, the strain free
+//! energy command.
+
+pub mod io;
+pub mod samples;
+pub mod strain;

@@ -1,0 +1,343 @@
+//! From a [`Plan`] to monomorphised code: one match over system x physics options x start x
+//! integrator x information, ending in [`ensemble`], which runs every sample of a shard
+//! through the one path loop and the one reducer. Physics a scene does not use is absent
+//! from the compiled step (`Elastic`, `NoShear`, a constant spring, `NoInformation`).
+
+use super::path::{run_path, FixedSteps, PathPoint, Recorder};
+use super::reducer::{reduce_shard, Node, ShardSpec};
+use super::series::{SampleRecord, Series, SeriesAccumulator, SeriesContext, SeriesRecorder};
+use crate::dynamics::{Model, Split};
+use crate::ensemble::granular::prepare;
+use crate::ensemble::sample_rng;
+use crate::ensemble::toy::GaussianStart;
+use crate::error::{RunError, SimError};
+use crate::granular::options::{
+    Dashpot, Elastic, LinearDashpot, NoShear, Shear, Sheared, SpringLaw,
+};
+use crate::granular::Granular;
+use crate::identities::information::{BetaH, Information, NoInformation};
+use crate::integrators::{Integrator, Leapfrog, Rk4};
+use crate::observables::Observe;
+use crate::plan::{GranularPlan, OscillatorPlan, OscillatorStart, Plan, SystemPlan};
+use crate::protocol::{Reversible, Segment};
+use crate::scene::{FrictionSpec, IntegratorKind, StiffnessSpec};
+use crate::toy::{
+    ConstantStiffness, CubicFriction, Friction, LinearFriction, NoFriction, Oscillator,
+    StiffnessRamp, Well,
+};
+use rand_pcg::Pcg64;
+
+/// Salt of the seed of the conjugate companion run: reverse path i draws from
+/// `sample_rng(seed ^ REVERSE_SEED_SALT, i)`, a stream disjoint from every forward one.
+pub const REVERSE_SEED_SALT: u64 = 0x5245_5645_5253_4500;
+
+/// What a run reports to while it runs (progress, per-sample output).
+#[derive(Clone, Copy)]
+pub struct Observers<'a> {
+    /// After every finished chunk, with its number of samples.
+    pub chunk_done: &'a (dyn Fn(u64) + Sync),
+    /// After every sample's forward path, with its index and series (called from the
+    /// worker threads, in no particular order).
+    pub sample: &'a (dyn Fn(u64, &Series) + Sync),
+}
+
+impl Observers<'_> {
+    /// Report nothing.
+    pub const NONE: Observers<'static> = Observers {
+        chunk_done: &|_| {},
+        sample: &|_, _| {},
+    };
+}
+
+/// Run the samples of `shard` of `plan`, reporting to `observers`.
+///
+/// # Errors
+/// The first failing sample (its index, step, particle and cause).
+pub fn run_nodes(
+    plan: &Plan,
+    shard: ShardSpec,
+    observers: &Observers,
+) -> Result<Vec<Node<SeriesAccumulator>>, RunError> {
+    let job = Job {
+        plan,
+        shard,
+        observers: *observers,
+    };
+    match &plan.system {
+        SystemPlan::Granular(g) => match g.spring_ramp {
+            None => granular_spring(&job, g, g.system),
+            Some(ramp) => granular_spring(&job, g, g.system.with_spring(ramp)),
+        },
+        SystemPlan::Oscillator(o) => match o.stiffness {
+            StiffnessSpec::Constant { k } => oscillator_friction(&job, o, ConstantStiffness(k)),
+            StiffnessSpec::Ramp { k0, k1, duration } => {
+                oscillator_friction(&job, o, StiffnessRamp { k0, k1, duration })
+            }
+        },
+    }
+}
+
+/// Which samples of which plan.
+struct Job<'a> {
+    plan: &'a Plan,
+    shard: ShardSpec,
+    observers: Observers<'a>,
+}
+
+/// The reverse run of the conjugate companion: its dynamics per segment and its start.
+struct Reverse<'a, M: Model> {
+    dynamics: &'a (dyn Fn(f64) -> M + Sync),
+    start: &'a (dyn Fn(&mut Pcg64) -> M::State + Sync),
+}
+
+fn granular_spring<K>(
+    job: &Job,
+    g: &GranularPlan,
+    base: Granular<Elastic, NoShear, K>,
+) -> Result<Vec<Node<SeriesAccumulator>>, RunError>
+where
+    K: SpringLaw + Reversible,
+{
+    let zeta = g.zeta;
+    match (zeta > 0.0, !g.shear.is_unsheared()) {
+        (true, true) => granular_model(job, g, &|gdot| {
+            base.with_dashpot(LinearDashpot { zeta })
+                .with_shear(Sheared { gdot })
+        }),
+        (true, false) => granular_model(job, g, &|_| base.with_dashpot(LinearDashpot { zeta })),
+        (false, true) => granular_model(job, g, &|gdot| base.with_shear(Sheared { gdot })),
+        (false, false) => granular_model(job, g, &|_| base),
+    }
+}
+
+fn granular_model<D, S, K>(
+    job: &Job,
+    g: &GranularPlan,
+    dynamics: &(dyn Fn(f64) -> Granular<D, S, K> + Sync),
+) -> Result<Vec<Node<SeriesAccumulator>>, RunError>
+where
+    D: Dashpot,
+    S: Shear,
+    K: SpringLaw + Reversible,
+{
+    let plan = job.plan;
+    let beta = plan.beta;
+    let first = dynamics(plan.segments[0].gdot);
+    let start = |rng: &mut Pcg64| prepare(&first, &g.start, beta, 0.0, rng).config;
+    // The conjugate: zeta -> -zeta, gdot -> -gdot, the spring law reversed, canonical at the
+    // final strain and the final stiffness (k(0) of the reversed law).
+    let reverse_dynamics = |gdot: f64| {
+        let c = dynamics(-gdot).conjugate();
+        c.with_spring(c.material.reversed())
+    };
+    let final_strain = final_strain(&plan.segments);
+    let reverse_first = reverse_dynamics(-plan.segments[0].gdot);
+    let reverse_start =
+        |rng: &mut Pcg64| prepare(&reverse_first, &g.start, beta, final_strain, rng).config;
+    let reverse = plan.conjugate.then_some(Reverse {
+        dynamics: &reverse_dynamics,
+        start: &reverse_start,
+    });
+    with_integrator(job, dynamics, &start, reverse, &BetaH(beta))
+}
+
+fn oscillator_friction<K: Well + Reversible>(
+    job: &Job,
+    o: &OscillatorPlan,
+    well: K,
+) -> Result<Vec<Node<SeriesAccumulator>>, RunError> {
+    match o.friction {
+        FrictionSpec::None => oscillator_model(
+            job,
+            o,
+            Oscillator {
+                mass: o.mass,
+                well,
+                friction: NoFriction,
+            },
+        ),
+        FrictionSpec::Linear { gamma } => oscillator_model(
+            job,
+            o,
+            Oscillator {
+                mass: o.mass,
+                well,
+                friction: LinearFriction(gamma),
+            },
+        ),
+        FrictionSpec::Cubic { gamma } => oscillator_model(
+            job,
+            o,
+            Oscillator {
+                mass: o.mass,
+                well,
+                friction: CubicFriction(gamma),
+            },
+        ),
+    }
+}
+
+fn oscillator_model<F: Friction, K: Well + Reversible>(
+    job: &Job,
+    o: &OscillatorPlan,
+    model: Oscillator<F, K>,
+) -> Result<Vec<Node<SeriesAccumulator>>, RunError> {
+    let beta = job.plan.beta;
+    let dynamics = move |_: f64| model;
+    let conj = model.conjugate();
+    let reverse_model = Oscillator {
+        well: conj.well.reversed(),
+        ..conj
+    };
+    let reverse_dynamics = move |_: f64| reverse_model;
+    let canonical =
+        |m: &Oscillator<F, K>| GaussianStart::canonical(beta, m.mass, m.well.stiffness(0.0));
+    let (forward_start, reverse_start) = (canonical(&model), canonical(&reverse_model));
+    let reverse_sample = move |rng: &mut Pcg64| reverse_start.sample(rng);
+    let reverse = job.plan.conjugate.then_some(Reverse {
+        dynamics: &reverse_dynamics,
+        start: &reverse_sample,
+    });
+    match o.start {
+        OscillatorStart::Canonical => with_integrator(
+            job,
+            &dynamics,
+            &move |rng: &mut Pcg64| forward_start.sample(rng),
+            reverse,
+            &BetaH(beta),
+        ),
+        OscillatorStart::Gaussian(g) => with_integrator(
+            job,
+            &dynamics,
+            &move |rng: &mut Pcg64| g.sample(rng),
+            reverse,
+            &g,
+        ),
+    }
+}
+
+/// The strain accumulated over the whole schedule, sum of gdot times segment length.
+fn final_strain(segments: &[Segment]) -> f64 {
+    segments
+        .iter()
+        .flat_map(|s| {
+            s.stretches
+                .iter()
+                .map(move |x| s.gdot * x.steps as f64 * x.dt)
+        })
+        .sum()
+}
+
+fn with_integrator<M, I>(
+    job: &Job,
+    dynamics: &(dyn Fn(f64) -> M + Sync),
+    start: &(dyn Fn(&mut Pcg64) -> M::State + Sync),
+    reverse: Option<Reverse<M>>,
+    info: &I,
+) -> Result<Vec<Node<SeriesAccumulator>>, RunError>
+where
+    M: Split + Observe<Point = <M as Model>::State>,
+    I: Information<M>,
+{
+    match (job.plan.integrator, job.plan.tracks_information) {
+        (IntegratorKind::Leapfrog, true) => {
+            ensemble(job, dynamics, &Leapfrog::new, start, reverse, info)
+        }
+        (IntegratorKind::Leapfrog, false) => ensemble(
+            job,
+            dynamics,
+            &Leapfrog::new,
+            start,
+            reverse,
+            &NoInformation,
+        ),
+        (IntegratorKind::Rk4, true) => ensemble(job, dynamics, &|| Rk4, start, reverse, info),
+        (IntegratorKind::Rk4, false) => {
+            ensemble(job, dynamics, &|| Rk4, start, reverse, &NoInformation)
+        }
+    }
+}
+
+/// Keeps int Omega at the last output time.
+struct FinalIntegral(f64);
+
+impl<M: Model> Recorder<M> for FinalIntegral {
+    fn record(&mut self, _model: &M, _s: &M::State, at: &PathPoint) {
+        self.0 = at.int_omega;
+    }
+}
+
+/// Every sample of the job's shard: start i from `sample_rng(seed, i)`, one forward path
+/// (and with the companion run one reverse path from `sample_rng(seed ^ REVERSE_SEED_SALT, i)`),
+/// accumulated along the reducer's fixed tree.
+fn ensemble<M, G, I>(
+    job: &Job,
+    dynamics: &(dyn Fn(f64) -> M + Sync),
+    new_integrator: &(dyn Fn() -> G + Sync),
+    start: &(dyn Fn(&mut Pcg64) -> M::State + Sync),
+    reverse: Option<Reverse<M>>,
+    info: &I,
+) -> Result<Vec<Node<SeriesAccumulator>>, RunError>
+where
+    M: Model + Observe<Point = <M as Model>::State>,
+    G: Integrator<M>,
+    I: Information<M>,
+{
+    let plan = job.plan;
+    let reverse_segments: Vec<Segment> = plan
+        .segments
+        .iter()
+        .map(|s| Segment {
+            gdot: -s.gdot,
+            stretches: s.stretches.clone(),
+        })
+        .collect();
+    let ctx = SeriesContext {
+        samples: plan.samples,
+        keep_series: plan.keep_series,
+    };
+    let sim = |sample: u64| move |error: SimError| RunError::Sim { sample, error };
+    reduce_shard(
+        plan.samples,
+        job.shard,
+        &ctx,
+        |i| {
+            let mut state = start(&mut sample_rng(plan.seed, i));
+            let mut rec = SeriesRecorder::new(&plan.observables, plan.beta, info, I::TRACKED);
+            run_path(
+                dynamics,
+                &mut new_integrator(),
+                info,
+                &FixedSteps,
+                &plan.segments,
+                &mut state,
+                &mut rec,
+            )
+            .map_err(sim(i))?;
+            let reverse_work = match &reverse {
+                None => None,
+                Some(r) => {
+                    let mut state = (r.start)(&mut sample_rng(plan.seed ^ REVERSE_SEED_SALT, i));
+                    let mut last = FinalIntegral(f64::NAN);
+                    run_path(
+                        r.dynamics,
+                        &mut new_integrator(),
+                        info,
+                        &FixedSteps,
+                        &reverse_segments,
+                        &mut state,
+                        &mut last,
+                    )
+                    .map_err(sim(i))?;
+                    Some(last.0)
+                }
+            };
+            (job.observers.sample)(i, &rec.series);
+            Ok(SampleRecord {
+                series: rec.series,
+                reverse_work,
+            })
+        },
+        job.observers.chunk_done,
+    )
+}

@@ -1,0 +1,230 @@
+//! The path loop: the only code in the crate that steps a model along a path.
+//!
+//! [`run_path`] integrates one phase point through a schedule of [`Segment`]s (stretches of
+//! constant dynamics between output times, see [`crate::protocol::ShearSchedule::segments`]),
+//! owns the step counter, checks every step for non-finite values, accumulates the
+//! contraction integral int Lambda and the end-point int Omega for an information function
+//! I, and feeds a [`Recorder`] at every output time (and, if the recorder asks for it, after
+//! every step). The scene runner, the identities API and the tests all run through it.
+//!
+//! int Omega comes from the end points (docs/physics.md 3.7(a)):
+//!
+//! ```text
+//! int_{t_a}^{t} Omega = I(Gamma(t), t) - I(Gamma(t_a), t_a) - int_{t_a}^{t} Lambda dt,
+//! ```
+//!
+//! with int Lambda by the trapezoid rule on the step lattice. That rule is the one consistent
+//! with the leapfrog: one step's Jacobian log-determinant is
+//! `ln det(1 + h Lambda_n) - ln det(1 - h Lambda_{n+1}) = h (Lambda_n + Lambda_{n+1}) + O(h^3 Lambda^3)`
+//! (h = dt/2; tests/jacobian.rs), so int Omega is exact for the discrete map up to
+//! O(t dt^2 Lambda^3), whatever the map's own trajectory error.
+
+use crate::dynamics::Model;
+use crate::error::SimError;
+use crate::identities::information::Information;
+use crate::integrators::Integrator;
+use crate::protocol::{Segment, Stretch};
+
+/// Where a path is when a recorder is called.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathPoint {
+    /// Time.
+    pub t: f64,
+    /// Steps taken since the start of the path.
+    pub step: u64,
+    /// int Lambda from the start (trapezoid rule on the step lattice; NaN if I is not tracked).
+    pub int_lambda: f64,
+    /// int Omega from the start, from the end points (NaN if I is not tracked).
+    pub int_omega: f64,
+}
+
+/// What a path reports to. Hooks a recorder does not need cost nothing: `PER_STEP = false`
+/// removes the per-step call at compile time.
+pub trait Recorder<M: Model> {
+    /// True if [`Recorder::after_step`] is to be called after every step.
+    const PER_STEP: bool = false;
+
+    /// After every step (only if `PER_STEP`); `dt` is the step just taken. The point carries
+    /// int Lambda but not int Omega (NaN: I is evaluated at output times only). An error stops
+    /// the path with that error.
+    fn after_step(
+        &mut self,
+        _model: &M,
+        _state: &M::State,
+        _at: &PathPoint,
+        _dt: f64,
+    ) -> Result<(), SimError> {
+        Ok(())
+    }
+
+    /// At the start of the path and at the end of every stretch (the output grid).
+    fn record(&mut self, model: &M, state: &M::State, at: &PathPoint);
+}
+
+/// A recorder that records nothing (for paths run for their end state).
+impl<M: Model> Recorder<M> for () {
+    fn record(&mut self, _model: &M, _state: &M::State, _at: &PathPoint) {}
+}
+
+/// How the steps of a stretch are chosen.
+pub trait StepRule<S> {
+    /// The next step `(t, h)` of `stretch` after `taken` steps that reached time `t_now`, or
+    /// `None` when the stretch is complete. Also returns the time after the step.
+    fn next(&self, state: &S, stretch: &Stretch, taken: u64, t_now: f64)
+        -> Option<(f64, f64, f64)>;
+}
+
+/// The stretch's own lattice: `stretch.steps` steps of `stretch.dt`, at times
+/// `start + k dt` (no accumulated round-off).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FixedSteps;
+
+impl<S> StepRule<S> for FixedSteps {
+    #[inline]
+    fn next(&self, _s: &S, stretch: &Stretch, taken: u64, _t: f64) -> Option<(f64, f64, f64)> {
+        (taken < stretch.steps).then(|| {
+            let t = stretch.start + taken as f64 * stretch.dt;
+            (
+                t,
+                stretch.dt,
+                stretch.start + (taken + 1) as f64 * stretch.dt,
+            )
+        })
+    }
+}
+
+/// Steps `min(stretch.dt, limit(state))`, the last one clipped to land on the stretch's end:
+/// for flows whose stiffness grows with the state (friction -gamma p^3 from a large p, the
+/// anti-dissipative conjugate flow), where a fixed step would be unstable.
+#[derive(Debug, Clone, Copy)]
+pub struct LimitedSteps<F>(pub F);
+
+impl<S, F: Fn(&S) -> f64> StepRule<S> for LimitedSteps<F> {
+    fn next(&self, s: &S, stretch: &Stretch, _taken: u64, t: f64) -> Option<(f64, f64, f64)> {
+        let end = stretch.start + stretch.steps as f64 * stretch.dt;
+        (t < end).then(|| {
+            let h = stretch.dt.min((self.0)(s)).min(end - t);
+            let after = if end - t - h <= 0.0 { end } else { t + h };
+            (t, h, after)
+        })
+    }
+}
+
+/// Integrate `state` through `segments` with `integrator` and the step rule `rule`, feeding
+/// `recorder`; returns the number of steps taken.
+///
+/// `dynamics(gdot)` builds the autonomous dynamics of a segment of shear rate gdot (toy
+/// models ignore it); the integrator's cache is reset at each segment start. I(Gamma) at the
+/// start of the first segment is the reference of int Omega; with `I::TRACKED = false`
+/// neither Lambda nor I is evaluated. Every step is checked with [`Model::check_finite`].
+///
+/// # Errors
+/// The integrator's error (with the step number), a non-finite state, or the recorder's
+/// error from [`Recorder::after_step`].
+pub fn run_path<M, G, I, R, Rule>(
+    dynamics: impl Fn(f64) -> M,
+    integrator: &mut G,
+    info: &I,
+    rule: &Rule,
+    segments: &[Segment],
+    state: &mut M::State,
+    recorder: &mut R,
+) -> Result<u64, SimError>
+where
+    M: Model,
+    G: Integrator<M>,
+    I: Information<M>,
+    R: Recorder<M>,
+    Rule: StepRule<M::State>,
+{
+    let mut step = 0u64;
+    let mut info0 = 0.0;
+    let mut int_lambda = 0.0;
+    let untracked = f64::NAN;
+    for (n, seg) in segments.iter().enumerate() {
+        let model = dynamics(seg.gdot);
+        integrator.reset();
+        let Some(first) = seg.stretches.first() else {
+            continue;
+        };
+        if n == 0 {
+            let t = first.start;
+            let (l, o) = if I::TRACKED {
+                info0 = info.value(&model, state, t);
+                (0.0, 0.0)
+            } else {
+                (untracked, untracked)
+            };
+            let at = PathPoint {
+                t,
+                step,
+                int_lambda: l,
+                int_omega: o,
+            };
+            recorder.record(&model, state, &at);
+        }
+        let mut lambda_prev = if I::TRACKED {
+            model.contraction(state, first.start)
+        } else {
+            0.0
+        };
+        for stretch in &seg.stretches {
+            let mut taken = 0;
+            let mut t_now = stretch.start;
+            while let Some((t, h, after)) = rule.next(state, stretch, taken, t_now) {
+                step += 1;
+                integrator
+                    .step(&model, state, t, h)
+                    .map_err(|e| e.at_step(step))?;
+                model.check_finite(state, step, after)?;
+                taken += 1;
+                t_now = after;
+                if I::TRACKED {
+                    let lambda = model.contraction(state, after);
+                    int_lambda += 0.5 * h * (lambda_prev + lambda);
+                    lambda_prev = lambda;
+                }
+                if R::PER_STEP {
+                    let at = PathPoint {
+                        t: after,
+                        step,
+                        int_lambda: if I::TRACKED { int_lambda } else { untracked },
+                        int_omega: untracked,
+                    };
+                    recorder.after_step(&model, state, &at, h)?;
+                }
+            }
+            let at = point(&model, info, state, t_now, step, info0, int_lambda);
+            recorder.record(&model, state, &at);
+        }
+    }
+    Ok(step)
+}
+
+/// The path point at time t: int Omega = I(Gamma(t), t) - I_0 - int Lambda if tracked.
+#[inline]
+fn point<M: Model, I: Information<M>>(
+    model: &M,
+    info: &I,
+    state: &M::State,
+    t: f64,
+    step: u64,
+    info0: f64,
+    int_lambda: f64,
+) -> PathPoint {
+    if I::TRACKED {
+        PathPoint {
+            t,
+            step,
+            int_lambda,
+            int_omega: info.value(model, state, t) - info0 - int_lambda,
+        }
+    } else {
+        PathPoint {
+            t,
+            step,
+            int_lambda: f64::NAN,
+            int_omega: f64::NAN,
+        }
+    }
+}

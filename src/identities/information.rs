@@ -1,0 +1,87 @@
+//! The information function I(Gamma, t) = -ln rho_0 of a start and the dissipation function
+//! built from it (paper Eqs. (14) and (16); docs/physics.md Sec. 3).
+//!
+//! [`dissipation_function`] is the one formula for Omega in the crate: the path loop, the
+//! scene observables (`omega`, `omega_eq`, `omega_weighted`) and the identity estimators
+//! all evaluate Omega through it.
+
+use crate::dynamics::{derivative_along_flow, Model};
+use crate::ensemble::toy::GaussianStart;
+use crate::toy::Phase1;
+
+/// The information I(Gamma, t) = -ln rho_0 (+ const) of a start (paper Eq. (14)); for a
+/// protocol, I(Gamma, lambda(t)).
+pub trait Information<M: Model>: Sync {
+    /// False only for [`NoInformation`]: the path loop then skips int Lambda and int Omega
+    /// (a run without path-integral observables pays nothing for them).
+    const TRACKED: bool = true;
+
+    /// I(Gamma, t).
+    fn value(&self, model: &M, s: &M::State, t: f64) -> f64;
+
+    /// dI/dt along the flow of `model` at (Gamma, t): by default the central difference
+    /// [`derivative_along_flow`] (see there for its error).
+    fn time_derivative(&self, model: &M, s: &M::State, t: f64) -> f64 {
+        derivative_along_flow(model, s, t, |x, t| self.value(model, x, t))
+    }
+}
+
+/// Omega(Gamma, t) = dI/dt - Lambda (paper Eq. (16)): the dissipation function of the start
+/// whose information is `info`, along the flow of `model`. For I = beta H it is
+/// Omega_eq = beta dH/dt - Lambda (Eq. (41) for the granular system).
+#[inline]
+pub fn dissipation_function<M: Model, I: Information<M>>(
+    info: &I,
+    model: &M,
+    s: &M::State,
+    t: f64,
+) -> f64 {
+    info.time_derivative(model, s, t) - model.contraction(s, t)
+}
+
+/// I = beta H(Gamma, t): a canonical start, and with a protocol in H the Jarzynski
+/// information I(Gamma, lambda(t)) = beta H(Gamma, lambda(t)) (paper Eq. (23), App. B).
+/// Its rate is beta [`Model::energy_rate`] (exact where the model supplies it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BetaH(pub f64);
+
+impl<M: Model> Information<M> for BetaH {
+    fn value(&self, model: &M, s: &M::State, t: f64) -> f64 {
+        self.0 * model.energy(s, t)
+    }
+
+    fn time_derivative(&self, model: &M, s: &M::State, t: f64) -> f64 {
+        self.0 * model.energy_rate(s, t)
+    }
+}
+
+/// No information function: a path without int Omega (the path loop skips the
+/// contraction and the end-point integral at compile time).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NoInformation;
+
+impl<M: Model> Information<M> for NoInformation {
+    const TRACKED: bool = false;
+
+    fn value(&self, _model: &M, _s: &M::State, _t: f64) -> f64 {
+        f64::NAN
+    }
+
+    fn time_derivative(&self, _model: &M, _s: &M::State, _t: f64) -> f64 {
+        f64::NAN
+    }
+}
+
+/// The information of a Gaussian start (fixed in time), with the exact rate
+/// dI/dt = (x - x_mean) xdot / x_std^2 + (p - p_mean) pdot / p_std^2.
+impl<M: Model<State = Phase1>> Information<M> for GaussianStart {
+    fn value(&self, _model: &M, s: &Phase1, _t: f64) -> f64 {
+        self.information(s)
+    }
+    fn time_derivative(&self, model: &M, s: &Phase1, t: f64) -> f64 {
+        let mut v = *s;
+        model.velocity(s, t, &mut v);
+        (s.x - self.x_mean) * v.x / (self.x_std * self.x_std)
+            + (s.p - self.p_mean) * v.p / (self.p_std * self.p_std)
+    }
+}

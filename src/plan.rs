@@ -1,0 +1,466 @@
+//! The typed plan between a scene file and the engine.
+//!
+//! A [`crate::scene::Scene`] is what a user writes (JSON, every field named); a [`Plan`] is
+//! what the engine runs. [`Plan::from_scene`] validates the scene once and turns it into
+//! types in which an impossible pairing cannot be written down: a granular system carries a
+//! [`GranularStart`] (Metropolis or velocity rescaling), an oscillator an [`OscillatorStart`]
+//! (canonical or Gaussian). The engine ([`crate::engine`]) never sees the scene.
+
+use crate::engine::reducer::CHUNK_SAMPLES;
+use crate::ensemble::granular::Preparation;
+use crate::ensemble::toy::GaussianStart;
+use crate::error::SceneError;
+use crate::granular::neighbors::PairSearch;
+use crate::granular::options::SpringRamp;
+use crate::granular::{Granular, Material};
+use crate::observables::{Observable, SystemKind};
+use crate::protocol::{Segment, ShearSchedule};
+use crate::scene::{
+    finite, positive, CurvatureReference, FrictionSpec, IntegratorKind, PreparationSpec,
+    SampleFormat, Scene, StiffnessSpec, SystemSpec,
+};
+
+/// Ensembles up to this size keep every sample's series in the results.
+pub const PER_SAMPLE_LIMIT: u64 = 64;
+
+/// Times (nearest output time at or after) at which the identities are judged, when the run
+/// reaches them; the run's last output time is always judged too.
+pub const VERDICT_TIMES: [f64; 7] = [0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 5.0];
+
+/// Relative slack for "this time is on the output grid" (absorbs the round-off of k * interval).
+const GRID_SLACK: f64 = 1e-9;
+
+/// A validated run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Number of samples.
+    pub samples: u64,
+    /// Seed; sample i uses the stream (seed, i).
+    pub seed: u64,
+    /// Inverse temperature of the start (and of Omega_eq).
+    pub beta: f64,
+    /// The schedule of the path: stretches between output times.
+    pub segments: Vec<Segment>,
+    /// The output times.
+    pub times: Vec<f64>,
+    /// Which integrator.
+    pub integrator: IntegratorKind,
+    /// The recorded observables.
+    pub observables: Vec<Observable>,
+    /// True if any observable needs the information function (the path loop then tracks
+    /// int Lambda and I).
+    pub tracks_information: bool,
+    /// Keep every sample's series (at most [`PER_SAMPLE_LIMIT`] samples).
+    pub keep_series: bool,
+    /// Output-time indices at which the identities are judged.
+    pub verdict_times: Vec<usize>,
+    /// Per-sample file output.
+    pub per_sample: Option<PerSamplePlan>,
+    /// The system and its start.
+    pub system: SystemPlan,
+    /// The exact value of Delta F(t) = -ln Z_t/Z_0 the IFT is compared with.
+    pub reference: FreeEnergyReference,
+    /// The conjugate-dynamics companion run (Crooks/BAR at the last output time).
+    pub conjugate: bool,
+}
+
+/// Per-sample output: which observables (indices into [`Plan::observables`]) at which
+/// output times (indices into [`Plan::times`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PerSamplePlan {
+    /// Observable indices.
+    pub columns: Vec<usize>,
+    /// Output-time indices.
+    pub times: Vec<usize>,
+    /// File format.
+    pub format: SampleFormat,
+}
+
+/// The system with its start: only consistent pairings exist.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SystemPlan {
+    /// Granular spheres.
+    Granular(GranularPlan),
+    /// A 1D oscillator.
+    Oscillator(OscillatorPlan),
+}
+
+/// A granular system.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GranularPlan {
+    /// N, L, material, pair search (elastic and unsheared: the options come below).
+    pub system: Granular<crate::granular::options::Elastic, crate::granular::options::NoShear>,
+    /// Dashpot zeta (0: elastic, compiled without the dashpot).
+    pub zeta: f64,
+    /// Shear schedule (all rates 0: compiled without shear).
+    pub shear: ShearSchedule,
+    /// A stiffness ramp (absent: constant spring).
+    pub spring_ramp: Option<SpringRamp>,
+    /// How the start is prepared.
+    pub start: GranularStart,
+}
+
+/// A granular start.
+pub type GranularStart = Preparation;
+
+/// A 1D oscillator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OscillatorPlan {
+    /// Mass.
+    pub mass: f64,
+    /// Friction law.
+    pub friction: FrictionSpec,
+    /// Stiffness law.
+    pub stiffness: StiffnessSpec,
+    /// The start.
+    pub start: OscillatorStart,
+}
+
+/// An oscillator start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OscillatorStart {
+    /// Canonical at the start's beta and the stiffness at t = 0 (I = beta H).
+    Canonical,
+    /// A Gaussian with its own information function.
+    Gaussian(GaussianStart),
+}
+
+/// What Delta F(t) = -ln <e^{-int_0^t Omega}> equals exactly (docs/physics.md 3.1, 3.5),
+/// in units of kT.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FreeEnergyReference {
+    /// Z_t = Z_0: an autonomous flow that maps phase space onto itself with a
+    /// time-independent information (constant-stiffness oscillators with linear or no
+    /// friction, unsheared granular spheres with a constant spring).
+    Zero,
+    /// A harmonic stiffness protocol k(t) with a canonical start: Z(t)/Z(0) = sqrt(k0/k(t)),
+    /// Delta F = ln(k(t)/k0)/2 (the 1D configurational integral), whatever the friction as
+    /// long as the flow is onto.
+    StiffnessRatio {
+        /// The stiffness law.
+        stiffness: StiffnessSpec,
+    },
+    /// The strain free energy of a sheared granular cell from a canonical start at s = 0:
+    /// Delta F = -c s(t)^2/2 with s = gdot1 t and a measured curvature c.
+    StrainCurvature {
+        /// The shear rate from t = 0.
+        gdot: f64,
+        /// The measured c and its source.
+        curvature: CurvatureReference,
+    },
+    /// No exact value available here, and why.
+    Unknown(String),
+}
+
+impl Plan {
+    /// Validate `scene` and turn it into a plan; the error names the first offending field.
+    pub fn from_scene(scene: &Scene) -> Result<Plan, SceneError> {
+        if scene.name.trim().is_empty() {
+            return Err(SceneError::new("name", "must not be empty"));
+        }
+        positive("integrator.dt", scene.integrator.dt)?;
+        positive("duration", scene.duration)?;
+        positive("start.beta", scene.start.beta)?;
+        if scene.samples == 0 {
+            return Err(SceneError::new("samples", "need at least one sample"));
+        }
+        positive("output.interval", scene.output.interval)?;
+        let (system, kind, shear) = system_plan(scene)?;
+        let observables = scene.output.observables.clone();
+        for o in &observables {
+            if !o.defined_for(kind) {
+                return Err(SceneError::new(
+                    "output.observables",
+                    format!("`{}` is not defined for this system", o.name()),
+                ));
+            }
+        }
+        let tracks_information =
+            observables.iter().any(|o| o.needs_information()) || scene.analysis.conjugate;
+        if (tracks_information || scene.analysis.conjugate) && shear.t0 > 0.0 {
+            return Err(SceneError::new(
+                "output.observables",
+                "the path integrals need I at t = 0 = beta H, i.e. shear.t0 = 0 (for t0 > 0, I involves the backward flow of the first dynamics)",
+            ));
+        }
+        let segments = shear.segments(scene.duration, scene.integrator.dt, scene.output.interval);
+        let times = output_times(&segments);
+        let per_sample = per_sample_plan(scene, &times)?;
+        let reference = reference(scene, &system, &shear)?;
+        let conjugate = scene.analysis.conjugate;
+        if conjugate {
+            conjugate_check(scene, &system)?;
+        }
+        let verdict_times = verdict_times(&times, tracks_information);
+        Ok(Plan {
+            samples: scene.samples,
+            seed: scene.seed,
+            beta: scene.start.beta,
+            segments,
+            times,
+            integrator: scene.integrator.kind,
+            observables,
+            tracks_information,
+            keep_series: scene.samples <= PER_SAMPLE_LIMIT,
+            verdict_times,
+            per_sample,
+            system,
+            reference,
+            conjugate,
+        })
+    }
+
+    /// Total integration steps of one path.
+    pub fn steps_per_sample(&self) -> u64 {
+        self.segments.iter().map(Segment::steps).sum()
+    }
+
+    /// Index of observable `o`, if recorded.
+    pub fn column(&self, o: Observable) -> Option<usize> {
+        self.observables.iter().position(|x| *x == o)
+    }
+
+    /// Chunk size of the reducer (recorded in shard files).
+    pub fn chunk_samples(&self) -> u64 {
+        CHUNK_SAMPLES
+    }
+}
+
+/// The output times of `segments`: the start, then every stretch end.
+fn output_times(segments: &[Segment]) -> Vec<f64> {
+    let mut times = Vec::new();
+    if let Some(first) = segments.first().and_then(|s| s.stretches.first()) {
+        times.push(first.start);
+    }
+    for s in segments.iter().flat_map(|s| &s.stretches) {
+        times.push(s.start + s.steps as f64 * s.dt);
+    }
+    times
+}
+
+/// The output indices nearest at or after each of [`VERDICT_TIMES`] (from t = 0), and the
+/// last one; none if the run does not track the information function.
+fn verdict_times(times: &[f64], tracked: bool) -> Vec<usize> {
+    if !tracked || times.len() < 2 {
+        return Vec::new();
+    }
+    let mut out: Vec<usize> = VERDICT_TIMES
+        .iter()
+        .filter_map(|&target| times.iter().position(|&t| t >= target * (1.0 - GRID_SLACK)))
+        .collect();
+    out.push(times.len() - 1);
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+fn system_plan(scene: &Scene) -> Result<(SystemPlan, SystemKind, ShearSchedule), SceneError> {
+    match (&scene.system, scene.start.preparation) {
+        (SystemSpec::Granular(g), prep) => {
+            g.validate()?;
+            let start = match prep {
+                PreparationSpec::Metropolis(m) => {
+                    positive(
+                        "start.preparation.metropolis.anneal_from_beta",
+                        m.anneal_from_beta,
+                    )?;
+                    Preparation::Metropolis(m)
+                }
+                PreparationSpec::VelocityRescaling(r) => {
+                    positive("start.preparation.velocity_rescaling.dt", r.dt)?;
+                    crate::scene::non_negative(
+                        "start.preparation.velocity_rescaling.zeta",
+                        r.zeta,
+                    )?;
+                    Preparation::VelocityRescaling(r)
+                }
+                _ => {
+                    return Err(SceneError::new(
+                        "start.preparation",
+                        "a granular start is `metropolis` (canonical) or `velocity_rescaling`",
+                    ))
+                }
+            };
+            let length = g.length()?;
+            let material = Material {
+                mass: g.mass,
+                diameter: g.diameter,
+                stiffness: g.stiffness,
+            };
+            let search = g
+                .pair_search
+                .unwrap_or_else(|| PairSearch::automatic(g.n, length, g.diameter));
+            let plan = GranularPlan {
+                system: Granular::new(g.n, length, material).with_search(search),
+                zeta: g.zeta,
+                shear: g.shear,
+                spring_ramp: g
+                    .stiffness_ramp
+                    .map(|r| SpringRamp::new(material, r.k1, r.duration)),
+                start,
+            };
+            Ok((SystemPlan::Granular(plan), SystemKind::Granular, g.shear))
+        }
+        (SystemSpec::Oscillator(o), prep) => {
+            o.validate()?;
+            let start = match prep {
+                PreparationSpec::Canonical => OscillatorStart::Canonical,
+                PreparationSpec::Gaussian(g) => {
+                    finite("start.preparation.gaussian.x_mean", g.x_mean)?;
+                    finite("start.preparation.gaussian.p_mean", g.p_mean)?;
+                    positive("start.preparation.gaussian.x_std", g.x_std)?;
+                    positive("start.preparation.gaussian.p_std", g.p_std)?;
+                    OscillatorStart::Gaussian(g)
+                }
+                _ => {
+                    return Err(SceneError::new(
+                        "start.preparation",
+                        "an oscillator start is `canonical` or `gaussian`",
+                    ))
+                }
+            };
+            let plan = OscillatorPlan {
+                mass: o.mass,
+                friction: o.friction,
+                stiffness: o.stiffness,
+                start,
+            };
+            Ok((
+                SystemPlan::Oscillator(plan),
+                SystemKind::Oscillator,
+                ShearSchedule::NONE,
+            ))
+        }
+    }
+}
+
+fn per_sample_plan(scene: &Scene, times: &[f64]) -> Result<Option<PerSamplePlan>, SceneError> {
+    let Some(spec) = &scene.output.per_sample else {
+        return Ok(None);
+    };
+    let columns = spec
+        .observables
+        .iter()
+        .map(|o| {
+            scene
+                .output
+                .observables
+                .iter()
+                .position(|x| x == o)
+                .ok_or_else(|| {
+                    SceneError::new(
+                        "output.per_sample.observables",
+                        format!("`{}` is not among output.observables", o.name()),
+                    )
+                })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let times = match &spec.times {
+        None => (0..times.len()).collect(),
+        Some(wanted) => wanted
+            .iter()
+            .map(|&w| {
+                finite("output.per_sample.times", w)?;
+                times
+                    .iter()
+                    .position(|&t| (t - w).abs() <= GRID_SLACK * scene.output.interval.max(t.abs()))
+                    .ok_or_else(|| {
+                        SceneError::new(
+                            "output.per_sample.times",
+                            format!("{w} is not an output time (k * output.interval or the end of the run)"),
+                        )
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+    };
+    Ok(Some(PerSamplePlan {
+        columns,
+        times,
+        format: spec.format,
+    }))
+}
+
+fn reference(
+    scene: &Scene,
+    system: &SystemPlan,
+    shear: &ShearSchedule,
+) -> Result<FreeEnergyReference, SceneError> {
+    use FreeEnergyReference::*;
+    let curvature = scene.analysis.strain_curvature.clone();
+    if let Some(c) = &curvature {
+        finite("analysis.strain_curvature.value", c.value)?;
+        positive("analysis.strain_curvature.std_error", c.std_error)?;
+    }
+    Ok(match system {
+        SystemPlan::Oscillator(o) => match (o.friction, o.stiffness, o.start) {
+            (FrictionSpec::Cubic { gamma }, _, _) if gamma > 0.0 => Unknown(
+                "friction -gamma p^3 is not onto: <e^{-int Omega}> is the probability of a past of length t, below 1 (docs/physics.md 3.5)".into(),
+            ),
+            (_, StiffnessSpec::Constant { .. }, _) => Zero,
+            (_, StiffnessSpec::Ramp { .. }, OscillatorStart::Canonical) => StiffnessRatio {
+                stiffness: o.stiffness,
+            },
+            (_, StiffnessSpec::Ramp { .. }, OscillatorStart::Gaussian(_)) => Unknown(
+                "a Gaussian start's information does not follow the protocol".into(),
+            ),
+        },
+        SystemPlan::Granular(g) => {
+            let sheared = !shear.is_unsheared();
+            match (sheared, g.spring_ramp.is_some(), curvature) {
+                (false, false, _) => Zero,
+                (true, false, Some(c)) => StrainCurvature {
+                    gdot: shear.gdot1,
+                    curvature: c,
+                },
+                (true, false, None) => Unknown(
+                    "ln Z(beta, s)/Z(beta, 0) has no closed form: measure it with `noneq strain-free-energy` and give it as analysis.strain_curvature".into(),
+                ),
+                (_, true, _) => Unknown(
+                    "the granular stiffness ramp's Delta F comes from thermodynamic integration (tests/identities_jarzynski_granular.rs)".into(),
+                ),
+            }
+        }
+    })
+}
+
+/// The conjugate companion run needs I = beta H (a canonical start) and a protocol whose
+/// time reverse is again a protocol of the model (a ramp that ends with the run).
+fn conjugate_check(scene: &Scene, system: &SystemPlan) -> Result<(), SceneError> {
+    let field = "analysis.conjugate";
+    let ramp_ends_with_run = |d: f64| (d - scene.duration).abs() <= GRID_SLACK * d;
+    match system {
+        SystemPlan::Oscillator(o) => {
+            if !matches!(o.start, OscillatorStart::Canonical) {
+                return Err(SceneError::new(
+                    field,
+                    "Crooks/BAR needs a canonical start (I = beta H)",
+                ));
+            }
+            if let StiffnessSpec::Ramp { duration, .. } = o.stiffness {
+                if !ramp_ends_with_run(duration) {
+                    return Err(SceneError::new(
+                        field,
+                        format!("the reversed ramp is a protocol of the model only if the ramp lasts the whole run: stiffness.duration = {duration}, duration = {}", scene.duration),
+                    ));
+                }
+            }
+        }
+        SystemPlan::Granular(g) => {
+            if !matches!(g.start, Preparation::Metropolis(_)) {
+                return Err(SceneError::new(
+                    field,
+                    "Crooks/BAR needs a canonical (metropolis) start",
+                ));
+            }
+            if let Some(r) = g.spring_ramp {
+                if !ramp_ends_with_run(r.duration) {
+                    return Err(SceneError::new(
+                        field,
+                        format!("the reversed ramp is a protocol of the model only if the ramp lasts the whole run: stiffness_ramp.duration = {}, duration = {}", r.duration, scene.duration),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
