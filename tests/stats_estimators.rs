@@ -6,12 +6,18 @@
 
 mod stats_support;
 
+use approx::{assert_abs_diff_eq, assert_relative_eq};
+use noneq::identities::{omega_weighted, ExponentSign};
 use noneq::stats::bar::bar;
-use noneq::stats::exp_average::{bootstrap_free_energy, ExpAverage, NO_ERROR_BAR, REMEDY};
+use noneq::stats::exp_average::{
+    bootstrap_free_energy, hill_tail_index, log_sum_exp, ExpAccumulator, ExpAverage, NO_ERROR_BAR,
+    REMEDY,
+};
 use noneq::stats::gate::{min_detectable_violation, Gate};
 use noneq::stats::histogram::{ft_binomial_fit, ft_fit, ft_log_ratio};
 use noneq::stats::ratio::{correlation_function, covariance, ratio_of_means};
-use noneq::stats::summary::{autocorr_time, blocking, mean, variance, LogWeights, Moments};
+use noneq::stats::summary::{autocorr_time, blocking, mean, variance, Moments};
+use noneq::stats::tail::TailMoments;
 use noneq::stats::tolerances::{DEFAULT_ALPHA, FT_MIN_BIN_COUNT, SOKAL_WINDOW_C};
 use noneq::stats::Estimate;
 use rstest::rstest;
@@ -107,10 +113,17 @@ fn sokal_tau_int_matches_ar1(#[case] phi: f64, #[case] seed: u64) {
     short.assert_fail();
 }
 
+/// Relative tolerance of a Welford/Chan accumulator against the two-pass mean and variance,
+/// or against itself merged in another order. Each push or merge rounds the mean and `M2`
+/// at relative `eps = 2.2e-16`; the roundings of `n` pushes add like a random walk to
+/// `~ sqrt(n) eps`, 4e-14 at `n = 3 10^4` (the worst case `n eps`, 7e-12, needs every
+/// rounding in one direction). 1e-12 is 25 times the typical error, while a wrong term in
+/// an update or merge (e.g. the between-group term of the merge) shows at >= 1e-3.
+const MERGE_ROUNDING: f64 = 1e-12;
+
 /// Numerical (not statistical) check of the Welford/Chan accumulator: agreement with the
 /// two-pass mean and variance, associativity of `merge` and bitwise determinism of
-/// `from_chunks`. Tolerance 1e-12 relative: each merge rounds at 1e-16, a few hundred
-/// operations accumulate far less than 1e-12. Negative control: dropping the
+/// `from_chunks`, to [`MERGE_ROUNDING`]. Negative control: dropping the
 /// between-group term `delta^2 n_a n_b / n` of the merge gives a visibly wrong variance.
 #[test]
 fn moments_merge_is_exact_up_to_rounding() {
@@ -128,11 +141,14 @@ fn moments_merge_is_exact_up_to_rounding() {
     let left = a.merge(&b).merge(&c);
     let right = a.merge(&b.merge(&c));
     let rel = |p: f64, q: f64| ((p - q) / q).abs();
-    assert!(rel(left.mean(), mean(&x)) < 1e-12);
-    assert!(rel(left.variance(), variance(&x)) < 1e-12);
-    assert!(
-        rel(left.variance(), right.variance()) < 1e-12 && rel(left.mean(), right.mean()) < 1e-12
+    assert_relative_eq!(left.mean(), mean(&x), max_relative = MERGE_ROUNDING);
+    assert_relative_eq!(left.variance(), variance(&x), max_relative = MERGE_ROUNDING);
+    assert_relative_eq!(
+        left.variance(),
+        right.variance(),
+        max_relative = MERGE_ROUNDING
     );
+    assert_relative_eq!(left.mean(), right.mean(), max_relative = MERGE_ROUNDING);
     assert_eq!(left.count(), 30_000);
     assert_eq!(a.merge(&Moments::new()), a);
     assert_eq!(Moments::new().merge(&a), a);
@@ -154,45 +170,292 @@ fn moments_merge_is_exact_up_to_rounding() {
         .map(|(i, v)| v + offsets[usize::from(i >= 7_000) + usize::from(i >= 19_000)])
         .collect();
     let m = Moments::from_chunks(&shifted, 1_000);
-    assert!(rel(m.variance(), variance(&shifted)) < 1e-12);
+    assert_relative_eq!(
+        m.variance(),
+        variance(&shifted),
+        max_relative = MERGE_ROUNDING
+    );
     assert!(
         rel(pooled_within, variance(&shifted)) > 1e-3,
         "control: ignoring the between-group term must change the variance"
     );
 }
 
-/// Numerical check of the log-space weight accumulator on weights `e^{-X}` with
-/// `X ~ N(-800, 3^2)` (each weight overflows f64): log-mean, Kish n_eff and relative
-/// variance agree with the batch `ExpAverage` to 1e-12 relative, and merging halves
-/// equals pushing all. Negative control: the naive `ln(mean(exp(-X)))` overflows.
-#[test]
-fn log_weights_are_stable_and_mergeable() {
-    let x = normals(&mut rng(401), 5_000, -800.0, 3.0);
-    let push_all = |s: &[f64]| {
-        let mut w = LogWeights::new();
-        s.iter().for_each(|v| w.push(-v));
-        w
-    };
-    let all = push_all(&x);
-    let merged = push_all(&x[..2_345]).merge(&push_all(&x[2_345..]));
-    let batch = ExpAverage::from_samples(&x);
-    let rel = |p: f64, q: f64| ((p - q) / q).abs();
-    assert!(rel(all.log_mean(), batch.log_mean) < 1e-12);
-    assert!(rel(merged.log_mean(), all.log_mean()) < 1e-12);
-    assert!(rel(merged.n_eff(), all.n_eff()) < 1e-12);
-    assert!(rel(all.n_eff(), batch.n_eff) < 1e-12);
-    assert!(
-        rel(
-            all.relative_variance().sqrt() / 5_000f64.sqrt(),
-            batch.delta_std_error
-        ) < 1e-12
+/// Merge accumulators pairwise, level by level (`(0 1) (2 3) ...`, an odd last one carried
+/// up): the fixed reduction tree of the ensemble runner.
+fn merge_tree<T: Clone>(mut level: Vec<T>, merge: impl Fn(&T, &T) -> T) -> T {
+    while level.len() > 1 {
+        level = level
+            .chunks(2)
+            .map(|p| match p {
+                [a, b] => merge(a, b),
+                [a] => a.clone(),
+                _ => unreachable!("chunks of 2"),
+            })
+            .collect();
+    }
+    level.pop().expect("at least one accumulator")
+}
+
+/// Worst-case relative difference between two evaluations of a sum of `n` positive terms
+/// by [`ExpAccumulator`] in different orders (sequential pushes vs chunks merged along a
+/// tree). Each evaluation is within `(n - 1) eps` of the exact sum (Higham's bound for
+/// recursive summation of positive terms, first order), and each term is within
+/// `R eps` of exact, where `R` bounds the rescalings `e^{m_old - m_new}` it passes through
+/// (one per new running maximum, about `ln n` for i.i.d. samples, plus one per tree level;
+/// `R = 64` is ample for `n <= 10^5`), so the two evaluations differ by at most
+/// `2 (n - 1 + R) eps`. Typical differences are `~ sqrt(n) eps`, 100 times smaller.
+fn sum_order_tolerance(n: usize) -> f64 {
+    const RESCALINGS: f64 = 64.0;
+    2.0 * (n as f64 - 1.0 + RESCALINGS) * f64::EPSILON
+}
+
+/// Two [`ExpAverage`]s that differ only by the summation order of their sums `s_*`, each
+/// relatively within `delta` (see [`sum_order_tolerance`]): `log_mean = ln s_u - ln s_r +
+/// shifts` to `2 delta` absolute; `n_eff = s^2/s_2` to `3 delta` relative; a relative
+/// variance `v = (n s_2/s^2 - 1) n/(n-1)` to `3 delta n/n_eff` absolute (`n s_2/s^2 <=
+/// n/n_eff` for `u` and `r`, and `|1 + c_ur| <= n/n_eff` by Cauchy-Schwarz), so the bias
+/// `(v_u - v_r)/2n` to `3 delta/n_eff` and `se = sqrt((v_u + v_r - 2 c_ur)/n)` to
+/// `6 delta/(n_eff se^2)` relative; the tail index exactly (no arithmetic on the top list).
+fn assert_exp_average_eq(a: &ExpAverage, b: &ExpAverage, delta: f64) {
+    assert_eq!(a.n, b.n);
+    assert_eq!(a.tail, b.tail, "top-k tail must be exact");
+    assert_abs_diff_eq!(a.log_mean, b.log_mean, epsilon = 2.0 * delta);
+    assert_abs_diff_eq!(a.free_energy, b.free_energy, epsilon = 2.0 * delta);
+    assert_relative_eq!(a.n_eff, b.n_eff, max_relative = 3.0 * delta);
+    assert_abs_diff_eq!(a.bias, b.bias, epsilon = 3.0 * delta / b.n_eff);
+    let se2 = b.delta_std_error.powi(2);
+    assert_relative_eq!(
+        a.delta_std_error,
+        b.delta_std_error,
+        max_relative = 6.0 * delta / (b.n_eff * se2)
     );
-    assert_eq!(all.count(), 5_000);
-    let naive = (x.iter().map(|v| (-v).exp()).sum::<f64>() / 5_000.0).ln();
+}
+
+/// Numerical check of the streaming exponential average on weights `e^{-X}`, `X ~
+/// N(-800, 1)` (each weight overflows f64), n = 10^4, plain and reweighted (`ln r ~ N(17,
+/// 0.5^2)`): chunks of 937 samples pushed, then merged along the pairwise tree, equal the
+/// sequential [`ExpAverage::from_samples`] / [`ExpAverage::reweighted`] within the
+/// summation-order tolerance (`assert_exp_average_eq`), and the tail exactly equals
+/// [`hill_tail_index`] of the full sample (of `u`, or of `r` if heavier); merging is
+/// bitwise reproducible and commutative; the finished values equal the two-pass formulas of
+/// the module doc to the same tolerance. Negative control: the naive
+/// `ln(mean(exp(-X)))` overflows.
+#[rstest]
+#[case::plain(false, 401)]
+#[case::reweighted(true, 402)]
+fn exp_accumulator_streams_like_from_samples(#[case] reweight: bool, #[case] seed: u64) {
+    let n = 10_000;
+    let mut g = rng(seed);
+    let x = normals(&mut g, n, -800.0, 1.0);
+    let log_r = if reweight {
+        normals(&mut g, n, 17.0, 0.5)
+    } else {
+        vec![0.0; n]
+    };
+    let batch = if reweight {
+        ExpAverage::reweighted(&x, &log_r)
+    } else {
+        ExpAverage::from_samples(&x)
+    };
+    let leaves: Vec<ExpAccumulator> = x
+        .chunks(937)
+        .zip(log_r.chunks(937))
+        .map(|(xc, rc)| {
+            let mut acc = ExpAccumulator::new(n as u64);
+            for (&xi, &ri) in xc.iter().zip(rc) {
+                if reweight {
+                    acc.push_reweighted(xi, ri);
+                } else {
+                    acc.push(xi);
+                }
+            }
+            acc
+        })
+        .collect();
+    let tree = merge_tree(leaves.clone(), ExpAccumulator::merge);
+    assert_eq!(tree.count(), n as u64);
+    assert_eq!(
+        tree,
+        merge_tree(leaves.clone(), ExpAccumulator::merge),
+        "merge must be deterministic"
+    );
+    assert_eq!(leaves[0].merge(&leaves[1]), leaves[1].merge(&leaves[0]));
+    let empty = ExpAccumulator::new(n as u64);
+    assert_eq!(leaves[0].merge(&empty), leaves[0]);
+    assert_eq!(empty.merge(&leaves[0]), leaves[0]);
+    let streamed = tree.finish();
+    let delta = sum_order_tolerance(n);
+    println!("streamed {streamed}\nbatch    {batch}\ntolerance delta = {delta:.2e}");
+    assert_exp_average_eq(&streamed, &batch, delta);
+
+    let log_u: Vec<f64> = x.iter().zip(&log_r).map(|(xi, ri)| ri - xi).collect();
+    let (tu, tr) = (hill_tail_index(&log_u), hill_tail_index(&log_r));
+    assert_eq!(streamed.tail, if tr.alpha < tu.alpha { tr } else { tu });
+    assert_eq!(streamed.tail.k, 100);
+
+    // Two-pass formulas of the module doc, from scaled weights.
+    let scaled = |l: &[f64]| -> Vec<f64> {
+        let m = l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        l.iter().map(|v| (v - m).exp()).collect()
+    };
+    let (u, r) = (scaled(&log_u), scaled(&log_r));
+    let (ubar, rbar) = (mean(&u), mean(&r));
+    let nf = n as f64;
+    let rel = |a: &[f64], am: f64, b: &[f64], bm: f64| {
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| (p / am - 1.0) * (q / bm - 1.0))
+            .sum::<f64>()
+            / (nf - 1.0)
+    };
+    let (vu, vr, cur) = (
+        rel(&u, ubar, &u, ubar),
+        rel(&r, rbar, &r, rbar),
+        rel(&u, ubar, &r, rbar),
+    );
+    let kish = |w: &[f64]| w.iter().sum::<f64>().powi(2) / w.iter().map(|v| v * v).sum::<f64>();
+    let two_pass = ExpAverage {
+        n,
+        log_mean: log_sum_exp(&log_u) - log_sum_exp(&log_r),
+        free_energy: -(log_sum_exp(&log_u) - log_sum_exp(&log_r)),
+        bias: (vu - vr) / (2.0 * nf),
+        delta_std_error: ((vu + vr - 2.0 * cur) / nf).sqrt(),
+        n_eff: kish(&u).min(kish(&r)),
+        tail: streamed.tail,
+    };
+    assert_exp_average_eq(&batch, &two_pass, delta);
+
+    let naive = (x.iter().map(|v| (-v).exp()).sum::<f64>() / nf).ln();
     assert!(
         !naive.is_finite(),
         "control: the naive sum must overflow, got {naive}"
     );
+}
+
+/// A stream that ends short of its plan (2500 of 10^4 samples) takes the Hill `k` from its
+/// actual count (50, not the planned 100; the top list holds 101 >= 51 values) and equals
+/// the batch estimator of those samples bitwise (same pushes; only the list capacity
+/// differs). Pushing more than planned is refused.
+#[test]
+fn exp_accumulator_short_of_plan_recomputes_k() {
+    let x = normals(&mut rng(403), 2_500, 0.0, 1.0);
+    let mut acc = ExpAccumulator::new(10_000);
+    x.iter().for_each(|&v| acc.push(v));
+    let short = acc.finish();
+    assert_eq!(short, ExpAverage::from_samples(&x));
+    assert_eq!(short.tail.k, 50);
+    let neg: Vec<f64> = x.iter().map(|v| -v).collect();
+    assert_eq!(short.tail, hill_tail_index(&neg));
+    let overfull = std::panic::catch_unwind(|| {
+        let mut a = ExpAccumulator::new(3);
+        (0..4).for_each(|i| a.push(f64::from(i)));
+    });
+    assert!(overfull.is_err(), "a push past the plan must panic");
+}
+
+/// Serialization round trip (serde_json, as shards are written): an empty accumulator
+/// (running maxima `-inf`), one holding a zero weight (`X = +inf`, `ln u = -inf` in the top
+/// list) and one mid-stream come back equal, finish to the same bits and keep merging.
+/// Negative control: plain serde_json writes `-inf` as `null` and cannot read it back.
+#[test]
+fn exp_accumulator_and_tail_moments_serialize_losslessly() {
+    let x = normals(&mut rng(404), 1_000, 0.3, 1.0);
+    let mut mid = ExpAccumulator::new(2_000);
+    x.iter().for_each(|&v| mid.push_reweighted(v, 0.1 * v));
+    let mut zero = ExpAccumulator::new(2_000);
+    zero.push(f64::INFINITY);
+    for acc in [ExpAccumulator::new(2_000), zero, mid.clone()] {
+        let text = serde_json::to_string(&acc).expect("serialize");
+        let back: ExpAccumulator = serde_json::from_str(&text).expect("deserialize");
+        assert_eq!(back, acc, "{text}");
+        assert_eq!(back.merge(&mid), acc.merge(&mid));
+    }
+    let back: ExpAccumulator =
+        serde_json::from_str(&serde_json::to_string(&mid).expect("serialize")).expect("read");
+    assert_eq!(back.finish(), mid.finish());
+
+    let mut tm = TailMoments::new(2_000);
+    tm.push(0.0);
+    x.iter().for_each(|&v| tm.push(v));
+    let back: TailMoments =
+        serde_json::from_str(&serde_json::to_string(&tm).expect("serialize")).expect("read");
+    assert_eq!(back, tm);
+    assert_eq!(back.estimate(), tm.estimate());
+
+    let plain = serde_json::to_string(&[f64::NEG_INFINITY]).expect("serialize");
+    assert_eq!(plain, "[null]");
+    assert!(
+        serde_json::from_str::<Vec<f64>>(&plain).is_err(),
+        "control: -inf does not survive plain serde_json"
+    );
+}
+
+/// The streaming omega-weighted estimator: `v = Omega e^{-int Omega}` with `Omega ~
+/// N(0.5, 1)` and `int Omega ~ N(0, s^2)`. [`TailMoments`] over chunks of 611 merged along
+/// the tree equals [`omega_weighted`] (sequential): the tail of `ln |v|` exactly (equal to
+/// [`hill_tail_index`] of all of them), mean and error within the Chan-merge rounding
+/// (tolerance `MERGE_ROUNDING`, as in `moments_merge_is_exact_up_to_rounding`). At s = 0.3
+/// the second moment is finite (tail index printed) and the error finite; at s = 3 the
+/// weights `e^{-int Omega}` are log-normal with `Var = 9` and the Hill index falls below
+/// 2: infinite error with the NO_ERROR_BAR note, the gate Inconclusive.
+#[rstest]
+#[case::light(0.3, 405, true)]
+#[case::heavy(3.0, 406, false)]
+fn tail_moments_stream_like_omega_weighted(
+    #[case] s: f64,
+    #[case] seed: u64,
+    #[case] finite: bool,
+) {
+    let n = 10_000;
+    let mut g = rng(seed);
+    let omega = normals(&mut g, n, 0.5, 1.0);
+    let integral = normals(&mut g, n, 0.0, s);
+    let v: Vec<f64> = omega
+        .iter()
+        .zip(&integral)
+        .map(|(o, x)| o * (-x).exp())
+        .collect();
+    let batch = omega_weighted(&omega, &integral, ExponentSign::Minus);
+    let leaves: Vec<TailMoments> = v
+        .chunks(611)
+        .map(|c| {
+            let mut t = TailMoments::new(n as u64);
+            c.iter().for_each(|&vi| t.push(vi));
+            t
+        })
+        .collect();
+    let tree = merge_tree(leaves, TailMoments::merge);
+    let log_abs: Vec<f64> = v.iter().map(|vi| vi.abs().ln()).collect();
+    assert_eq!(tree.tail(), hill_tail_index(&log_abs));
+    let est = tree.estimate_named("|Omega e^(-+int Omega)|");
+    println!(
+        "s = {s}: tail {:?}
+  streamed {est:?}
+  batch {batch:?}",
+        tree.tail()
+    );
+    assert_relative_eq!(est.value, batch.value, max_relative = MERGE_ROUNDING);
+    assert_eq!(est.n_eff, batch.n_eff);
+    assert_eq!(est.note, batch.note);
+    assert_eq!(tree.tail().second_moment_finite(), finite);
+    let verdict = Gate::new(format!("omega weighted, s = {s}"), DEFAULT_ALPHA)
+        .check_equal(&batch, batch.value);
+    if finite {
+        assert_relative_eq!(
+            est.std_error,
+            batch.std_error,
+            max_relative = MERGE_ROUNDING
+        );
+        verdict.assert_pass();
+    } else {
+        assert!(est.std_error.is_infinite() && batch.std_error.is_infinite());
+        assert!(batch
+            .note
+            .as_deref()
+            .is_some_and(|t| t.contains(NO_ERROR_BAR)));
+        assert!(verdict.is_inconclusive(), "{verdict}");
+    }
 }
 
 /// Expected behaviour of the exponential average at one sigma.

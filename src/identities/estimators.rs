@@ -1,7 +1,8 @@
 //! Ensemble estimators of the identities. All statistics come from [`crate::stats`].
 
-use crate::stats::exp_average::{hill_tail_index, ExpAverage, NO_ERROR_BAR};
-use crate::stats::summary::{mean_estimate, Estimate, Moments};
+use crate::stats::exp_average::ExpAverage;
+use crate::stats::summary::{mean_estimate, Estimate};
+use crate::stats::tail::TailMoments;
 
 /// IFT / Jarzynski, paper Eq. (15) \[IFT\] and (23) \[jarzynski\]:
 /// `<e^{-int_0^t Omega}> = Z_t / Z_0` (1 with Z conserved) from per-sample int Omega.
@@ -14,7 +15,8 @@ pub fn ift(integral: &[f64]) -> ExpAverage {
 }
 
 /// `<e^{-X}>` itself with the delta-method error `theta * se(-ln theta)` (first order), or an
-/// infinite error (with the [`NO_ERROR_BAR`] note) when the second moment looks infinite.
+/// infinite error (with the [`NO_ERROR_BAR`](crate::stats::exp_average::NO_ERROR_BAR) note)
+/// when the second moment looks infinite.
 pub fn exp_mean_estimate(avg: &ExpAverage) -> Estimate {
     let v = avg.value();
     let f = avg.free_energy_estimate();
@@ -35,7 +37,8 @@ pub enum ExponentSign {
 }
 
 /// omega(t) of Eq. (19) from per-sample Omega(t) and int_0^t Omega: the mean of
-/// `Omega(t) e^{-+int Omega}` with the standard error of that mean ([`Moments`]), n_eff = n.
+/// `v = Omega(t) e^{-+int Omega}` with the standard error of that mean, n_eff = n, streamed
+/// through a [`TailMoments`] (`Moments` of `v` and the top `k + 1` of `ln |v|`).
 /// The error needs a finite second moment of the product; if the Hill tail index of
 /// |Omega e^{-+int Omega}| is <= 2 ([`crate::stats::tolerances::FINITE_VARIANCE_TAIL_INDEX`])
 /// the error is infinite (the gate says Inconclusive) and the note says why.
@@ -48,23 +51,11 @@ pub fn omega_weighted(omega: &[f64], integral: &[f64], sign: ExponentSign) -> Es
         ExponentSign::Minus => -1.0,
         ExponentSign::Plus => 1.0,
     };
-    let mut m = Moments::new();
-    let mut log_abs = Vec::with_capacity(omega.len());
+    let mut acc = TailMoments::new(omega.len() as u64);
     for (o, x) in omega.iter().zip(integral) {
-        let v = o * (s * x).exp();
-        m.push(v);
-        log_abs.push(v.abs().ln());
+        acc.push(o * (s * x).exp());
     }
-    let est = m.estimate();
-    let tail = hill_tail_index(&log_abs);
-    if tail.second_moment_finite() {
-        est
-    } else {
-        Estimate::new(est.value, f64::INFINITY, est.n_eff).with_note(format!(
-            "{NO_ERROR_BAR} (Hill tail index of |Omega e^(-+int Omega)| {:.2})",
-            tail.alpha
-        ))
-    }
+    acc.estimate_named("|Omega e^(-+int Omega)|")
 }
 
 /// `<Omega(t)>` (the pointwise inequality (17) \[inequality\] claims it is >= 0).
