@@ -6,6 +6,8 @@
 
 mod stats_support;
 
+use std::f64::consts::TAU;
+
 use approx::{assert_abs_diff_eq, assert_relative_eq};
 use noneq::identities::{omega_weighted, ExponentSign};
 use noneq::stats::bar::bar;
@@ -18,7 +20,9 @@ use noneq::stats::histogram::{ft_binomial_fit, ft_fit, ft_log_ratio};
 use noneq::stats::ratio::{correlation_function, covariance, ratio_of_means};
 use noneq::stats::summary::{autocorr_time, blocking, mean, variance, Moments};
 use noneq::stats::tail::TailMoments;
-use noneq::stats::tolerances::{DEFAULT_ALPHA, FT_MIN_BIN_COUNT, SOKAL_WINDOW_C};
+use noneq::stats::tolerances::{
+    BAR_MAX_BISECTION_STEPS, BAR_ROOT_TOLERANCE, DEFAULT_ALPHA, FT_MIN_BIN_COUNT, SOKAL_WINDOW_C,
+};
 use noneq::stats::Estimate;
 use rstest::rstest;
 use stats_support::{bivariate_normal, crooks_gaussian_work, ft_gaussian_samples, normals, rng};
@@ -745,4 +749,158 @@ fn bar_recovers_delta_f(
     let wr_wrong: Vec<f64> = wr.iter().map(|w| -w).collect();
     gate.check_equal(&bar(&wf, &wr_wrong).estimate(), df)
         .assert_fail();
+}
+
+/// `f(x) f(-x) = 1/(2 + 2 cosh x)` for the Fermi function `f(x) = 1/(1 + e^x)`: the
+/// summand of the BAR variance and overlap, written here independently of `stats::bar`.
+fn fermi_product(x: f64) -> f64 {
+    1.0 / (2.0 + 2.0 * x.cosh())
+}
+
+/// `E[h(Z)]` for `Z ~ N(mu, s^2)` by composite Simpson on `mu +- 12 s` with 4000
+/// intervals. For the smooth, bounded `h` used here (scale 1, `s <= 2`) the error is
+/// `~ (24 s / 4000)^4 max|h''''| < 1e-8`, and the truncated tails weigh `< 1e-32`; both
+/// far below the statistical errors (>= 1e-4 relative) they are compared with.
+fn gaussian_expectation(mu: f64, s: f64, h: impl Fn(f64) -> f64) -> f64 {
+    let (intervals, half_range) = (4_000, 12.0 * s);
+    let dz = 2.0 * half_range / intervals as f64;
+    let density = |z: f64| (-(z - mu).powi(2) / (2.0 * s * s)).exp() / (s * TAU.sqrt());
+    (0..=intervals)
+        .map(|i| {
+            let z = mu - half_range + i as f64 * dz;
+            let weight = if i == 0 || i == intervals {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            weight * h(z) * density(z)
+        })
+        .sum::<f64>()
+        * dz
+        / 3.0
+}
+
+/// Population value of the BAR sum `S(D) = sum_k f(x_k) f(-x_k)` at trial `D`, with
+/// `x = M + w_F - D` for forward and `x = M - w_R - D` for reverse work, for the Gaussian
+/// Crooks pair `w_F ~ N(dF + s^2/2, s^2)`, `w_R ~ N(-dF + s^2/2, s^2)`: `(E S, sd S)` with
+/// `E S = n_F E_F[phi] + n_R E_R[phi]` and `Var S = n_F Var_F(phi) + n_R Var_R(phi)`,
+/// `phi = f(x) f(-x)`, by [`gaussian_expectation`].
+fn bar_sum_population(df: f64, s: f64, n_f: usize, n_r: usize, d: f64) -> (f64, f64) {
+    let m = (n_f as f64 / n_r as f64).ln();
+    let moments = |mu: f64| {
+        let e1 = gaussian_expectation(mu, s, fermi_product);
+        let e2 = gaussian_expectation(mu, s, |x| fermi_product(x).powi(2));
+        (e1, e2 - e1 * e1)
+    };
+    let (ef, vf) = moments(m + df + 0.5 * s * s - d);
+    let (er, vr) = moments(m + df - 0.5 * s * s - d);
+    let (nf, nr) = (n_f as f64, n_r as f64);
+    (nf * ef + nr * er, (nf * vf + nr * vr).sqrt())
+}
+
+/// BAR's overlap count and standard error against their population values for Gaussian
+/// Crooks work (n = 10^5 in all, balanced and 4:1). Known values: `overlap = 4 S`,
+/// `Var(dF_hat) = 1/S - 1/n_F - 1/n_R` (Shirts et al. 2003, Eq. (10)) with the population
+/// `S` of [`bar_sum_population`], evaluated at the estimated root (conditioning on it
+/// leaves only the sampling error of `S`, up to a product of two `O(n^{-1/2})`
+/// fluctuations). Errors: `se(overlap) = 4 sd(S)`, and by the delta method `se(se_hat) =
+/// sd(S) / (2 se S^2)`; alpha = 1e-3; they detect a relative error of ~1 % in the overlap
+/// and ~1 % in the standard error (printed z). Negative control: the uncorrected
+/// `sqrt(1/S)` (dropping `1/n_F + 1/n_R`) must fail.
+#[rstest]
+#[case::narrow(1.5, 1.0, 50_000, 50_000, 1101)]
+#[case::wide(1.5, 2.0, 50_000, 50_000, 1102)]
+#[case::unbalanced(-0.7, 2.0, 80_000, 20_000, 1103)]
+fn bar_overlap_and_error_match_gaussian_population(
+    #[case] df: f64,
+    #[case] s: f64,
+    #[case] n_f: usize,
+    #[case] n_r: usize,
+    #[case] seed: u64,
+) {
+    let (wf, wr) = crooks_gaussian_work(&mut rng(seed), n_f, n_r, df, s);
+    let res = bar(&wf, &wr);
+    assert!(res.converged, "{res:?}");
+    let (sum, sum_sd) = bar_sum_population(df, s, n_f, n_r, res.delta_f);
+    let n = (n_f + n_r) as f64;
+    let correction = 1.0 / n_f as f64 + 1.0 / n_r as f64;
+    let se_pop = (1.0 / sum - correction).sqrt();
+    let overlap_gate = Gate::new(format!("BAR overlap, s = {s}"), DEFAULT_ALPHA);
+    let se_gate = Gate::new(format!("BAR std error, s = {s}"), DEFAULT_ALPHA);
+    let overlap = overlap_gate.check_equal(&Estimate::new(res.overlap, 4.0 * sum_sd, n), 4.0 * sum);
+    let se_of_se = sum_sd / (2.0 * se_pop * sum * sum);
+    let se = se_gate.check_equal(&Estimate::new(res.std_error, se_of_se, n), se_pop);
+    let s_hat = res.overlap / 4.0;
+    let uncorrected =
+        se_gate.check_equal(&Estimate::new((1.0 / s_hat).sqrt(), se_of_se, n), se_pop);
+    println!("{res:?}\n  {overlap}\n  {se}\n  uncorrected: {uncorrected}");
+    overlap.assert_pass();
+    se.assert_pass();
+    uncorrected.assert_fail();
+}
+
+/// BAR's standard error as an error model: over 400 seeded repetitions of Gaussian
+/// Crooks work (n_F = 600, n_R = 300, dF = -0.7, s = 1.5) the mean of
+/// `z^2 = ((dF_hat - dF)/se_hat)^2` must be 1 (error from the spread of the 400 values);
+/// alpha = 1e-3; detects an error bar off by ~16 % (variance off by ~33 %: the mean of
+/// `z^2` has a standard error `sqrt(2/400) = 0.07`). The balanced case is covered by the
+/// calibration test of stats_gate. Negative control: the uncorrected `sqrt(1/S)`
+/// (variance 2.7 times too large here) must fail.
+#[test]
+fn bar_error_matches_spread_over_repetitions() {
+    let (df, s, n_f, n_r) = (-0.7, 1.5, 600, 300);
+    let correction = 1.0 / n_f as f64 + 1.0 / n_r as f64;
+    let mut g = rng(1201);
+    let (mut z2, mut z2_uncorrected) = (Moments::new(), Moments::new());
+    for _ in 0..400 {
+        let (wf, wr) = crooks_gaussian_work(&mut g, n_f, n_r, df, s);
+        let res = bar(&wf, &wr);
+        let e2 = (res.delta_f - df).powi(2);
+        z2.push(e2 / res.std_error.powi(2));
+        z2_uncorrected.push(e2 / (res.std_error.powi(2) + correction));
+    }
+    let gate = Gate::new("BAR mean z^2 over repetitions", DEFAULT_ALPHA);
+    let good = gate.check_equal(&z2.estimate(), 1.0);
+    let control = gate.check_equal(&z2_uncorrected.estimate(), 1.0);
+    println!("{good}\nuncorrected: {control}");
+    good.assert_pass();
+    control.assert_fail();
+}
+
+/// The BAR root solves Bennett's equation `sum_F f(M + w_F - D) = sum_R f(-M + w_R + D)`,
+/// checked with the Fermi function written out here (a sign error in either argument
+/// inside `stats::bar`, e.g. `f(M + w_F + D)`, moves or destroys the root). Tolerance: the
+/// log residual `g(D)` has slope in `[0, 2]` (each log-sum moves by a weighted mean of
+/// `1 - f` in `[0, 1]`), the returned midpoint is within half the final bracket width
+/// `BAR_ROOT_TOLERANCE (1 + |D|)` of the root, and the two evaluations of each log-sum (in
+/// `stats::bar` and here) differ by rounding, at most `n eps` each: so
+/// `|g(D)| <= BAR_ROOT_TOLERANCE (1 + |D|) + 4 n eps`. Includes a wide case (s = 4,
+/// overlap ~ 1 % of the samples) and one with |w| ~ 10^6.
+#[rstest]
+#[case::narrow(1.5, 1.0, 1_000, 1_000, 1001)]
+#[case::unbalanced(-0.7, 2.0, 2_000, 500, 1003)]
+#[case::wide(0.3, 4.0, 1_000, 3_000, 1004)]
+#[case::far(1.0e6, 1.0, 1_000, 1_000, 1005)]
+fn bar_root_solves_bennett_equation(
+    #[case] df: f64,
+    #[case] s: f64,
+    #[case] n_f: usize,
+    #[case] n_r: usize,
+    #[case] seed: u64,
+) {
+    let (wf, wr) = crooks_gaussian_work(&mut rng(seed), n_f, n_r, df, s);
+    let res = bar(&wf, &wr);
+    println!("{res:?}");
+    assert!(res.converged, "{res:?}");
+    assert!(res.iterations <= BAR_MAX_BISECTION_STEPS);
+    let m = (n_f as f64 / n_r as f64).ln();
+    let fermi = |x: f64| 1.0 / (1.0 + x.exp());
+    let d = res.delta_f;
+    let lhs: f64 = wf.iter().map(|w| fermi(m + w - d)).sum();
+    let rhs: f64 = wr.iter().map(|w| fermi(-m + w + d)).sum();
+    let n = n_f.max(n_r) as f64;
+    let tolerance = BAR_ROOT_TOLERANCE * (1.0 + d.abs()) + 4.0 * n * f64::EPSILON;
+    assert_abs_diff_eq!(lhs.ln(), rhs.ln(), epsilon = tolerance);
 }

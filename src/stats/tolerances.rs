@@ -74,6 +74,29 @@ pub const MIN_FIT_POINTS: usize = 3;
 /// Relative bracket width at which the BAR bisection stops (far below any statistical error).
 pub const BAR_ROOT_TOLERANCE: f64 = 1e-12;
 
+/// Maximum number of bracket-growth steps of the BAR root search.
+///
+/// The bracket starts at the two Jarzynski estimates `+- 1` (width `w_0 >= 2`) and grows by
+/// the current width, which doubles each step, so after `j` steps it reaches `w_0 2^j`
+/// beyond its start. The residual `g(Delta F)` is increasing from `-inf` to `+inf`, and
+/// once `|Delta F|` exceeds `max |w| + |M| + O(1)` its sign is that of `Delta F`, so a
+/// correct `g` is bracketed after `log2(max |w|)` steps, at most 64 for any `|w| < 2^64`
+/// kT (beyond which the work's resolution, its ulp, exceeds 4000 kT and BAR is
+/// meaningless). Hitting the cap means a broken residual (e.g. a sign error inside the
+/// Fermi function makes `g` tend to the same sign at both ends) or an overflow; `bar`
+/// then returns NaN with an infinite error instead of looping forever.
+pub const BAR_MAX_BRACKET_STEPS: usize = 64;
+
+/// Maximum number of BAR bisection steps.
+///
+/// Each step halves the bracket, which is at most `w_0 2^65` wide after the growth, with
+/// `w_0 <= 2 max |w| + 2 < 2^66` kT for `|w| < 2^64` ([`BAR_MAX_BRACKET_STEPS`]); the stop
+/// width is at least [`BAR_ROOT_TOLERANCE`] (absolute, `1e-12 ~ 2^-40`), so
+/// `66 + 65 + 40 = 171` halvings always suffice, and a well-scaled problem takes about 40
+/// (printed by the BAR tests). 256 leaves a margin; reaching it means the loop is not
+/// shrinking the bracket, and `bar` returns NaN with an infinite error.
+pub const BAR_MAX_BISECTION_STEPS: usize = 256;
+
 /// Relative Newton step at which the binomial FT fit stops (far below any statistical error).
 pub const FIT_NEWTON_TOLERANCE: f64 = 1e-13;
 
