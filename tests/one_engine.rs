@@ -175,6 +175,35 @@ fn the_runners_verdicts_see_lambda() {
     );
     println!("{control}");
     control.assert_fail();
+    // The pointwise Omega: omega(t) = -d/dt Z_t/Z_0 = 0 is judged by the runner, and from a
+    // canonical start <Omega(0)> = -2 beta <R> - <Lambda> = 0 exactly (each contact's
+    // <(g . n)^2> = 2/(beta m)); without Lambda it would be 2 zeta <n_c>/m ~ 4.4 off.
+    for v in r.identities.iter().flat_map(|row| &row.verdicts) {
+        if v.id == "omega.exact" {
+            assert_ne!(v.verdict, "fail", "{v:?}");
+        }
+    }
+    let column = |name: &str| {
+        let k = s
+            .output
+            .observables
+            .iter()
+            .position(|o| o.name() == name)
+            .expect("recorded");
+        samples
+            .iter()
+            .map(|(_, x)| x.values[k][0])
+            .collect::<Vec<f64>>()
+    };
+    let (omega0, lambda0) = (column("omega"), column("contraction"));
+    let gate = Gate::new("<Omega(0)> = 0", DEFAULT_ALPHA);
+    let pass = gate.check_mean_t(&omega0, 0.0);
+    println!("{pass}");
+    pass.assert_pass();
+    let dropped0: Vec<f64> = omega0.iter().zip(&lambda0).map(|(o, l)| o + l).collect();
+    let control0 = gate.check_mean_t(&dropped0, 0.0);
+    println!("control: {control0}");
+    control0.assert_fail();
 }
 
 #[test]

@@ -1,0 +1,130 @@
+//! Claim: the built-in toy scenes report, through the gates, what the identities say
+//! (docs/physics.md 3.1-3.5), and `noneq reproduce` prints exactly these verdicts:
+//!
+//! - damped oscillator, canonical (Z_t = Z_0): `ift.exact` and `omega.exact` never fail;
+//! - stiffness ramp 1 -> 4 (Jarzynski, Delta F = ln(k/k0)/2 = ln 2 at the end):
+//!   `ift.exact` never fails and passes at the end; `ift.paper` (Delta F = 0) fails;
+//! - non-equilibrium Gaussian start: `ift.exact` (Z_t = Z_0 for the onto linear flow) never
+//!   fails; the pointwise inequality (17) `inequality.paper` fails at a judged time;
+//! - cubic friction (not onto): `ift.paper` fails, there is no exact reference;
+//! - Crooks/BAR with the conjugate companion run: `crooks.exact` and `bar.exact` pass,
+//!   `bar.paper` fails.
+//!
+//! Gates: [`noneq::analysis::SCENE_ALPHA`] = 0.01 family-wise per claim over the judged
+//! times (Bonferroni). "Never fails" allows Inconclusive where the weights' tail index says
+//! no error bar exists. Negative controls: the same accumulated samples judged against a
+//! wrong exact reference (the ramp's Delta F doubled: k1 = 16) fail `ift.exact` and
+//! `bar.exact`; the reverse works doubled (beta applied twice) fail `crooks.exact`.
+
+use noneq::analysis::{crooks, identity_rows, VerdictRecord};
+use noneq::engine::dispatch::{run_nodes, Observers};
+use noneq::engine::reducer::{merge_nodes, ShardSpec};
+use noneq::engine::series::SeriesAccumulator;
+use noneq::plan::{FreeEnergyReference, Plan};
+use noneq::scene::StiffnessSpec;
+use rstest::rstest;
+
+/// The plan and the accumulated samples of a built-in scene.
+fn run(name: &str) -> (Plan, SeriesAccumulator) {
+    let scene = noneq::scenes::load(name).expect("built-in");
+    let plan = Plan::from_scene(&scene).expect("valid");
+    let nodes = run_nodes(&plan, ShardSpec::WHOLE, &Observers::NONE).expect("runs");
+    let acc = merge_nodes(plan.samples, nodes.iter().map(|n| (n, ShardSpec::WHOLE)))
+        .expect("merges")
+        .expect("samples");
+    (plan, acc)
+}
+
+fn verdicts<'a>(rows: impl Iterator<Item = &'a VerdictRecord>, id: &str) -> Vec<&'a VerdictRecord> {
+    rows.filter(|v| v.id == id).collect()
+}
+
+fn all(plan: &Plan, acc: &SeriesAccumulator) -> Vec<VerdictRecord> {
+    identity_rows(plan, acc)
+        .into_iter()
+        .flat_map(|r| r.verdicts)
+        .collect()
+}
+
+fn never_fails(v: &[VerdictRecord], id: &str) {
+    let found = verdicts(v.iter(), id);
+    assert!(!found.is_empty(), "{id} judged");
+    for r in &found {
+        assert_ne!(r.verdict, "fail", "{id}: {r:?}");
+    }
+    assert!(
+        found.iter().any(|r| r.verdict == "pass"),
+        "{id} never decided"
+    );
+}
+
+fn fails_somewhere(v: &[VerdictRecord], id: &str) {
+    assert!(
+        verdicts(v.iter(), id).iter().any(|r| r.verdict == "fail"),
+        "{id} never failed: {v:#?}"
+    );
+}
+
+#[rstest]
+#[case::canonical_oscillator("damped-oscillator", &["ift.exact", "omega.exact"], &[])]
+#[case::stiffness_ramp("stiffness-ramp", &["ift.exact", "omega.exact"], &["ift.paper"])]
+#[case::nonequilibrium_gaussian("damped-oscillator-nonequilibrium", &["ift.exact"], &["inequality.paper"])]
+#[case::cubic_friction("cubic-friction", &[], &["ift.paper"])]
+fn toy_scene_verdicts(#[case] name: &str, #[case] hold: &[&str], #[case] fail: &[&str]) {
+    let (plan, acc) = run(name);
+    let v = all(&plan, &acc);
+    for id in hold {
+        never_fails(&v, id);
+    }
+    for id in fail {
+        fails_somewhere(&v, id);
+    }
+}
+
+#[test]
+fn a_wrong_exact_reference_fails() {
+    let (mut plan, acc) = run("stiffness-ramp");
+    plan.reference = FreeEnergyReference::StiffnessRatio {
+        stiffness: StiffnessSpec::Ramp {
+            k0: 1.0,
+            k1: 16.0,
+            duration: 2.0,
+        },
+    };
+    fails_somewhere(&all(&plan, &acc), "ift.exact");
+}
+
+#[test]
+fn crooks_and_bar_with_the_conjugate_companion_run() {
+    let (mut plan, mut acc) = run("stiffness-ramp-crooks");
+    let c = crooks(&plan, &acc).expect("companion run");
+    println!("{c:#?}");
+    let get = |c: &noneq::analysis::CrooksRecord, id: &str| {
+        c.verdicts
+            .iter()
+            .find(|v| v.id == id)
+            .unwrap_or_else(|| panic!("{id}"))
+            .verdict
+            .clone()
+    };
+    assert_eq!(get(&c, "crooks.exact"), "pass");
+    assert_eq!(get(&c, "bar.exact"), "pass");
+    assert_eq!(get(&c, "bar.paper"), "fail");
+    // Negative controls.
+    plan.reference = FreeEnergyReference::StiffnessRatio {
+        stiffness: StiffnessSpec::Ramp {
+            k0: 1.0,
+            k1: 16.0,
+            duration: 2.0,
+        },
+    };
+    assert_eq!(
+        get(&crooks(&plan, &acc).expect("runs"), "bar.exact"),
+        "fail"
+    );
+    let works = acc.works.as_mut().expect("works");
+    works.reverse.iter_mut().for_each(|w| *w *= 2.0);
+    let wrong = crooks(&plan, &acc).expect("runs");
+    println!("reverse works doubled: slope {:?}", wrong.slope);
+    assert_eq!(get(&wrong, "crooks.exact"), "fail");
+}
