@@ -53,14 +53,6 @@ pub enum RunError {
         /// What happened.
         error: SimError,
     },
-    /// Reading or writing a file failed.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The cause.
-        source: std::io::Error,
-    },
 }
 
 impl SimError {

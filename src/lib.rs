@@ -38,3 +38,8 @@ pub mod scenes;
 pub mod shards;
 pub mod stats;
 pub mod toy;
+
+/// The README's library example, compiled and run by `cargo test` (doctest).
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -3,7 +3,9 @@
 mod cli;
 
 use clap::{Parser, Subcommand};
-use cli::io::{ensure_dir, read_shards, write_results, write_shard, write_text, CliError};
+use cli::io::{
+    ensure_dir, load_scene, read_shards, write_results, write_shard, write_text, CliError,
+};
 use cli::samples::SampleWriter;
 use indicatif::{ProgressBar, ProgressStyle};
 use noneq::engine::dispatch::Observers;
@@ -156,7 +158,7 @@ fn execute(command: Command) -> Result<(), CliError> {
             }
         }
         Command::Show { name } => {
-            let s = scenes::load(&name)?;
+            let s = load_scene(&name)?;
             println!("{}", serde_json::to_string_pretty(&s)?);
         }
         Command::Run {
@@ -167,7 +169,7 @@ fn execute(command: Command) -> Result<(), CliError> {
             shard,
             quiet,
         } => {
-            let mut s = scenes::load(&scene)?;
+            let mut s = load_scene(&scene)?;
             if let Some(n) = samples {
                 s.samples = n;
             }

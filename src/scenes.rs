@@ -1,6 +1,6 @@
 //! The built-in scenes (the JSON files under `scenes/`, compiled into the binary).
 
-use crate::error::{RunError, SceneError};
+use crate::error::SceneError;
 use crate::scene::Scene;
 
 /// (name, JSON text) of every built-in scene.
@@ -60,25 +60,17 @@ pub fn builtin() -> Vec<Scene> {
         .collect()
 }
 
-/// A built-in scene by name, or a scene file by path.
-pub fn load(name_or_path: &str) -> Result<Scene, RunError> {
-    if let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-        return Ok(Scene::from_json(text)?);
-    }
-    let text = std::fs::read_to_string(name_or_path).map_err(|source| {
-        if source.kind() == std::io::ErrorKind::NotFound {
-            RunError::Scene(SceneError::new(
-                "scene",
-                format!(
-                    "`{name_or_path}` is neither a built-in scene (see `noneq scenes`) nor a file"
-                ),
-            ))
-        } else {
-            RunError::Io {
-                path: name_or_path.to_string(),
-                source,
-            }
-        }
-    })?;
-    Ok(Scene::from_json(&text)?)
+/// A built-in scene by name (scene files are read by the command line, which hands their
+/// text to [`Scene::from_json`]).
+///
+/// # Errors
+/// An unknown name, with a pointer to `noneq scenes`.
+pub fn load(name: &str) -> Result<Scene, SceneError> {
+    let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name) else {
+        return Err(SceneError::new(
+            "scene",
+            format!("`{name}` is neither a built-in scene (see `noneq scenes`) nor a file"),
+        ));
+    };
+    Scene::from_json(text)
 }

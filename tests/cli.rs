@@ -83,3 +83,160 @@ fn unknown_scene_fails_with_message() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("neither a built-in scene"));
 }
+
+fn temp(tag: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("noneq-{tag}-{}", std::process::id()))
+}
+
+/// `output.per_sample` streams every sample's chosen values to DIR/samples.csv in sample
+/// order: the file is the same for 1 and 2 worker threads, has one line per sample and
+/// chosen time, and holds the values results.json keeps per sample. Negative control: a
+/// per-sample time off the output grid is refused naming the field.
+#[test]
+fn per_sample_file_is_deterministic_and_matches_the_results() {
+    let scene = include_str!("../scenes/damped-oscillator.json").replacen(
+        "\"interval\": 0.01,",
+        "\"interval\": 0.01, \"per_sample\": { \"observables\": [\"energy\", \"int_omega\"], \"times\": [0.0, 1.0, 5.0] },",
+        1,
+    );
+    let path = temp("per-sample-scene.json");
+    std::fs::write(&path, &scene).expect("write");
+    let run = |threads: &str, dir: &std::path::Path| {
+        let ok = noneq()
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "run",
+                path.to_str().expect("utf8"),
+                "--samples",
+                "40",
+                "--quiet",
+                "--out",
+            ])
+            .arg(dir)
+            .status()
+            .expect("runs")
+            .success();
+        assert!(ok);
+        std::fs::read_to_string(dir.join("samples.csv")).expect("samples.csv")
+    };
+    let (d1, d2) = (temp("per-sample-1"), temp("per-sample-2"));
+    let one = run("1", &d1);
+    assert_eq!(
+        one,
+        run("2", &d2),
+        "thread count changed the per-sample file"
+    );
+    let lines: Vec<&str> = one.lines().collect();
+    assert_eq!(lines[0], "sample,t,energy,int_omega");
+    assert_eq!(lines.len(), 1 + 40 * 3);
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d1.join("results.json")).expect("written"))
+            .expect("json");
+    let kept = &r["observables"]["energy"]["per_sample"];
+    for (line, (sample, k)) in lines[1..]
+        .iter()
+        .zip((0..40).flat_map(|i| [(i, 0), (i, 100), (i, 500)]))
+    {
+        let cols: Vec<&str> = line.split(',').collect();
+        assert_eq!(cols[0], sample.to_string());
+        let energy: f64 = cols[2].parse().expect("number");
+        assert_eq!(
+            energy,
+            kept[sample][k].as_f64().expect("kept value"),
+            "{line}"
+        );
+    }
+    let bad = scene.replacen("[0.0, 1.0, 5.0]", "[0.015]", 1);
+    std::fs::write(&path, bad).expect("write");
+    let out = noneq()
+        .args(["run", path.to_str().expect("utf8"), "--out"])
+        .arg(temp("never"))
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("output.per_sample.times"));
+    for d in [&d1, &d2] {
+        std::fs::remove_dir_all(d).ok();
+    }
+    std::fs::remove_file(&path).ok();
+}
+
+/// `noneq strain-free-energy` writes the profile and the curvature with its scene block;
+/// a grid that does not start at 0 is refused naming `--strains`.
+#[test]
+fn strain_free_energy_command() {
+    let dir = temp("strain");
+    let out = noneq()
+        .args([
+            "strain-free-energy",
+            "paper-fig1",
+            "--strains",
+            "0,0.02",
+            "--starts",
+            "4",
+            "--measurements",
+            "2",
+            "--spacing",
+            "2",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("\"strain_curvature\""));
+    let r: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("strain_free_energy.json")).expect("written"),
+    )
+    .expect("json");
+    assert_eq!(r["profile"].as_array().expect("profile").len(), 2);
+    assert!(r["curvature"][0].as_f64().expect("c").is_finite());
+    let bad = noneq()
+        .args([
+            "strain-free-energy",
+            "paper-fig1",
+            "--strains",
+            "0.01,0.02",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--strains"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `noneq reproduce` writes report.md with the gates' verdicts: the stiffness ramp's exact
+/// Jarzynski statement passes and the printed "= 1" fails, as tests/scene_verdicts.rs gates;
+/// no exponential average is printed with an error bar the estimator refuses.
+#[test]
+fn reproduce_reports_the_verdicts() {
+    let dir = temp("reproduce");
+    let ok = noneq()
+        .args(["reproduce", "--quiet", "--out"])
+        .arg(&dir)
+        .status()
+        .expect("runs")
+        .success();
+    assert!(ok);
+    let md = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
+    let ramp = md
+        .split("### ")
+        .find(|s| s.starts_with("stiffness-ramp\n"))
+        .expect("stiffness-ramp table");
+    assert!(ramp.contains("ift.exact: **pass**"));
+    assert!(ramp.contains("ift.paper: **fail**"));
+    assert!(
+        md.contains("(no error bar)"),
+        "late-time exponential averages carry no error bar"
+    );
+    for (name, _) in noneq::scenes::BUILTIN {
+        assert!(dir.join(name).join("results.json").exists(), "{name}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -47,12 +47,19 @@ fn streamed_statistics_equal_the_two_pass_ones() {
                 r.times[t],
                 o.mean[t]
             );
-            assert!(
-                (o.std_error[t].expect("an error bar") - se).abs() <= ROUNDING_TOLERANCE * scale,
-                "{name} at t = {}: streamed std_error {} vs two-pass {se}",
-                r.times[t],
-                o.std_error[t].expect("an error bar")
-            );
+            match o.std_error[t] {
+                Some(e) => assert!(
+                    (e - se).abs() <= ROUNDING_TOLERANCE * scale,
+                    "{name} at t = {}: streamed std_error {e} vs two-pass {se}",
+                    r.times[t],
+                ),
+                // Only the tail-checked estimators may refuse an error bar.
+                None => assert!(
+                    name == "ift_weight" || name == "omega_weighted",
+                    "{name} at t = {}: no error bar",
+                    r.times[t]
+                ),
+            }
         }
     }
 }

@@ -60,8 +60,8 @@ fn every_builtin_scene_is_valid() {
 #[case::toy_observable_on_granular(PAPER, "\"omega_eq\",", "\"position\",", "output.observables")]
 #[case::toy_start_on_granular(
     PAPER,
-    "{ \"metropolis\": { \"sweeps\": 4000, \"anneal_from_beta\": 10.0 } }",
-    "\"canonical\"",
+    "\"metropolis\": {\n        \"sweeps\": 4000,\n        \"anneal_from_beta\": 10.0\n      }",
+    "\"gaussian\": { \"x_std\": 1.0, \"p_std\": 1.0 }",
     "start.preparation"
 )]
 #[case::granular_start_on_toy(

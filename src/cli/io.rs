@@ -1,6 +1,7 @@
 //! The command line's files: results.json, shard files, report.md, per-sample files.
 
 use noneq::results::RunResult;
+use noneq::scene::Scene;
 use noneq::shards::ShardResult;
 use std::path::{Path, PathBuf};
 
@@ -9,6 +10,24 @@ pub type CliError = Box<dyn std::error::Error>;
 
 fn io_error(path: &Path, e: impl std::fmt::Display) -> CliError {
     format!("{}: {e}", path.display()).into()
+}
+
+/// A built-in scene by name, or a scene file by path.
+pub fn load_scene(name_or_path: &str) -> Result<Scene, CliError> {
+    if noneq::scenes::BUILTIN
+        .iter()
+        .any(|(n, _)| *n == name_or_path)
+    {
+        return Ok(noneq::scenes::load(name_or_path)?);
+    }
+    let path = Path::new(name_or_path);
+    if !path.exists() {
+        return Err(noneq::scenes::load(name_or_path)
+            .expect_err("not built in")
+            .into());
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
+    Ok(Scene::from_json(&text)?)
 }
 
 /// Create `dir` (and its parents).

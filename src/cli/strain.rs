@@ -4,12 +4,11 @@
 //! s = 0 node's starts. The curvature is printed as the scene's `analysis.strain_curvature`
 //! block, the reference the exact IFT verdicts of a sheared scene use.
 
-use super::io::{ensure_dir, write_text, CliError};
+use super::io::{ensure_dir, load_scene, write_text, CliError};
 use noneq::ensemble::granular::Preparation;
 use noneq::identities::strain_free_energy::{curvature, tilt_profile, ChainParams};
 use noneq::plan::{Plan, SystemPlan};
 use noneq::scene::CurvatureReference;
-use noneq::scenes;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -61,7 +60,7 @@ struct Output {
 
 /// Run the command.
 pub fn run(a: &StrainArgs) -> Result<(), CliError> {
-    let scene = scenes::load(&a.scene)?;
+    let scene = load_scene(&a.scene)?;
     let plan = Plan::from_scene(&scene)?;
     let SystemPlan::Granular(g) = &plan.system else {
         return Err(format!(
