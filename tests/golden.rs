@@ -13,11 +13,12 @@
 //! snapshot (asserted below, so the snapshot is sensitive to the physics).
 
 use noneq::dynamics::Model;
+use noneq::engine::path::run_steps;
 use noneq::ensemble::granular::{maxwell_boltzmann, uniform_positions};
 use noneq::ensemble::seeded;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
-use noneq::integrators::{Integrator, Leapfrog};
+use noneq::integrators::Leapfrog;
 use serde::Serialize;
 
 /// Significant digits kept for floats in snapshots (see the policy above).
@@ -49,22 +50,28 @@ fn run(gdot: f64) -> Vec<Record> {
         strain: 0.0,
     };
     sys.wrap(&mut c);
-    let mut lf = Leapfrog::new();
     let mut out = Vec::new();
-    for step in 0..=600u64 {
-        if step % 100 == 0 {
-            let f = sys.phase_functions(&c);
-            out.push(Record {
-                step,
-                contacts: f.contacts,
-                energy: round(f.energy()),
-                stress_xy: round(f.stress_xy),
-                strain: round(c.strain),
-            });
-        }
-        lf.step(&sys, &mut c, step as f64 * 0.003, 0.003)
-            .expect("stable");
-    }
+    run_steps(
+        &sys,
+        &mut Leapfrog::new(),
+        &mut c,
+        0.0,
+        0.003,
+        600,
+        |step, _, c| {
+            if step % 100 == 0 {
+                let f = sys.phase_functions(c);
+                out.push(Record {
+                    step,
+                    contacts: f.contacts,
+                    energy: round(f.energy()),
+                    stress_xy: round(f.stress_xy),
+                    strain: round(c.strain),
+                });
+            }
+        },
+    )
+    .expect("stable");
     out
 }
 

@@ -27,13 +27,14 @@
 
 use nalgebra::Matrix2;
 use noneq::dynamics::Model;
+use noneq::engine::path::run_steps;
 use noneq::ensemble::sample_rng;
 use noneq::ensemble::toy::GaussianStart;
 use noneq::identities::{
     backward_history, decoupled_omega, entropy, exp_mean_estimate, ift, integral_adaptive,
     mean_omega, omega_weighted, run_ensemble, trajectory, BetaH, Ensemble, ExponentSign, History,
 };
-use noneq::integrators::{Integrator, Leapfrog, Rk4};
+use noneq::integrators::{Leapfrog, Rk4};
 use noneq::stats::bar::bar;
 use noneq::stats::exp_average::ExpAverage;
 use noneq::stats::gate::{min_detectable_violation, Gate, Verdict};
@@ -99,10 +100,16 @@ fn show(v: Verdict) -> Verdict {
 fn leapfrog_propagator(model: &DampedOscillator, n: usize) -> Matrix2<f64> {
     let col = |x: f64, p: f64| {
         let mut s = Phase1 { x, p };
-        let mut lf = Leapfrog::new();
-        for i in 0..n {
-            lf.step(model, &mut s, i as f64 * DT, DT).unwrap();
-        }
+        run_steps(
+            model,
+            &mut Leapfrog::new(),
+            &mut s,
+            0.0,
+            DT,
+            n as u64,
+            |_, _, _| {},
+        )
+        .expect("stable");
         s
     };
     let (a, b) = (col(1.0, 0.0), col(0.0, 1.0));

@@ -30,10 +30,11 @@ mod common;
 
 use nalgebra::Vector3;
 use noneq::dynamics::Split;
+use noneq::engine::path::run_steps;
 use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{Configuration, Granular};
-use noneq::integrators::{Integrator, Leapfrog};
+use noneq::integrators::Leapfrog;
 use rstest::rstest;
 
 const EPS: f64 = f64::EPSILON;
@@ -193,26 +194,40 @@ fn steady_shear_profile_is_flat_in_peculiar_momenta() {
     let mut s = common::random_configuration(&model, common::TEMPERATURE_PAPER, &mut rng);
     s = common::relax(&model, &s, 200, common::TEMPERATURE_PAPER, &mut rng);
     let mut lf = Leapfrog::new();
-    let mut t = 0.0;
-    for _ in 0..WARMUP {
-        lf.step(&model, &mut s, t, DT).unwrap();
-        t += DT;
-    }
+    let mut t = WARMUP as f64 * DT;
+    run_steps(
+        &model,
+        &mut lf,
+        &mut s,
+        0.0,
+        DT,
+        WARMUP as u64,
+        |_, _, _| {},
+    )
+    .unwrap();
     let m = model.material.mass;
     let (mut pec, mut lab) = (Vec::new(), Vec::new());
     for _ in 0..BLOCKS {
         let (mut ys, mut px, mut vx) = (Vec::new(), Vec::new(), Vec::new());
-        for k in 0..BLOCK_STEPS {
-            lf.step(&model, &mut s, t, DT).unwrap();
-            t += DT;
-            if k % SAMPLE_EVERY == 0 {
-                for (r, p) in s.r.iter().zip(&s.p) {
-                    ys.push(r.y);
-                    px.push(p.x / m);
-                    vx.push(p.x / m + GDOT * r.y);
+        run_steps(
+            &model,
+            &mut lf,
+            &mut s,
+            t,
+            DT,
+            BLOCK_STEPS as u64,
+            |k, _, s| {
+                if k > 0 && (k - 1) % SAMPLE_EVERY as u64 == 0 {
+                    for (r, p) in s.r.iter().zip(&s.p) {
+                        ys.push(r.y);
+                        px.push(p.x / m);
+                        vx.push(p.x / m + GDOT * r.y);
+                    }
                 }
-            }
-        }
+            },
+        )
+        .unwrap();
+        t += BLOCK_STEPS as f64 * DT;
         pec.push(common::slope(&ys, &px));
         lab.push(common::slope(&ys, &vx));
     }

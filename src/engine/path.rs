@@ -228,3 +228,66 @@ fn point<M: Model, I: Information<M>>(
         }
     }
 }
+
+/// Calls `f(step, t, state)` at the start and after every step: the recorder of
+/// [`run_steps`].
+pub struct EveryStep<F>(pub F);
+
+impl<M: Model, F: FnMut(u64, f64, &M::State)> Recorder<M> for EveryStep<F> {
+    const PER_STEP: bool = true;
+
+    fn after_step(
+        &mut self,
+        _model: &M,
+        s: &M::State,
+        at: &PathPoint,
+        _dt: f64,
+    ) -> Result<(), SimError> {
+        (self.0)(at.step, at.t, s);
+        Ok(())
+    }
+
+    fn record(&mut self, _model: &M, s: &M::State, at: &PathPoint) {
+        if at.step == 0 {
+            (self.0)(0, at.t, s);
+        }
+    }
+}
+
+/// `steps` steps of `dt` of one autonomous model from time `t0` through [`run_path`]
+/// (no information tracked), calling `observe(step, t, state)` at every lattice point, step 0
+/// included: the plain trajectory the deterministic checks and the preparations need.
+///
+/// # Errors
+/// As [`run_path`].
+pub fn run_steps<M, G>(
+    model: &M,
+    integrator: &mut G,
+    state: &mut M::State,
+    t0: f64,
+    dt: f64,
+    steps: u64,
+    observe: impl FnMut(u64, f64, &M::State),
+) -> Result<u64, SimError>
+where
+    M: Model + Clone,
+    G: Integrator<M>,
+{
+    let segments = [Segment {
+        gdot: f64::NAN,
+        stretches: vec![Stretch {
+            start: t0,
+            steps,
+            dt,
+        }],
+    }];
+    run_path(
+        |_| model.clone(),
+        integrator,
+        &crate::identities::information::NoInformation,
+        &FixedSteps,
+        &segments,
+        state,
+        &mut EveryStep(observe),
+    )
+}

@@ -1,9 +1,10 @@
 //! Starts for the granular system.
 
 use crate::dynamics::Model;
+use crate::engine::path::run_steps;
 use crate::granular::contact::{contact_geometry, pair_energy};
 use crate::granular::lees_edwards::LeesEdwards;
-use crate::granular::options::{Dashpot, LinearDashpot, NoShear, Shear, SpringLaw};
+use crate::granular::options::{Dashpot, LinearDashpot, Shear, SpringLaw};
 use crate::granular::{Configuration, Granular};
 use crate::integrators::{Integrator, Leapfrog};
 use nalgebra::Vector3;
@@ -215,6 +216,34 @@ pub fn metropolis_average<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
     sum / sweeps.max(1) as f64
 }
 
+/// The paper's relaxation step: a leapfrog step of the damped dynamics, then every momentum
+/// rescaled so that the kinetic energy is `kinetic` (3N/2beta), and the leapfrog's force
+/// cache dropped since the momenta changed outside it.
+struct RescalingStep {
+    leapfrog: Leapfrog<crate::granular::GranularRate>,
+    kinetic: f64,
+}
+
+impl<D: Dashpot, S: Shear, K: SpringLaw> Integrator<Granular<D, S, K>> for RescalingStep {
+    fn step(
+        &mut self,
+        model: &Granular<D, S, K>,
+        c: &mut Configuration,
+        t: f64,
+        dt: f64,
+    ) -> Result<(), crate::error::SimError> {
+        self.leapfrog.step(model, c, t, dt)?;
+        let m = model.mass();
+        let kinetic: f64 = c.p.iter().map(|p| 0.5 * p.norm_squared() / m).sum();
+        if kinetic > 0.0 {
+            let f = (self.kinetic / kinetic).sqrt();
+            c.p.iter_mut().for_each(|p| *p *= f);
+        }
+        Integrator::<Granular<D, S, K>>::reset(&mut self.leapfrog);
+        Ok(())
+    }
+}
+
 /// A prepared start and what its preparation did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Prepared {
@@ -260,20 +289,14 @@ pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
             let relax = Granular::new(sys.n, sys.length, sys.material.material())
                 .with_search(sys.search)
                 .with_dashpot(LinearDashpot { zeta });
-            let target = 1.5 * sys.n as f64 / beta;
-            let mut lf = Leapfrog::new();
-            for k in 0..steps {
-                // A relaxation with a dashpot this large cannot blow up for the step sizes the
-                // scene validation admits; an error here would be a bug, so stop loudly.
-                lf.step(&relax, &mut c, k as f64 * dt, dt)
-                    .expect("velocity-rescaling relaxation is stable");
-                let kinetic: f64 = c.p.iter().map(|p| 0.5 * p.norm_squared() / m).sum();
-                if kinetic > 0.0 {
-                    let f = (target / kinetic).sqrt();
-                    c.p.iter_mut().for_each(|p| *p *= f);
-                }
-                Integrator::<Granular<LinearDashpot, NoShear>>::reset(&mut lf);
-            }
+            let mut step = RescalingStep {
+                leapfrog: Leapfrog::new(),
+                kinetic: 1.5 * sys.n as f64 / beta,
+            };
+            // A relaxation with a dashpot this large cannot blow up for the step sizes the
+            // scene validation admits; an error here would be a bug, so stop loudly.
+            run_steps(&relax, &mut step, &mut c, 0.0, dt, steps, |_, _, _| {})
+                .expect("velocity-rescaling relaxation is stable");
             relax.wrap(&mut c);
             if redraw_momenta {
                 c.p = maxwell_boltzmann(rng, sys.n, m, beta);

@@ -7,6 +7,7 @@
 
 use nalgebra::Vector3;
 use noneq::dynamics::{Model, Split};
+use noneq::engine::path::run_steps;
 use noneq::error::SimError;
 use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{Dashpot, LinearDashpot, NoShear, Shear};
@@ -130,18 +131,23 @@ pub fn relax<D: Dashpot, S: Shear>(
         search: model.search,
     };
     let mut s = config.clone();
-    let mut lf = Leapfrog::new();
-    for k in 0..steps {
-        lf.step(&damped, &mut s, k as f64 * DT_RELAX, DT_RELAX)
-            .expect("relaxation step");
-    }
+    run_steps(
+        &damped,
+        &mut Leapfrog::new(),
+        &mut s,
+        0.0,
+        DT_RELAX,
+        steps as u64,
+        |_, _, _| {},
+    )
+    .expect("relaxation step");
     s.p = maxwell_momenta(model.n, model.material.mass, temperature, rng);
     s
 }
 
 /// Run `steps` steps of `integrator` from time 0, calling `observe(step, t, state)` at every
-/// lattice point (step 0 included).
-pub fn run_observed<M: Model, I: Integrator<M>>(
+/// lattice point (step 0 included): the engine's [`run_steps`].
+pub fn run_observed<M: Model + Clone, I: Integrator<M>>(
     model: &M,
     integrator: &mut I,
     state: &mut M::State,
@@ -149,17 +155,20 @@ pub fn run_observed<M: Model, I: Integrator<M>>(
     steps: usize,
     mut observe: impl FnMut(usize, f64, &M::State),
 ) -> Result<(), SimError> {
-    observe(0, 0.0, state);
-    for k in 0..steps {
-        let t = k as f64 * dt;
-        integrator.step(model, state, t, dt)?;
-        observe(k + 1, t + dt, state);
-    }
-    Ok(())
+    run_steps(
+        model,
+        integrator,
+        state,
+        0.0,
+        dt,
+        steps as u64,
+        |k, t, s| observe(k as usize, t, s),
+    )
+    .map(|_| ())
 }
 
 /// Run `steps` steps of `integrator` from time 0.
-pub fn run<M: Model, I: Integrator<M>>(
+pub fn run<M: Model + Clone, I: Integrator<M>>(
     model: &M,
     integrator: &mut I,
     state: &mut M::State,
