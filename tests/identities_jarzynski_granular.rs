@@ -44,6 +44,7 @@
 
 mod common;
 
+use approx::assert_abs_diff_eq;
 use noneq::dynamics::Model;
 use noneq::ensemble::granular::{
     maxwell_boltzmann, metropolis, metropolis_average, prepare, uniform_positions,
@@ -209,7 +210,7 @@ fn thermodynamic_integration() -> &'static Estimate {
             for (j, x) in [-1.0 / 3f64.sqrt(), 1.0 / 3f64.sqrt()].iter().enumerate() {
                 let k = K0 + half * (1.0 + x);
                 let sys = r.frozen(TAU * (k - K0) / (K1 - K0));
-                assert!((sys.material.stiffness - k).abs() < 1e-12);
+                assert_abs_diff_eq!(sys.material.stiffness, k, epsilon = 1e-12);
                 let per_start: Vec<f64> = (0..TI_STARTS)
                     .into_par_iter()
                     .map(|i| {

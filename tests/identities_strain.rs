@@ -30,6 +30,7 @@
 //! variance of the mean is 6e-6, the basin part still ~ 1e-4: the naive error would be ~ 4x
 //! too small). Within-chain thinning is not honest at this state; independent starts are.
 
+use approx::assert_abs_diff_eq;
 use noneq::ensemble::granular::{prepare, uniform_positions, MetropolisParams, Preparation};
 use noneq::ensemble::sample_rng;
 use noneq::granular::options::{Elastic, NoShear};
@@ -323,8 +324,16 @@ fn quadrature_rules_are_exact_where_they_should_be() {
     let quad = integrate_profile(&s, &est(&|x| 1.0 + x - 2.0 * x * x), 1.0);
     let cub = integrate_profile(&s, &est(&|x| x * x * x), 1.0);
     for (k, &x) in s.iter().enumerate() {
-        assert!((lin[k].trapezoid.value - (2.0 * x - 1.5 * x * x)).abs() < tol);
-        assert!((lin[k].quadratic.value - (2.0 * x - 1.5 * x * x)).abs() < tol);
+        assert_abs_diff_eq!(
+            lin[k].trapezoid.value,
+            (2.0 * x - 1.5 * x * x),
+            epsilon = tol
+        );
+        assert_abs_diff_eq!(
+            lin[k].quadratic.value,
+            (2.0 * x - 1.5 * x * x),
+            epsilon = tol
+        );
         let exact = x + x * x / 2.0 - 2.0 * x * x * x / 3.0;
         assert!((quad[k].quadratic.value - exact).abs() < tol, "node {k}");
         if k % 2 == 0 {
@@ -338,9 +347,17 @@ fn quadrature_rules_are_exact_where_they_should_be() {
     // weights (h/2, h, h/2), error 2 h sqrt(1/4 + 1 + 1/4).
     let ones: Vec<Estimate> = s.iter().map(|_| Estimate::new(0.0, 1.0, 100.0)).collect();
     let p = integrate_profile(&s, &ones, 2.0);
-    assert!((p[2].trapezoid.std_error - 2.0 * h * 1.5f64.sqrt()).abs() < tol);
+    assert_abs_diff_eq!(
+        p[2].trapezoid.std_error,
+        2.0 * h * 1.5f64.sqrt(),
+        epsilon = tol
+    );
     // Simpson to node 2: (h/3)(1, 4, 1).
-    assert!((p[2].quadratic.std_error - 2.0 * h / 3.0 * 18f64.sqrt()).abs() < tol);
+    assert_abs_diff_eq!(
+        p[2].quadratic.std_error,
+        2.0 * h / 3.0 * 18f64.sqrt(),
+        epsilon = tol
+    );
 }
 
 /// Symmetries of <W>_s (estimator: mean over independent starts of the per-start chain

@@ -25,6 +25,7 @@
 //! vectors) gives the bias of <Omega(t)> and S(t) in closed form. It is required to be below
 //! BIAS_FRACTION = 0.05 of the statistical error (measured ratio printed; it is ~1e-3).
 
+use approx::assert_abs_diff_eq;
 use nalgebra::Matrix2;
 use noneq::dynamics::Model;
 use noneq::engine::path::run_steps;
@@ -164,8 +165,8 @@ fn entropy_closed_form_is_kl_divergence(#[case] start: GaussianStart) {
             / 3.0;
         let (s, kl) = (g.entropy(t), g.kl_divergence(t));
         eprintln!("t = {t}: S = {s:.12}, D_KL = {kl:.12}, int <Omega> = {simpson:.12}");
-        assert!((s - kl).abs() < QUAD_TOL);
-        assert!((s - simpson).abs() < QUAD_TOL);
+        assert_abs_diff_eq!(s, kl, epsilon = QUAD_TOL);
+        assert_abs_diff_eq!(s, simpson, epsilon = QUAD_TOL);
         // Negative control: dropping the Lambda term.
         assert!((s - (simpson - GAMMA * t)).abs() > 1e3 * QUAD_TOL);
     }

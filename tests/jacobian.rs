@@ -32,6 +32,7 @@
 
 mod common;
 
+use approx::assert_abs_diff_eq;
 use nalgebra::{DMatrix, Vector3};
 use noneq::dynamics::{Model, PhasePoint, Split};
 use noneq::granular::options::{LinearDashpot, Sheared};
@@ -181,11 +182,9 @@ fn log_det_is_integrated_contraction(#[case] seed: u64, #[case] zeta: f64) {
         log_det + trapezoid,
         log_det - 0.5 * trapezoid
     );
-    assert!(
-        (log_det - discrete).abs() < FD_TOL,
-        "FD vs discrete determinant"
-    );
-    assert!((log_det - trapezoid).abs() < tol, "log|J| vs sum Lambda dt");
+    // FD vs the discrete map's determinant, then log|J| vs sum Lambda dt.
+    assert_abs_diff_eq!(log_det, discrete, epsilon = FD_TOL);
+    assert_abs_diff_eq!(log_det, trapezoid, epsilon = tol);
     // Negative controls.
     assert!(
         (log_det + trapezoid).abs() > 100.0 * tol,
