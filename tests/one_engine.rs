@@ -37,6 +37,15 @@ fn scene(name: &str) -> Scene {
     noneq::scenes::load(name).expect("built-in scene")
 }
 
+/// Index of the observable `name` among the scene's recorded observables.
+fn column_of(s: &Scene, name: &str) -> usize {
+    s.output
+        .observables
+        .iter()
+        .position(|o| o.name() == name)
+        .unwrap_or_else(|| panic!("{name} is recorded"))
+}
+
 fn json<T: serde::Serialize>(r: &T) -> String {
     serde_json::to_string_pretty(r).expect("serializes")
 }
@@ -152,18 +161,8 @@ fn the_runners_verdicts_see_lambda() {
     let exact = verdict("ift.exact");
     println!("t = {}: Delta F = {:?}; {exact:?}", row.t, row.delta_f);
     assert_eq!(exact.verdict, "pass");
-    let k_int = s
-        .output
-        .observables
-        .iter()
-        .position(|o| o.name() == "int_omega")
-        .expect("recorded");
-    let k_lambda = s
-        .output
-        .observables
-        .iter()
-        .position(|o| o.name() == "int_contraction")
-        .expect("recorded");
+    let k_int = column_of(&s, "int_omega");
+    let k_lambda = column_of(&s, "int_contraction");
     let last = r.times.len() - 1;
     let dropped: Vec<f64> = samples
         .iter()
@@ -184,12 +183,7 @@ fn the_runners_verdicts_see_lambda() {
         }
     }
     let column = |name: &str| {
-        let k = s
-            .output
-            .observables
-            .iter()
-            .position(|o| o.name() == name)
-            .expect("recorded");
+        let k = column_of(&s, name);
         samples
             .iter()
             .map(|(_, x)| x.values[k][0])
@@ -241,12 +235,7 @@ fn per_sample_output_is_in_sample_order_with_the_runs_values() {
     let indices: Vec<u64> = samples.iter().map(|(i, _)| *i).collect();
     assert_eq!(indices, (0..20).collect::<Vec<u64>>());
     let kept = r.observables["energy"].per_sample.as_ref().expect("kept");
-    let k = s
-        .output
-        .observables
-        .iter()
-        .position(|o| o.name() == "energy")
-        .expect("recorded");
+    let k = column_of(&s, "energy");
     for ((_, x), series) in samples.iter().zip(kept) {
         assert_eq!(&x.values[k], series);
     }
