@@ -197,6 +197,9 @@ pub fn exact(reference: &FreeEnergyReference, t: f64) -> Option<(Estimate, Estim
             // d/dt Z_t/Z_0 = e^{c s^2/2} c s gdot; errors from se(c) alone.
             let (c, se) = (curvature.value, curvature.std_error);
             let s = gdot * t;
+            if s.abs() > curvature.max_strain * (1.0 + 1e-9) {
+                return None;
+            }
             let ratio = (0.5 * c * s * s).exp();
             let rate = ratio * c * s * gdot;
             let d_rate_dc = ratio * s * gdot * (1.0 + 0.5 * c * s * s);

@@ -141,7 +141,8 @@ pub enum FreeEnergyReference {
         stiffness: StiffnessSpec,
     },
     /// The strain free energy of a sheared granular cell from a canonical start at s = 0:
-    /// Delta F = -c s(t)^2/2 with s = gdot1 t and a measured curvature c.
+    /// Delta F = -c s(t)^2/2 with s = gdot1 t and a measured curvature c, for
+    /// |s| <= `curvature.max_strain` (no reference beyond).
     StrainCurvature {
         /// The shear rate from t = 0.
         gdot: f64,
@@ -390,6 +391,7 @@ fn reference(
     if let Some(c) = &curvature {
         finite("analysis.strain_curvature.value", c.value)?;
         positive("analysis.strain_curvature.std_error", c.std_error)?;
+        positive("analysis.strain_curvature.max_strain", c.max_strain)?;
     }
     Ok(match system {
         SystemPlan::Oscillator(o) => match (o.friction, o.stiffness, o.start) {

@@ -73,6 +73,10 @@ pub struct CurvatureReference {
     pub value: f64,
     /// Standard error of c.
     pub std_error: f64,
+    /// The largest strain |s| at which the quadratic c s^2/2 was checked against the
+    /// thermodynamic-integration profile (beyond it ln Z(s) curves away and the exact
+    /// verdicts report no reference).
+    pub max_strain: f64,
     /// How it was measured (a command anyone can rerun).
     pub source: String,
 }

@@ -7,6 +7,10 @@
 //! - non-equilibrium Gaussian start: `ift.exact` (Z_t = Z_0 for the onto linear flow) never
 //!   fails; the pointwise inequality (17) `inequality.paper` fails at a judged time;
 //! - cubic friction (not onto): `ift.paper` fails, there is no exact reference;
+//! - the paper's system from canonical starts (64 samples): `ift.exact` and `omega.exact`
+//!   (against the measured strain curvature, up to s = 0.06) never fail, the printed
+//!   omega = 0 fails; negative control: the paper's velocity-rescaled (non-canonical) start
+//!   fails `omega.exact` (2.06 ± 0.20 against 0.58 at t = 0.21, `noneq reproduce`);
 //! - Crooks/BAR with the conjugate companion run: `crooks.exact` and `bar.exact` pass,
 //!   `bar.paper` fails.
 //!
@@ -70,7 +74,9 @@ fn fails_somewhere(v: &[VerdictRecord], id: &str) {
 #[case::stiffness_ramp("stiffness-ramp", &["ift.exact", "omega.exact"], &["ift.paper"])]
 #[case::nonequilibrium_gaussian("damped-oscillator-nonequilibrium", &["ift.exact"], &["inequality.paper"])]
 #[case::cubic_friction("cubic-friction", &[], &["ift.paper"])]
-fn toy_scene_verdicts(#[case] name: &str, #[case] hold: &[&str], #[case] fail: &[&str]) {
+#[case::paper_fig1("paper-fig1", &["ift.exact", "omega.exact"], &["omega.paper"])]
+#[case::velocity_rescaled_start("paper-velocity-rescaling", &[], &["omega.exact"])]
+fn builtin_scene_verdicts(#[case] name: &str, #[case] hold: &[&str], #[case] fail: &[&str]) {
     let (plan, acc) = run(name);
     let v = all(&plan, &acc);
     for id in hold {

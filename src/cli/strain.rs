@@ -127,6 +127,7 @@ pub fn run(a: &StrainArgs) -> Result<(), CliError> {
         strain_curvature: CurvatureReference {
             value: c.total.value,
             std_error: c.total.std_error,
+            max_strain: *a.strains.last().expect("at least 2 tilts"),
             source: command,
         },
     };
