@@ -16,12 +16,13 @@ use noneq::stats::exp_average::{
     REMEDY,
 };
 use noneq::stats::gate::{min_detectable_violation, Gate};
-use noneq::stats::histogram::{ft_binomial_fit, ft_fit, ft_log_ratio};
+use noneq::stats::histogram::{ft_binomial_fit, ft_fit, ft_log_ratio, weighted_line_fit};
 use noneq::stats::ratio::{correlation_function, covariance, ratio_of_means};
 use noneq::stats::summary::{autocorr_time, blocking, mean, variance, Moments};
 use noneq::stats::tail::TailMoments;
 use noneq::stats::tolerances::{
-    BAR_MAX_BISECTION_STEPS, BAR_ROOT_TOLERANCE, DEFAULT_ALPHA, FT_MIN_BIN_COUNT, SOKAL_WINDOW_C,
+    BAR_MAX_BISECTION_STEPS, BAR_ROOT_TOLERANCE, DEFAULT_ALPHA, FIT_NEWTON_TOLERANCE,
+    FT_MIN_BIN_COUNT, SOKAL_WINDOW_C,
 };
 use noneq::stats::Estimate;
 use rstest::rstest;
@@ -58,7 +59,9 @@ fn ar1_var_of_mean(n: usize, phi: f64) -> f64 {
 /// 2^17. Estimator: blocked standard error at the chosen level; its error:
 /// `se / sqrt(2 (n_b - 1))`; gate alpha = 1e-3 against the exact standard error of the
 /// mean; detects a blocked error off by more than ~4.6 of its own errors (about 20 % at
-/// phi = 0.9). Negative control: the naive `s/sqrt(n)` error of the correlated series.
+/// phi = 0.9); likewise `tau_int = (se/se_1)^2/2` (error: twice the relative error of se)
+/// against `(1+phi)/(2(1-phi))`, and `estimate()` carries `n_eff = n/(2 tau_int)`.
+/// Negative control: the naive `s/sqrt(n)` error of the correlated series.
 #[rstest]
 #[case::independent(0.0, 101, false)]
 #[case::correlated(0.9, 102, true)]
@@ -82,6 +85,20 @@ fn blocking_recovers_ar1_standard_error(
         (1.0 + phi) / (2.0 * (1.0 - phi))
     );
     gate.check_equal(&blocked, exact).assert_pass();
+    // tau_int = (se/se_1)^2 / 2 carries twice the relative error of se.
+    let tau = Estimate::new(
+        b.tau_int,
+        2.0 * b.tau_int * chosen.std_error_error / b.std_error,
+        chosen.n_blocks as f64,
+    );
+    let tau_gate = Gate::new(format!("blocked tau_int, AR(1) phi = {phi}"), DEFAULT_ALPHA);
+    tau_gate
+        .check_equal(&tau, (1.0 + phi) / (2.0 * (1.0 - phi)))
+        .assert_pass();
+    assert_eq!(
+        b.estimate(),
+        Estimate::new(b.mean, b.std_error, n as f64 / (2.0 * b.tau_int))
+    );
     let naive = Estimate::new(b.levels[0].std_error, b.levels[0].std_error_error, n as f64);
     let v = gate.check_equal(&naive, exact);
     println!("naive: {v}");
@@ -90,6 +107,55 @@ fn blocking_recovers_ar1_standard_error(
     } else {
         v.assert_pass();
     }
+}
+
+/// Blocking on a deterministic Haar series with exactly known level errors: `x_i = c_0
+/// h_0(i) + c_5 h_5(i)`, `n = 2^12`, where `h_j(i) = (-1)^{floor(i / 2^j)}` alternates in
+/// runs of `2^j`. Averaging pairs removes `h_j` at level `j + 1` and keeps it intact below,
+/// so level `L` (block size `B = 2^L`, `n_L = n/B` blocks, mean 0) has
+/// `se_L^2 = (sum_{j >= L} c_j^2)/(n_L - 1)`. With `c_0^2 = 19 c_5^2` (`rho = c_5^2 /
+/// (c_0^2 + c_5^2) = 1/20`) and `(se_L/se_1)^4 = (rho B (n - 1)/(n - B))^2` for `1 <= L <= 5`,
+/// the Lee-Needs-Towler criterion `B^3 > 2 n (se_B/se_1)^4`, i.e. `B > 2 n rho^2 ((n -
+/// 1)/(n - B))^2`, first holds at `B = 32` (`2 n rho^2 = 20.5`), which has 128 >= 32 blocks:
+/// converged, `tau_int = (se_5/se_1)^2/2 = rho 32 (n - 1)/(n - 32)/2`. A criterion with `n`
+/// in place of `2 n` (threshold 10.2) would stop at `B = 16`. Tolerance [`MERGE_ROUNDING`].
+#[test]
+fn blocking_levels_of_a_haar_series() {
+    let n = 1usize << 12;
+    let (c0, c5) = (19f64.sqrt(), 1.0);
+    let h = |j: u32, i: usize| {
+        if (i >> j).is_multiple_of(2) {
+            1.0
+        } else {
+            -1.0
+        }
+    };
+    let x: Vec<f64> = (0..n).map(|i| c0 * h(0, i) + c5 * h(5, i)).collect();
+    let b = blocking(&x);
+    assert_eq!(b.levels.len(), 12);
+    for (level, l) in b.levels.iter().enumerate() {
+        let power = if level == 0 {
+            c0 * c0 + c5 * c5
+        } else if level <= 5 {
+            c5 * c5
+        } else {
+            0.0
+        };
+        let n_l = (n >> level) as f64;
+        assert_eq!((l.block_size, l.n_blocks), (1 << level, n >> level));
+        assert_abs_diff_eq!(
+            l.std_error,
+            (power / (n_l - 1.0)).sqrt(),
+            epsilon = MERGE_ROUNDING
+        );
+    }
+    assert_eq!((b.chosen, b.converged), (5, true));
+    let nf = n as f64;
+    assert_relative_eq!(
+        b.tau_int,
+        0.5 * 0.05 * 32.0 * (nf - 1.0) / (nf - 32.0),
+        max_relative = MERGE_ROUNDING
+    );
 }
 
 /// Sokal-window `tau_int` on AR(1). Estimator: `1/2 + sum_{t<=M} rho(t)` with
@@ -108,6 +174,8 @@ fn sokal_tau_int_matches_ar1(#[case] phi: f64, #[case] seed: u64) {
     let as_estimate = |c: f64| {
         let a = autocorr_time(&x, c);
         assert!(a.converged, "window did not converge: {a:?}");
+        let madras_sokal = a.tau_int * (2.0 * (2 * a.window + 1) as f64 / n as f64).sqrt();
+        assert_relative_eq!(a.std_error, madras_sokal, max_relative = MERGE_ROUNDING);
         Estimate::new(a.tau_int, a.std_error, n as f64 / (2.0 * a.tau_int))
     };
     let good = gate.check_equal(&as_estimate(SOKAL_WINDOW_C), exact);
@@ -337,6 +405,35 @@ fn exp_accumulator_streams_like_from_samples(#[case] reweight: bool, #[case] see
     );
 }
 
+/// Constant samples `X_i = 0.7`, where every statistic is known exactly: `<e^{-X}> =
+/// e^{-0.7}`, `F = 0.7`, zero bias and error, `n_eff = n`, and an infinite tail index
+/// (the `k + 1` largest weights are equal); reweighting by a constant `ln p/q` changes
+/// nothing. Tolerance: `log_mean = (m_u + ln s_u) - (m_r + ln s_r)` with `s_u = s_r = n`
+/// exactly (sums of ones) rounds twice at magnitude `<= |m| + ln n` (`eps/2` relative
+/// each) and once in `ln n`, so it is within `2 eps (|m| + 1 + ln n)` of `-0.7`; the
+/// relative error of `value()` is that plus `exp`'s own ulp.
+#[test]
+fn exp_average_of_constant_samples_is_exact() {
+    let x = vec![0.7; 500];
+    let tolerance = 2.0 * f64::EPSILON * (3.7 + 1.0 + 500f64.ln());
+    for ea in [
+        ExpAverage::from_samples(&x),
+        ExpAverage::reweighted(&x, &vec![-3.0; 500]),
+    ] {
+        assert_eq!(ea.n, 500);
+        assert_abs_diff_eq!(ea.log_mean, -0.7, epsilon = tolerance);
+        assert_eq!(ea.free_energy, -ea.log_mean);
+        assert_relative_eq!(
+            ea.value(),
+            (-0.7f64).exp(),
+            max_relative = tolerance + f64::EPSILON
+        );
+        assert_eq!((ea.bias, ea.delta_std_error, ea.n_eff), (0.0, 0.0, 500.0));
+        assert_eq!(ea.tail.alpha, f64::INFINITY);
+        assert_eq!(ea.std_error(), Some(0.0));
+    }
+}
+
 /// A stream that ends short of its plan (2500 of 10^4 samples) takes the Hill `k` from its
 /// actual count (50, not the planned 100; the top list holds 101 >= 51 values) and equals
 /// the batch estimator of those samples bitwise (same pushes; only the list capacity
@@ -509,6 +606,15 @@ fn exp_average_of_gaussian(#[case] sigma: f64, #[case] seed: u64, #[case] expect
     match expect {
         ExpCase::Decides => {
             verdict.assert_pass();
+            let text = ea.to_string();
+            for part in [
+                format!("-ln<e^-X> = {:.6}", ea.free_energy),
+                format!("n = {n}, n_eff = {:.1}", ea.n_eff),
+                format!("(k = {})", ea.tail.k),
+                format!("std error {:.6}", ea.delta_std_error),
+            ] {
+                assert!(text.contains(&part), "missing {part:?} in {text}");
+            }
             gate.check_equal(&ea.free_energy_estimate(), mu)
                 .assert_fail();
             let boot = bootstrap_free_energy(&x, 400, 0.999, seed);
@@ -535,9 +641,9 @@ fn exp_average_of_gaussian(#[case] sigma: f64, #[case] seed: u64, #[case] expect
         ExpCase::NoErrorBar => {
             assert!(verdict.is_inconclusive(), "{verdict}");
             assert_eq!(ea.std_error(), None);
-            let text = format!("{ea}\n{verdict}");
+            let text = ea.to_string();
             assert!(
-                text.contains(NO_ERROR_BAR) && text.contains(REMEDY),
+                text.contains(NO_ERROR_BAR) && text.contains(REMEDY) && !text.contains("std error"),
                 "{text}"
             );
         }
@@ -717,6 +823,163 @@ fn ft_histogram_ratio_slope_and_intercept(#[case] t: f64, #[case] b: f64, #[case
         .assert_fail();
 }
 
+/// Rounding tolerance of the deterministic checks of the fits below (relative): each
+/// quantity is a sum of at most a few hundred terms, each rounded at `eps = 2.2e-16`, or a
+/// ratio of two such sums, and the sums here are of positive terms or cancel by at most a
+/// factor 100; `2 10^2 * 10^2 * eps ~ 5e-12`, so 1e-10 leaves a margin of 20 while a wrong
+/// term or index changes the result at >= 1e-3.
+const FIT_ROUNDING: f64 = 1e-10;
+
+/// Weighted least squares on three points with exactly known answers: `x = (0, 1, 3)`,
+/// `sigma = (1, 1/2, 2)` (weights 1, 4, 1/4), `y = 2x + 1 + r` with residuals `r = (1/2,
+/// -3/16, 1)` weighted-orthogonal to `1` and `x`, so the fit is slope 2, intercept 1 with
+/// `chi^2 = sum w r^2 = 41/64`. With `S = 21/4`, `Sx = 19/4`, `Sxx = 25/4`, `Delta = S Sxx -
+/// Sx^2 = 41/4`: `Var(slope) = S/Delta = 21/41`, `Var(intercept) = Sxx/Delta = 25/41`,
+/// `Cov = -Sx/Delta = -19/41`. Every input is a short dyadic fraction, so the only error
+/// is the rounding of the sums ([`FIT_ROUNDING`]). Two points give infinite errors
+/// (fewer than MIN_FIT_POINTS).
+#[test]
+fn weighted_line_fit_known_answer() {
+    let x = [0.0, 1.0, 3.0];
+    let sigma = [1.0, 0.5, 2.0];
+    let r = [0.5, -0.1875, 1.0];
+    let y: Vec<f64> = x.iter().zip(&r).map(|(x, r)| 2.0 * x + 1.0 + r).collect();
+    let fit = weighted_line_fit(&x, &y, &sigma);
+    assert_relative_eq!(fit.slope, 2.0, max_relative = FIT_ROUNDING);
+    assert_relative_eq!(fit.intercept, 1.0, max_relative = FIT_ROUNDING);
+    assert_relative_eq!(fit.chi2, 41.0 / 64.0, max_relative = FIT_ROUNDING);
+    assert_relative_eq!(
+        fit.slope_std_error,
+        (21.0f64 / 41.0).sqrt(),
+        max_relative = FIT_ROUNDING
+    );
+    assert_relative_eq!(
+        fit.intercept_std_error,
+        (25.0f64 / 41.0).sqrt(),
+        max_relative = FIT_ROUNDING
+    );
+    assert_relative_eq!(fit.covariance, -19.0 / 41.0, max_relative = FIT_ROUNDING);
+    assert_eq!((fit.dof, fit.n_eff), (1, 3.0));
+    let two = weighted_line_fit(&x[..2], &y[..2], &sigma[..2]);
+    assert!(two.slope_std_error.is_infinite() && two.intercept_std_error.is_infinite());
+    assert_eq!(two.dof, 0);
+}
+
+/// Histogram ratio on hand-made samples (bin width 0.05, no sample near a bin edge):
+/// forward `(0.01, 0.02, 0.07, 0.12)` fills bins 0, 0, 1, 2; reverse `(-0.03, -0.06,
+/// -0.11, -0.13, 0.5)`, negated, fills 0, 1, 2, 2 and -10. With `min_count = 1` the common
+/// bins are 0, 1, 2 with counts (2, 1), (1, 1), (1, 2), centres 0.025, 0.075, 0.125,
+/// `log_ratio = ln((n_f + 1/2)/4) - ln((n_r + 1/2)/5)`, `std_error = sqrt(1/n_f + 1/n_r)`;
+/// `min_count = 2` keeps none. `ft_fit` of the points uses `n_eff = min(4, 4)`.
+#[test]
+fn ft_log_ratio_known_counts() {
+    let forward = [0.01, 0.02, 0.07, 0.12];
+    let reverse = [-0.03, -0.06, -0.11, -0.13, 0.5];
+    let points = ft_log_ratio(&forward, &reverse, 0.05, 1);
+    let want = [(0.025, 2.0, 1.0), (0.075, 1.0, 1.0), (0.125, 1.0, 2.0)];
+    assert_eq!(points.len(), want.len());
+    for (p, &(centre, f, r)) in points.iter().zip(&want) {
+        assert_relative_eq!(p.centre, centre, max_relative = FIT_ROUNDING);
+        let log_ratio = ((f + 0.5) / 4.0f64).ln() - ((r + 0.5) / 5.0f64).ln();
+        assert_relative_eq!(p.log_ratio, log_ratio, max_relative = FIT_ROUNDING);
+        assert_relative_eq!(
+            p.std_error,
+            (1.0 / f + 1.0 / r).sqrt(),
+            max_relative = FIT_ROUNDING
+        );
+        assert_eq!((p.n_forward as f64, p.n_reverse as f64), (f, r));
+    }
+    assert!(ft_log_ratio(&forward, &reverse, 0.05, 2).is_empty());
+    assert_eq!(ft_fit(&points).n_eff, 4.0);
+}
+
+/// The binomial FT fit is the maximum-likelihood estimate with the stated errors and
+/// deviance, checked with the likelihood written out here on 2 x 20000 Gaussian FT samples
+/// (t = 2, b = 0.3, bin 0.05, bins with `N_k >= FT_MIN_BIN_COUNT`): (i) the Newton step
+/// `I^{-1} U` from the returned estimate (score `U = sum (n_f - N pi)(1, a)`, information
+/// `I = sum N pi (1 - pi) (1, a)(1, a)^T`) is below `10 FIT_NEWTON_TOLERANCE (1 + |slope| +
+/// |intercept|)`: the fit stopped when its step was below one such unit, Newton converges
+/// quadratically, and the rounding of `U` moves the step by ~1e-15; (ii) the squared
+/// errors and the covariance are the elements of `I^{-1}` and (iii) `chi2` is the deviance
+/// `2 sum [n_f ln(n_f / N pi) + n_r ln(n_r / N (1 - pi))]`, both to [`FIT_ROUNDING`].
+#[test]
+fn ft_binomial_fit_is_the_maximum_likelihood_estimate() {
+    let (h, n) = (0.05, 20_000);
+    let (f, r) = ft_gaussian_samples(&mut rng(904), n, 1.0, 2.0, 0.3);
+    let fit = ft_binomial_fit(&f, &r, h, FT_MIN_BIN_COUNT);
+    let mut counts: std::collections::BTreeMap<i64, (f64, f64)> = Default::default();
+    f.iter()
+        .for_each(|a| counts.entry((a / h).floor() as i64).or_default().0 += 1.0);
+    r.iter()
+        .for_each(|a| counts.entry((-a / h).floor() as i64).or_default().1 += 1.0);
+    let bins: Vec<(f64, f64, f64)> = counts
+        .into_iter()
+        .filter(|(_, (nf, nr))| nf + nr >= FT_MIN_BIN_COUNT as f64)
+        .map(|(k, (nf, nr))| ((k as f64 + 0.5) * h, nf, nr))
+        .collect();
+    let pi = |a: f64| 1.0 / (1.0 + (-(fit.slope * a + fit.intercept)).exp());
+    let (mut u, mut info) = ([0.0; 2], [0.0; 3]);
+    let mut deviance = 0.0;
+    let xlogy = |x: f64, y: f64| if x > 0.0 { x * (x / y).ln() } else { 0.0 };
+    for &(a, nf, nr) in &bins {
+        let (p, total) = (pi(a), nf + nr);
+        u[0] += nf - total * p;
+        u[1] += (nf - total * p) * a;
+        let w = total * p * (1.0 - p);
+        info[0] += w;
+        info[1] += w * a;
+        info[2] += w * a * a;
+        deviance += 2.0 * (xlogy(nf, total * p) + xlogy(nr, total * (1.0 - p)));
+    }
+    let det = info[0] * info[2] - info[1] * info[1];
+    let step_intercept = (info[2] * u[0] - info[1] * u[1]) / det;
+    let step_slope = (info[0] * u[1] - info[1] * u[0]) / det;
+    let converged = 10.0 * FIT_NEWTON_TOLERANCE * (1.0 + fit.slope.abs() + fit.intercept.abs());
+    println!(
+        "{fit:?}\n  Newton step from the estimate: ({step_slope:.1e}, {step_intercept:.1e}), bound {converged:.1e}"
+    );
+    assert!(step_slope.abs() + step_intercept.abs() <= converged);
+    assert_relative_eq!(
+        fit.slope_std_error,
+        (info[0] / det).sqrt(),
+        max_relative = FIT_ROUNDING
+    );
+    assert_relative_eq!(
+        fit.intercept_std_error,
+        (info[2] / det).sqrt(),
+        max_relative = FIT_ROUNDING
+    );
+    assert_relative_eq!(fit.covariance, -info[1] / det, max_relative = FIT_ROUNDING);
+    assert_relative_eq!(fit.chi2, deviance, max_relative = FIT_ROUNDING);
+    assert_eq!(fit.dof, bins.len() - 2);
+    let (nf, nr): (f64, f64) = bins.iter().fold((0.0, 0.0), |(x, y), b| (x + b.1, y + b.2));
+    assert_eq!(fit.n_eff, nf.min(nr));
+}
+
+/// Ratio of means and covariance on four hand-made pairs `A = (1, 2, 3, 6)`, `B = (2, 3,
+/// 5, 6)` with exactly known sample moments (`n - 1 = 3`): `Abar = 3`, `Bbar = 4`,
+/// `s_A^2 = 14/3`, `s_B^2 = 10/3`, `s_AB = 11/3`. Ratio `3/4` with `Var = (R^2/n) (s_A^2/9 +
+/// s_B^2/16 - 2 s_AB/12)`; covariance `11/3` with the standard error of the mean of the
+/// centred products `z = (4, 1, 0, 6)`, `sqrt(s_z^2/n)`, `s_z^2 = 91/12`. Tolerance
+/// [`FIT_ROUNDING`]. Detects a wrong `n - 1` (1/3 relative at n = 4), which the
+/// statistical tests cannot see at `n >= 500`.
+#[test]
+fn ratio_and_covariance_known_answers() {
+    let (a, b) = ([1.0, 2.0, 3.0, 6.0], [2.0, 3.0, 5.0, 6.0]);
+    let r = ratio_of_means(&a, &b);
+    let var_r = 0.75f64.powi(2) / 4.0 * (14.0 / 27.0 + 10.0 / 48.0 - 22.0 / 36.0);
+    assert_relative_eq!(r.value, 0.75, max_relative = FIT_ROUNDING);
+    assert_relative_eq!(r.std_error, var_r.sqrt(), max_relative = FIT_ROUNDING);
+    assert_eq!(r.n_eff, 4.0);
+    let c = covariance(&a, &b);
+    assert_relative_eq!(c.value, 11.0 / 3.0, max_relative = FIT_ROUNDING);
+    assert_relative_eq!(
+        c.std_error,
+        (91.0f64 / 12.0 / 4.0).sqrt(),
+        max_relative = FIT_ROUNDING
+    );
+}
+
 /// BAR on Gaussian work obeying Crooks (`w_F ~ N(dF + s^2/2, s^2)`,
 /// `w_R ~ N(-dF + s^2/2, s^2)`). Estimator: root of Bennett's equation by bisection;
 /// error: Shirts et al. (2003) asymptotic variance; n_eff = overlap count; alpha = 1e-3
@@ -877,7 +1140,7 @@ fn bar_error_matches_spread_over_repetitions() {
 /// `BAR_ROOT_TOLERANCE (1 + |D|)` of the root, and the two evaluations of each log-sum (in
 /// `stats::bar` and here) differ by rounding, at most `n eps` each: so
 /// `|g(D)| <= BAR_ROOT_TOLERANCE (1 + |D|) + 4 n eps`. Includes a wide case (s = 4,
-/// overlap ~ 1 % of the samples) and one with |w| ~ 10^6.
+/// overlap count 6 % of the samples) and one with |w| ~ 10^6.
 #[rstest]
 #[case::narrow(1.5, 1.0, 1_000, 1_000, 1001)]
 #[case::unbalanced(-0.7, 2.0, 2_000, 500, 1003)]
@@ -891,16 +1154,54 @@ fn bar_root_solves_bennett_equation(
     #[case] seed: u64,
 ) {
     let (wf, wr) = crooks_gaussian_work(&mut rng(seed), n_f, n_r, df, s);
-    let res = bar(&wf, &wr);
+    assert_solves_bennett_equation(&wf, &wr);
+}
+
+/// Runs `bar` and checks its root against Bennett's equation (see
+/// [`bar_root_solves_bennett_equation`] for the tolerance).
+fn assert_solves_bennett_equation(wf: &[f64], wr: &[f64]) -> f64 {
+    let res = bar(wf, wr);
     println!("{res:?}");
     assert!(res.converged, "{res:?}");
     assert!(res.iterations <= BAR_MAX_BISECTION_STEPS);
-    let m = (n_f as f64 / n_r as f64).ln();
+    let m = (wf.len() as f64 / wr.len() as f64).ln();
     let fermi = |x: f64| 1.0 / (1.0 + x.exp());
     let d = res.delta_f;
     let lhs: f64 = wf.iter().map(|w| fermi(m + w - d)).sum();
     let rhs: f64 = wr.iter().map(|w| fermi(-m + w + d)).sum();
-    let n = n_f.max(n_r) as f64;
+    let n = wf.len().max(wr.len()) as f64;
     let tolerance = BAR_ROOT_TOLERANCE * (1.0 + d.abs()) + 4.0 * n * f64::EPSILON;
     assert_abs_diff_eq!(lhs.ln(), rhs.ln(), epsilon = tolerance);
+    d
+}
+
+/// The BAR root can lie outside the initial bracket `[min(J_F, J_R) - 1, max(J_F, J_R) +
+/// 1]` spanned by the two Jarzynski estimates: for these small samples (found by a seeded
+/// search over uniform work values) it lies 1.24 below it (`lo` must grow) and 1.20 above
+/// it (`hi` must grow). The root must still solve Bennett's equation.
+#[rstest]
+#[case::below(
+    &[2.650057544011928, 2.572628460251325, 4.226509944956858, 3.0065713517611203],
+    &[2.371824310703501, 9.24365752170953, 2.2882436707770304, -6.011425353191447, 8.57937743408171],
+    false
+)]
+#[case::above(
+    &[6.2204547385352775, -8.580014895633143, 2.5364352944347957, 5.995278372064803, 1.1402221604847296],
+    &[6.847203306291412, 5.723810273546295, 6.087912975755366],
+    true
+)]
+fn bar_root_outside_the_jarzynski_bracket(
+    #[case] wf: &[f64],
+    #[case] wr: &[f64],
+    #[case] above: bool,
+) {
+    let jf = -(log_sum_exp(&wf.iter().map(|w| -w).collect::<Vec<_>>()) - (wf.len() as f64).ln());
+    let jr = log_sum_exp(&wr.iter().map(|w| -w).collect::<Vec<_>>()) - (wr.len() as f64).ln();
+    let d = assert_solves_bennett_equation(wf, wr);
+    println!("J_F = {jf:.4}, J_R = {jr:.4}, BAR = {d:.4}");
+    if above {
+        assert!(d > jf.max(jr) + 1.0);
+    } else {
+        assert!(d < jf.min(jr) - 1.0);
+    }
 }

@@ -6,6 +6,7 @@
 
 mod stats_support;
 
+use approx::assert_abs_diff_eq;
 use noneq::stats::bar::bar;
 use noneq::stats::exp_average::ExpAverage;
 use noneq::stats::gate::{
@@ -19,6 +20,21 @@ use noneq::stats::tolerances::{
 use noneq::stats::Estimate;
 use rstest::rstest;
 use stats_support::{crooks_gaussian_work, ft_gaussian_samples, normals, rng};
+
+/// Accuracy required of a quantile or interval the gate computes, against a closed form
+/// or the same quantile computed directly. statrs inverts the normal CDF through `erfc_inv`
+/// (relative ~1e-15) and the Beta CDF by AS 109 iteration, whose stopping accuracy is
+/// `10^(-13 - 5/a^2 - 1/p^0.2)` (<= 1e-13 for the arguments here); 1e-9 is 10^4 times that
+/// and 10^3 times below the precision (1e-6) of any value a test quotes.
+const QUANTILE_ACCURACY: f64 = 1e-9;
+
+/// A published value quoted to 6 decimals is within 5e-7 of the truth; a sum of two such
+/// values is within 1e-6.
+const QUOTED_6_DECIMALS: f64 = 1e-6;
+
+/// The Student-t quantile `t_{0.9995, 7} = 5.408` (table value, 4 significant digits) is
+/// within half a unit of its last digit.
+const QUOTED_T_TABLE: f64 = 5e-4;
 
 /// Mean gate on `N(0.3, 1)`, n = 1000. Estimator: sample mean, error `s/sqrt(n)`,
 /// alpha = 1e-3. Must pass at 0.3; negative control: the claim shifted by the violation
@@ -86,7 +102,11 @@ fn one_sided_claims(
         gate.check_at_most(&est, bound)
     };
     println!("{v}");
-    assert!((v.report().threshold - z_quantile(1.0 - DEFAULT_ALPHA)).abs() < 1e-12);
+    assert_abs_diff_eq!(
+        v.report().threshold,
+        z_quantile(1.0 - DEFAULT_ALPHA),
+        epsilon = QUANTILE_ACCURACY
+    );
     if holds {
         v.assert_pass();
     } else {
@@ -154,11 +174,7 @@ fn student_t_gate_for_small_samples(#[case] seed: u64) {
     let t = gate.check_mean_t(&x, 0.3);
     println!("{t}");
     t.assert_pass();
-    assert!(
-        (t.report().threshold - 5.408).abs() < 1e-3,
-        "t quantile {}",
-        t.report().threshold
-    );
+    assert_abs_diff_eq!(t.report().threshold, 5.408, epsilon = QUOTED_T_TABLE);
     assert!(gate.check_equal(&mean_estimate(&x), 0.3).is_inconclusive());
     gate.check_mean_t(&x, 4.3).assert_fail();
     assert!(gate.check_mean_t(&x[..4], 0.3).is_inconclusive());
@@ -185,31 +201,39 @@ fn verdict_display_states_everything() {
 
 /// Power helpers are inverse to each other: `samples_needed(sd, v)` is the smallest n with
 /// `min_detectable_violation(sd/sqrt(n)) <= v`; and the known value
-/// `z_{0.9995} + z_{0.9} = 3.2905 + 1.2816`. Numerical, tolerance 1e-9 (quantile accuracy).
+/// `z_{0.9995} + z_{0.9} = 3.290527 + 1.281552` (to [`QUOTED_6_DECIMALS`]); the inverse
+/// relation to a relative [`QUANTILE_ACCURACY`].
 #[rstest]
 #[case(1.0, 0.1, 0.9)]
 #[case(2.5, 0.03, 0.99)]
 fn power_helpers_are_consistent(#[case] sd: f64, #[case] violation: f64, #[case] power: f64) {
-    assert!(
-        (min_detectable_violation(1.0, DEFAULT_ALPHA, 0.9) - (3.290527 + 1.281552)).abs() < 1e-5
+    assert_abs_diff_eq!(
+        min_detectable_violation(1.0, DEFAULT_ALPHA, 0.9),
+        3.290527 + 1.281552,
+        epsilon = QUOTED_6_DECIMALS
     );
     let n = samples_needed(sd, violation, DEFAULT_ALPHA, power) as f64;
     assert!(
-        min_detectable_violation(sd / n.sqrt(), DEFAULT_ALPHA, power) <= violation * (1.0 + 1e-9)
+        min_detectable_violation(sd / n.sqrt(), DEFAULT_ALPHA, power)
+            <= violation * (1.0 + QUANTILE_ACCURACY)
     );
     assert!(min_detectable_violation(sd / (n - 1.0).sqrt(), DEFAULT_ALPHA, power) > violation);
 }
 
 /// Clopper-Pearson against closed forms: `k = 0`: upper `1 - (a/2)^{1/n}`; `k = n`: lower
-/// `(a/2)^{1/n}`; symmetric for `k = n/2`. Tolerance 1e-9.
+/// `(a/2)^{1/n}`; symmetric for `k = n/2`, lower bound 0.187086 (quoted to 6 decimals).
+/// Tolerance [`QUANTILE_ACCURACY`], [`QUOTED_6_DECIMALS`] for the quoted value.
 #[test]
 fn clopper_pearson_closed_forms() {
     let (lo, hi) = clopper_pearson(0, 10, 0.95);
-    assert!(lo == 0.0 && (hi - (1.0 - 0.025f64.powf(0.1))).abs() < 1e-9);
+    assert_eq!(lo, 0.0);
+    assert_abs_diff_eq!(hi, 1.0 - 0.025f64.powf(0.1), epsilon = QUANTILE_ACCURACY);
     let (lo, hi) = clopper_pearson(10, 10, 0.95);
-    assert!(hi == 1.0 && (lo - 0.025f64.powf(0.1)).abs() < 1e-9);
+    assert_eq!(hi, 1.0);
+    assert_abs_diff_eq!(lo, 0.025f64.powf(0.1), epsilon = QUANTILE_ACCURACY);
     let (lo, hi) = clopper_pearson(5, 10, 0.95);
-    assert!((lo + hi - 1.0).abs() < 1e-9 && (lo - 0.187_086).abs() < 1e-6);
+    assert_abs_diff_eq!(lo + hi, 1.0, epsilon = QUANTILE_ACCURACY);
+    assert_abs_diff_eq!(lo, 0.187_086, epsilon = QUOTED_6_DECIMALS);
 }
 
 /// One gate run at `alpha` on data where the claim is exactly true.
