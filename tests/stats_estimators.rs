@@ -902,10 +902,20 @@ fn ft_log_ratio_known_counts() {
 /// quadratically, and the rounding of `U` moves the step by ~1e-15; (ii) the squared
 /// errors and the covariance are the elements of `I^{-1}` and (iii) `chi2` is the deviance
 /// `2 sum [n_f ln(n_f / N pi) + n_r ln(n_r / N (1 - pi))]`, both to [`FIT_ROUNDING`].
-#[test]
-fn ft_binomial_fit_is_the_maximum_likelihood_estimate() {
+/// The mirrored case (b = 0, reverse samples = the forward samples, so the histograms are
+/// mirror images and the intercept's Newton steps vanish up to rounding) catches a stopping
+/// rule that needs only one of the two steps to be small.
+#[rstest]
+#[case::shifted(0.3, 904, false)]
+#[case::mirrored(0.0, 905, true)]
+fn ft_binomial_fit_is_the_maximum_likelihood_estimate(
+    #[case] b: f64,
+    #[case] seed: u64,
+    #[case] mirrored: bool,
+) {
     let (h, n) = (0.05, 20_000);
-    let (f, r) = ft_gaussian_samples(&mut rng(904), n, 1.0, 2.0, 0.3);
+    let (f, r) = ft_gaussian_samples(&mut rng(seed), n, 1.0, 2.0, b);
+    let r = if mirrored { f.clone() } else { r };
     let fit = ft_binomial_fit(&f, &r, h, FT_MIN_BIN_COUNT);
     let mut counts: std::collections::BTreeMap<i64, (f64, f64)> = Default::default();
     f.iter()
