@@ -20,18 +20,15 @@ fn paper_system(
     search: PairSearch,
 ) -> (Granular<LinearDashpot, Sheared>, Configuration) {
     let length = box_length(n, phi, 1.0);
-    let sys = Granular {
-        n,
-        length,
-        material: Material {
-            mass: 1.0,
-            diameter: 1.0,
-            stiffness: 1.0,
-        },
-        dashpot: LinearDashpot { zeta: 0.00045 },
-        shear: Sheared { gdot: 0.2 },
-        search,
+    let material = Material {
+        mass: 1.0,
+        diameter: 1.0,
+        stiffness: 1.0,
     };
+    let sys = Granular::new(n, length, material)
+        .with_search(search)
+        .with_dashpot(LinearDashpot { zeta: 0.00045 })
+        .with_shear(Sheared { gdot: 0.2 });
     let mut rng = seeded(18);
     let mut c = Configuration {
         r: uniform_positions(&mut rng, n, length),

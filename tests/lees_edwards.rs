@@ -144,10 +144,7 @@ fn cell_list_matches_all_pairs(#[case] n: usize, #[case] phi: f64) {
         },
         PairSearch::AllPairs,
     );
-    let cells = Granular {
-        search: PairSearch::CellList,
-        ..all
-    };
+    let cells = all.with_search(PairSearch::CellList);
     assert!(all.length / all.material.diameter >= 4.0);
     let mut rng = common::rng(62);
     for strain in [0.0, 0.25, 0.5, 0.1234567, 0.6180339, 0.999999, 7.77] {

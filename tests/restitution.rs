@@ -30,7 +30,7 @@ mod common;
 
 use nalgebra::Vector3;
 use noneq::granular::neighbors::PairSearch;
-use noneq::granular::options::{LinearDashpot, NoShear};
+use noneq::granular::options::LinearDashpot;
 use noneq::granular::{Configuration, Granular};
 use noneq::integrators::{Integrator, Leapfrog};
 use rstest::rstest;
@@ -61,14 +61,9 @@ fn analytic(zeta: f64) -> f64 {
 fn measured(zeta: f64, v0: f64, dt: f64) -> f64 {
     let m = common::MATERIAL.mass;
     let d = common::MATERIAL.diameter;
-    let model = Granular {
-        n: 2,
-        length: L,
-        material: common::MATERIAL,
-        dashpot: LinearDashpot { zeta },
-        shear: NoShear,
-        search: PairSearch::AllPairs,
-    };
+    let model = Granular::new(2, L, common::MATERIAL)
+        .with_search(PairSearch::AllPairs)
+        .with_dashpot(LinearDashpot { zeta });
     // Start 0.1 d apart, moving towards each other along x.
     let gap = 0.1 * d;
     let mut s = Configuration {

@@ -10,7 +10,7 @@ use noneq::dynamics::{Model, Split};
 use noneq::engine::path::run_steps;
 use noneq::error::SimError;
 use noneq::granular::neighbors::PairSearch;
-use noneq::granular::options::{Dashpot, LinearDashpot, NoShear, Shear};
+use noneq::granular::options::{Dashpot, LinearDashpot, Shear};
 use noneq::granular::paper;
 use noneq::granular::{box_length, Configuration, Granular, Material};
 use noneq::integrators::{Integrator, Leapfrog};
@@ -46,14 +46,10 @@ pub fn model<D: Dashpot, S: Shear>(
     shear: S,
     search: PairSearch,
 ) -> Granular<D, S> {
-    Granular {
-        n,
-        length: box_length(n, phi, MATERIAL.diameter),
-        material: MATERIAL,
-        dashpot,
-        shear,
-        search,
-    }
+    Granular::new(n, box_length(n, phi, MATERIAL.diameter), MATERIAL)
+        .with_search(search)
+        .with_dashpot(dashpot)
+        .with_shear(shear)
 }
 
 /// The paper's N = 18, phi = 0.66 system with the given contact law and shear (all pairs).
@@ -122,14 +118,9 @@ pub fn relax<D: Dashpot, S: Shear>(
     temperature: f64,
     rng: &mut Pcg64,
 ) -> Configuration {
-    let damped = Granular {
-        n: model.n,
-        length: model.length,
-        material: model.material,
-        dashpot: LinearDashpot { zeta: RELAX_ZETA },
-        shear: NoShear,
-        search: model.search,
-    };
+    let damped = Granular::new(model.n, model.length, model.material)
+        .with_search(model.search)
+        .with_dashpot(LinearDashpot { zeta: RELAX_ZETA });
     let mut s = config.clone();
     run_steps(
         &damped,
