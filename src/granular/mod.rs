@@ -153,28 +153,31 @@ impl Granular<options::Elastic, options::NoShear> {
 }
 
 impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
-    /// The same system with another dashpot.
-    pub fn with_dashpot<E: Dashpot>(&self, dashpot: E) -> Granular<E, S, K> {
+    /// The same cell and particles with the given options.
+    fn with_options<E: Dashpot, T: Shear, L: SpringLaw>(
+        &self,
+        dashpot: E,
+        shear: T,
+        material: L,
+    ) -> Granular<E, T, L> {
         Granular {
             n: self.n,
             length: self.length,
-            material: self.material,
+            material,
             dashpot,
-            shear: self.shear,
+            shear,
             search: self.search,
         }
     }
 
+    /// The same system with another dashpot.
+    pub fn with_dashpot<E: Dashpot>(&self, dashpot: E) -> Granular<E, S, K> {
+        self.with_options(dashpot, self.shear, self.material)
+    }
+
     /// The same system with another shear.
     pub fn with_shear<T: Shear>(&self, shear: T) -> Granular<D, T, K> {
-        Granular {
-            n: self.n,
-            length: self.length,
-            material: self.material,
-            dashpot: self.dashpot,
-            shear,
-            search: self.search,
-        }
+        self.with_options(self.dashpot, shear, self.material)
     }
 
     /// The same system with another pair search.
@@ -211,14 +214,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// The same system with another spring law.
     pub fn with_spring<L: SpringLaw>(&self, spring: L) -> Granular<D, S, L> {
-        Granular {
-            n: self.n,
-            length: self.length,
-            material: spring,
-            dashpot: self.dashpot,
-            shear: self.shear,
-            search: self.search,
-        }
+        self.with_options(self.dashpot, self.shear, spring)
     }
 
     /// The Lees-Edwards cell at strain `strain`.
