@@ -69,7 +69,7 @@ pub fn entropy(integral: &[f64]) -> Estimate {
     mean_estimate(integral)
 }
 
-/// The decoupling approximation of omega(t) in the corrected form (PHYSICS.md 3.3),
+/// The decoupling approximation of omega(t) in the corrected form (docs/physics.md 3.3),
 /// `<Omega(t)> <e^{-int_0^t Omega}>`, with a conservative error: for a product of two
 /// estimates from the same samples, `|d(ab)| <= |b| |da| + |a| |db|` (Cauchy-Schwarz bound on the
 /// unknown covariance term), so the error is `|b| se_a + |a| se_b`. n_eff is the smaller one.
