@@ -90,7 +90,8 @@ fn temp(tag: &str) -> std::path::PathBuf {
 
 /// `output.per_sample` streams every sample's chosen values to DIR/samples.csv in sample
 /// order: the file is the same for 1 and 2 worker threads, has one line per sample and
-/// chosen time, and holds the values results.json keeps per sample. Negative control: a
+/// chosen time, holds the values results.json keeps per sample, and two shards' files
+/// concatenate to it. Negative control: a
 /// per-sample time off the output grid is refused naming the field.
 #[test]
 fn per_sample_file_is_deterministic_and_matches_the_results() {
@@ -146,6 +147,37 @@ fn per_sample_file_is_deterministic_and_matches_the_results() {
             "{line}"
         );
     }
+    // Two shards' files, headers dropped after the first, are the single run's file.
+    let ds = temp("per-sample-shards");
+    let mut joined = String::new();
+    for i in 0..2 {
+        let ok = noneq()
+            .args([
+                "run",
+                path.to_str().expect("utf8"),
+                "--samples",
+                "40",
+                "--quiet",
+            ])
+            .args(["--shard", &format!("{i}/2"), "--out"])
+            .arg(&ds)
+            .status()
+            .expect("runs")
+            .success();
+        assert!(ok);
+        let text =
+            std::fs::read_to_string(ds.join(format!("samples-{i}-of-2.csv"))).expect("shard file");
+        let skip = if i == 0 { 0 } else { 1 };
+        for line in text.lines().skip(skip) {
+            joined.push_str(line);
+            joined.push('\n');
+        }
+    }
+    assert_eq!(
+        joined, one,
+        "shard files do not concatenate to the single run's file"
+    );
+    std::fs::remove_dir_all(&ds).ok();
     let bad = scene.replacen("[0.0, 1.0, 5.0]", "[0.015]", 1);
     std::fs::write(&path, bad).expect("write");
     let out = noneq()
