@@ -19,7 +19,7 @@ use noneq::stats::gate::{min_detectable_violation, Gate};
 use noneq::stats::histogram::{ft_binomial_fit, ft_fit, ft_log_ratio, weighted_line_fit};
 use noneq::stats::ratio::{correlation_function, covariance, ratio_of_means};
 use noneq::stats::summary::{autocorr_time, blocking, mean, variance, Moments};
-use noneq::stats::tail::TailMoments;
+use noneq::stats::tail::{TailMoments, TopK};
 use noneq::stats::tolerances::{
     BAR_MAX_BISECTION_STEPS, BAR_ROOT_TOLERANCE, DEFAULT_ALPHA, FIT_NEWTON_TOLERANCE,
     FT_MIN_BIN_COUNT, SOKAL_WINDOW_C,
@@ -304,9 +304,12 @@ fn assert_exp_average_eq(a: &ExpAverage, b: &ExpAverage, delta: f64) {
     );
 }
 
-/// Numerical check of the streaming exponential average on weights `e^{-X}`, `X ~
-/// N(-800, 1)` (each weight overflows f64), n = 10^4, plain and reweighted (`ln r ~ N(17,
-/// 0.5^2)`): chunks of 937 samples pushed, then merged along the pairwise tree, equal the
+/// Numerical check of the streaming exponential average on weights `e^{-X}` with `X`
+/// near -800 (each weight overflows f64), n = 10^4: plain (`X ~ N(-800, 1)`), reweighted
+/// with `ln r ~ N(17, 0.5^2)` independent of `X ~ N(-800, 0.5^2)` (the `u` weights are the
+/// heavier), and with `ln r ~ N(17, 1)`, `X = -800 + 0.8 (ln r - 17) + 0.3 Z` (so `ln u =
+/// ln r - X` has variance 0.13 and the `r` weights are the heavier: their Kish size and
+/// tail index are the ones reported). Chunks of 937 samples pushed, then merged along the pairwise tree, equal the
 /// sequential [`ExpAverage::from_samples`] / [`ExpAverage::reweighted`] within the
 /// summation-order tolerance (`assert_exp_average_eq`), and the tail exactly equals
 /// [`hill_tail_index`] of the full sample (of `u`, or of `r` if heavier); merging is
@@ -314,16 +317,26 @@ fn assert_exp_average_eq(a: &ExpAverage, b: &ExpAverage, delta: f64) {
 /// the module doc to the same tolerance. Negative control: the naive
 /// `ln(mean(exp(-X)))` overflows.
 #[rstest]
-#[case::plain(false, 401)]
-#[case::reweighted(true, 402)]
-fn exp_accumulator_streams_like_from_samples(#[case] reweight: bool, #[case] seed: u64) {
+#[case::plain(None, 401)]
+#[case::reweighted(Some((0.5, 0.0)), 402)]
+#[case::r_heavier(Some((1.0, 0.8)), 407)]
+fn exp_accumulator_streams_like_from_samples(#[case] tilt: Option<(f64, f64)>, #[case] seed: u64) {
     let n = 10_000;
     let mut g = rng(seed);
-    let x = normals(&mut g, n, -800.0, 1.0);
-    let log_r = if reweight {
-        normals(&mut g, n, 17.0, 0.5)
-    } else {
-        vec![0.0; n]
+    let z = normals(&mut g, n, 0.0, 1.0);
+    let reweight = tilt.is_some();
+    let (log_r, x): (Vec<f64>, Vec<f64>) = match tilt {
+        None => (vec![0.0; n], z.iter().map(|z| -800.0 + z).collect()),
+        Some((sd, c)) => {
+            let lr = normals(&mut g, n, 17.0, sd);
+            let noise = (1.0 - c * c).sqrt() * 0.5;
+            let x = lr
+                .iter()
+                .zip(&z)
+                .map(|(l, z)| -800.0 + c * (l - 17.0) + noise * z)
+                .collect();
+            (lr, x)
+        }
     };
     let batch = if reweight {
         ExpAverage::reweighted(&x, &log_r)
@@ -387,6 +400,11 @@ fn exp_accumulator_streams_like_from_samples(#[case] reweight: bool, #[case] see
         rel(&u, ubar, &r, rbar),
     );
     let kish = |w: &[f64]| w.iter().sum::<f64>().powi(2) / w.iter().map(|v| v * v).sum::<f64>();
+    assert_eq!(
+        tilt.is_some_and(|(_, c)| c > 0.0),
+        kish(&r) < kish(&u),
+        "the r_heavier case (only) must have the smaller Kish size in r"
+    );
     let two_pass = ExpAverage {
         n,
         log_mean: log_sum_exp(&log_u) - log_sum_exp(&log_r),
@@ -443,6 +461,7 @@ fn exp_accumulator_short_of_plan_recomputes_k() {
     let x = normals(&mut rng(403), 2_500, 0.0, 1.0);
     let mut acc = ExpAccumulator::new(10_000);
     x.iter().for_each(|&v| acc.push(v));
+    assert_eq!((acc.count(), acc.planned()), (2_500, 10_000));
     let short = acc.finish();
     assert_eq!(short, ExpAverage::from_samples(&x));
     assert_eq!(short.tail.k, 50);
@@ -453,6 +472,27 @@ fn exp_accumulator_short_of_plan_recomputes_k() {
         (0..4).for_each(|i| a.push(f64::from(i)));
     });
     assert!(overfull.is_err(), "a push past the plan must panic");
+}
+
+/// The bounded top list behind the Hill index: capacity `hill_k(n) + 1` (101 at n = 10^4,
+/// `floor(sqrt(n)) = 100`; `HILL_MIN_TAIL + 1 = 11` below n = 121), and after pushes and
+/// merges it holds the largest values of the whole stream, in descending order, bit for bit.
+#[test]
+fn top_k_holds_the_largest_values() {
+    assert_eq!(TopK::for_hill(10_000).capacity(), 101);
+    assert_eq!(TopK::for_hill(100).capacity(), 11);
+    let x = normals(&mut rng(408), 10_000, 0.0, 1.0);
+    let push = |s: &[f64]| {
+        let mut t = TopK::for_hill(10_000);
+        s.iter().for_each(|&v| t.push(v));
+        t
+    };
+    let top = push(&x[..4_000]).merge(&push(&x[4_000..]));
+    let mut sorted = x.clone();
+    sorted.sort_unstable_by(|a, b| b.total_cmp(a));
+    assert_eq!(top.values(), &sorted[..101]);
+    assert_eq!(top.count(), 10_000);
+    assert_eq!(top.hill(), hill_tail_index(&x));
 }
 
 /// Serialization round trip (serde_json, as shards are written): an empty accumulator
@@ -527,6 +567,13 @@ fn tail_moments_stream_like_omega_weighted(
         })
         .collect();
     let tree = merge_tree(leaves, TailMoments::merge);
+    assert_eq!((tree.count(), tree.planned()), (n as u64, n as u64));
+    assert_eq!(tree.moments().count(), n as u64);
+    assert_relative_eq!(
+        tree.moments().mean(),
+        mean(&v),
+        max_relative = MERGE_ROUNDING
+    );
     let log_abs: Vec<f64> = v.iter().map(|vi| vi.abs().ln()).collect();
     assert_eq!(tree.tail(), hill_tail_index(&log_abs));
     let est = tree.estimate_named("|Omega e^(-+int Omega)|");
