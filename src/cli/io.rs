@@ -35,9 +35,17 @@ pub fn ensure_dir(dir: &Path) -> Result<(), CliError> {
     std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))
 }
 
-/// Write `text` to `path`.
+/// Write `text` to `path` atomically: into a temporary file in the same folder, then
+/// renamed over `path`, so a failed write (disk full, a size limit) never leaves a
+/// truncated file where a complete one was.
 pub fn write_text(path: &Path, text: &str) -> Result<(), CliError> {
-    std::fs::write(path, text).map_err(|e| io_error(path, e))
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let result = std::fs::write(&tmp, text).and_then(|()| std::fs::rename(&tmp, path));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(|e| io_error(path, e))
 }
 
 /// Write `result` as DIR/results.json.
