@@ -7,10 +7,10 @@
 //!
 //! | claim | estimator | printed (paper) | exact |
 //! |---|---|---|---|
-//! | IFT (15) | Delta F = -ln <e^{-int Omega}> ([`crate::stats::exp_average::ExpAverage`]: delta-method error, no error bar when the tail index <= 2) | Delta F = 0 | Delta F = -ln Z_t/Z_0 ([`FreeEnergyReference`]) |
+//! | IFT (15) | Delta F = -ln `<e^{-int Omega}>` ([`crate::stats::exp_average::ExpAverage`]: delta-method error, no error bar when the tail index <= 2) | Delta F = 0 | Delta F = -ln Z_t/Z_0 ([`FreeEnergyReference`]) |
 //! | omega(t) (19) | mean of Omega e^{-int Omega} ([`crate::stats::tail::TailMoments`]) | omega = 0 | omega = -d/dt Z_t/Z_0 |
-//! | (17) | <Omega(t)> (Moments) | <Omega> >= 0 | not a theorem: printed only |
-//! | (18) | S(t) = <int_0^t Omega> (Moments) | S >= 0 | S >= 0 (Jensen), S = D_KL when Z_t = Z_0 |
+//! | (17) | `<Omega(t)>` (Moments) | `<Omega> >= 0` | not a theorem: printed only |
+//! | (18) | S(t) = `<int_0^t Omega>` (Moments) | S >= 0 | S >= 0 (Jensen), S = D_KL when Z_t = Z_0 |
 //!
 //! With the conjugate companion run, at the last output time: BAR's Delta F (printed: 0;
 //! exact: the reference) and the slope of Crooks' relation ln P_F(A)/P_R(-A) = A - Delta F

@@ -68,7 +68,7 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Run every built-in scene at its default scale; write DIR/<scene>/results.json and
+    /// Run every built-in scene at its default scale; write DIR/SCENE/results.json and
     /// DIR/report.md with the gates' verdicts.
     Reproduce {
         /// Output directory.

@@ -1,5 +1,5 @@
 //! From a [`Plan`] to monomorphised code: one match over system x physics options x start x
-//! integrator x information, ending in [`ensemble`], which runs every sample of a shard
+//! integrator x information, ending in one generic `ensemble` function, which runs every sample of a shard
 //! through the one path loop and the one reducer. Physics a scene does not use is absent
 //! from the compiled step (`Elastic`, `NoShear`, a constant spring, `NoInformation`).
 
