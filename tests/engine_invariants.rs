@@ -913,6 +913,7 @@ fn exact_references_are_the_closed_forms_and_their_derivatives() {
         curvature: CurvatureReference {
             value: c,
             std_error: se,
+            max_strain: 0.1,
             source: "engine_invariants".into(),
         },
     };
@@ -930,6 +931,8 @@ fn exact_references_are_the_closed_forms_and_their_derivatives() {
             max_relative = CLOSED_FORM_FD
         );
     }
+    // Beyond max_strain (s = 0.12 > 0.1) the quadratic is not a reference.
+    assert!(exact(&curvature(c), 0.6).is_none());
 }
 
 /// Synthetic samples per judged claim: with sd 0.05 per sample the errors are 0.0025, so
@@ -1113,4 +1116,98 @@ fn crooks_fits_at_the_documented_resolution_and_judges_bar() {
         w.reverse[1] = f64::NAN;
     }
     assert!(crooks(&plan, &few).is_none());
+}
+
+/// The path loop refuses a step that does not advance the time (a state-limited step that
+/// collapsed to 0) with an error naming the step, instead of looping forever; the same
+/// schedule with a positive limit runs (control).
+#[test]
+fn a_step_that_does_not_advance_the_time_is_an_error() {
+    let model = DampedOscillator::damped(1.0, 1.0, 0.5);
+    let segments = vec![Segment {
+        gdot: f64::NAN,
+        stretches: vec![Stretch {
+            start: 0.0,
+            steps: 10,
+            dt: 0.1,
+        }],
+    }];
+    let run = |limit: f64| {
+        let mut s = Phase1 { x: 1.0, p: 0.0 };
+        run_path(
+            |_| model,
+            &mut Rk4,
+            &NoInformation,
+            &LimitedSteps(move |_: &Phase1| limit),
+            &segments,
+            &mut s,
+            &mut (),
+        )
+    };
+    match run(0.0) {
+        Err(SimError::BlowUp { step, cause, .. }) => {
+            assert_eq!(step, 1);
+            assert!(cause.contains("does not advance"), "{cause}");
+        }
+        other => panic!("a zero step must be refused, got {other:?}"),
+    }
+    assert_eq!(run(0.05).expect("runs"), 20);
+}
+
+/// `trajectory` recording only step 0 returns the start itself (int Omega = 0, Omega(0)),
+/// and a schedule whose first segment is empty still takes I at the first recorded start
+/// as the reference of int Omega (control: the same path without the empty segment).
+#[test]
+fn the_start_is_recorded_whatever_the_schedule_begins_with() {
+    let model = DampedOscillator::damped(1.0, 1.0, 0.5);
+    let info = BetaH(2.5);
+    let start = Phase1 { x: 0.3, p: -0.4 };
+    let only_start =
+        trajectory(&model, &info, &mut Rk4, &start, 0.0, 0.01, &[0], &[]).expect("runs");
+    assert_eq!(only_start.times, vec![0.0]);
+    assert_eq!(only_start.integral, vec![0.0]);
+    assert_eq!(
+        only_start.omega,
+        vec![dissipation_function(&info, &model, &start, 0.0)]
+    );
+    let stretch = Stretch {
+        start: 0.0,
+        steps: 50,
+        dt: 0.01,
+    };
+    let with_empty = vec![
+        Segment {
+            gdot: f64::NAN,
+            stretches: vec![],
+        },
+        Segment {
+            gdot: f64::NAN,
+            stretches: vec![stretch],
+        },
+    ];
+    let last = |segments: &[Segment]| {
+        let mut s = start;
+        let mut out = Vec::new();
+        struct Last<'a>(&'a mut Vec<PathPoint>);
+        impl<M: Model> Recorder<M> for Last<'_> {
+            fn record(&mut self, _m: &M, _s: &M::State, at: &PathPoint) {
+                self.0.push(*at);
+            }
+        }
+        run_path(
+            |_| model,
+            &mut Rk4,
+            &info,
+            &FixedSteps,
+            segments,
+            &mut s,
+            &mut Last(&mut out),
+        )
+        .expect("runs");
+        out
+    };
+    let a = last(&with_empty);
+    let b = last(&with_empty[1..]);
+    assert_eq!(a, b);
+    assert_eq!(a[0].int_omega, 0.0);
 }

@@ -115,12 +115,14 @@ impl<S, F: Fn(&S) -> f64> StepRule<S> for LimitedSteps<F> {
 ///
 /// `dynamics(gdot)` builds the autonomous dynamics of a segment of shear rate gdot (toy
 /// models ignore it); the integrator's cache is reset at each segment start. I(Gamma) at the
-/// start of the first segment is the reference of int Omega; with `I::TRACKED = false`
+/// start of the first non-empty segment is the reference of int Omega (and that start is the
+/// first record); with `I::TRACKED = false`
 /// neither Lambda nor I is evaluated. Every step is checked with [`Model::check_finite`].
 ///
 /// # Errors
-/// The integrator's error (with the step number), a non-finite state, or the recorder's
-/// error from [`Recorder::after_step`].
+/// The integrator's error (with the step number), a non-finite state, a step rule that
+/// does not advance the time (h <= 0, e.g. a state-limited step that collapsed), or the
+/// recorder's error from [`Recorder::after_step`].
 pub fn run_path<M, G, I, R, Rule>(
     dynamics: impl Fn(f64) -> M,
     integrator: &mut G,
@@ -141,13 +143,14 @@ where
     let mut info0 = 0.0;
     let mut int_lambda = 0.0;
     let untracked = f64::NAN;
-    for (n, seg) in segments.iter().enumerate() {
+    let mut started = false;
+    for seg in segments {
         let model = dynamics(seg.gdot);
         integrator.reset();
         let Some(first) = seg.stretches.first() else {
             continue;
         };
-        if n == 0 {
+        if !std::mem::replace(&mut started, true) {
             let t = first.start;
             let (l, o) = if I::TRACKED {
                 info0 = info.value(&model, state, t);
@@ -173,6 +176,16 @@ where
             let mut t_now = stretch.start;
             while let Some((t, h, after)) = rule.next(state, stretch, taken, t_now) {
                 step += 1;
+                if !(h > 0.0 && after > t) {
+                    return Err(SimError::BlowUp {
+                        step,
+                        time: t,
+                        particle: 0,
+                        cause: format!(
+                            "the step rule asked for a step h = {h:e} that does not advance the time from t = {t}"
+                        ),
+                    });
+                }
                 integrator
                     .step(&model, state, t, h)
                     .map_err(|e| e.at_step(step))?;

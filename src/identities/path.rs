@@ -152,13 +152,27 @@ where
             end: start.clone(),
         },
     };
+    let segments = lattice(t0, dt, record);
+    if segments[0].stretches.is_empty() {
+        // Only step 0 (or nothing) requested: the start itself, no step taken.
+        if rec.record_start {
+            let at = PathPoint {
+                t: t0,
+                step: 0,
+                int_lambda: 0.0,
+                int_omega: 0.0,
+            };
+            Recorder::<M>::record(&mut rec, model, start, &at);
+        }
+        return Ok(rec.path);
+    }
     let mut s = start.clone();
     run_path(
         |_| model.clone(),
         integrator,
         info,
         &FixedSteps,
-        &lattice(t0, dt, record),
+        &segments,
         &mut s,
         &mut rec,
     )?;
