@@ -6,7 +6,6 @@
 //! [`GranularStart`] (Metropolis or velocity rescaling), an oscillator an [`OscillatorStart`]
 //! (canonical or Gaussian). The engine ([`crate::engine`]) never sees the scene.
 
-use crate::engine::reducer::CHUNK_SAMPLES;
 use crate::ensemble::granular::Preparation;
 use crate::ensemble::toy::GaussianStart;
 use crate::error::SceneError;
@@ -214,16 +213,6 @@ impl Plan {
     /// Total integration steps of one path.
     pub fn steps_per_sample(&self) -> u64 {
         self.segments.iter().map(Segment::steps).sum()
-    }
-
-    /// Index of observable `o`, if recorded.
-    pub fn column(&self, o: Observable) -> Option<usize> {
-        self.observables.iter().position(|x| *x == o)
-    }
-
-    /// Chunk size of the reducer (recorded in shard files).
-    pub fn chunk_samples(&self) -> u64 {
-        CHUNK_SAMPLES
     }
 }
 
