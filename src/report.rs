@@ -15,6 +15,7 @@ pub fn format_estimate(value: f64, std_error: Option<f64>) -> String {
         format!("{value:.4}")
     };
     match std_error {
+        Some(e) if e == 0.0 => format!("{v} ± 0"),
         Some(e) if sci || e < 1e-4 => format!("{v} ± {e:.1e}"),
         Some(e) => format!("{v} ± {e:.4}"),
         None => format!("{v} (no error bar)"),
