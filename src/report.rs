@@ -113,3 +113,25 @@ pub fn render(runs: &[(RunResult, f64)]) -> String {
     }
     md
 }
+
+#[cfg(test)]
+mod tests {
+    use super::format_estimate;
+
+    /// Values fixed notation would print as 0 come out in scientific notation; an error the
+    /// estimator refuses is said, never printed as a number.
+    #[test]
+    fn estimates_print_their_significant_digits() {
+        assert_eq!(format_estimate(0.0442, Some(0.0119)), "0.0442 ± 0.0119");
+        assert_eq!(
+            format_estimate(1.9655e-4, Some(7.4e-6)),
+            "1.9655e-4 ± 7.4e-6"
+        );
+        assert_eq!(
+            format_estimate(3.5274e-23, None),
+            "3.5274e-23 (no error bar)"
+        );
+        assert_eq!(format_estimate(0.6931, Some(0.0)), "0.6931 ± 0");
+        assert_eq!(format_estimate(2.5, Some(5e-5)), "2.5000 ± 5.0e-5");
+    }
+}
