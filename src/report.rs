@@ -15,7 +15,7 @@ pub fn format_estimate(value: f64, std_error: Option<f64>) -> String {
         format!("{value:.4}")
     };
     match std_error {
-        Some(e) if e == 0.0 => format!("{v} ± 0"),
+        Some(0.0) => format!("{v} ± 0"),
         Some(e) if sci || e < 1e-4 => format!("{v} ± {e:.1e}"),
         Some(e) => format!("{v} ± {e:.4}"),
         None => format!("{v} (no error bar)"),
@@ -131,7 +131,7 @@ mod tests {
             format_estimate(3.5274e-23, None),
             "3.5274e-23 (no error bar)"
         );
-        assert_eq!(format_estimate(0.6931, Some(0.0)), "0.6931 ± 0");
+        assert_eq!(format_estimate(0.5, Some(0.0)), "0.5000 ± 0");
         assert_eq!(format_estimate(2.5, Some(5e-5)), "2.5000 ± 5.0e-5");
     }
 }
