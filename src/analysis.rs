@@ -152,6 +152,25 @@ pub struct CrooksRecord {
     pub verdicts: Vec<VerdictRecord>,
 }
 
+/// The verdict with claim identifier `id` among `verdicts`.
+fn find<'a>(verdicts: &'a [VerdictRecord], id: &str) -> Option<&'a VerdictRecord> {
+    verdicts.iter().find(|v| v.id == id)
+}
+
+impl IdentityRow {
+    /// The verdict on claim `id` (e.g. `ift.exact`) at this time, if judged.
+    pub fn verdict(&self, id: &str) -> Option<&VerdictRecord> {
+        find(&self.verdicts, id)
+    }
+}
+
+impl CrooksRecord {
+    /// The verdict on claim `id` (e.g. `bar.exact`), if judged.
+    pub fn verdict(&self, id: &str) -> Option<&VerdictRecord> {
+        find(&self.verdicts, id)
+    }
+}
+
 fn moments_estimate(m: &Moments) -> Estimate {
     if m.count() > 1 {
         m.estimate()

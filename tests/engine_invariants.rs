@@ -995,21 +995,18 @@ fn identity_rows_judge_the_exact_statements_at_the_bonferroni_alpha() {
         for v in &row.verdicts {
             assert_eq!(v.alpha, alpha, "{}: Bonferroni over the judged times", v.id);
         }
-        let verdict = |id: &str| {
-            row.verdicts
-                .iter()
-                .find(|v| v.id == id)
-                .unwrap_or_else(|| panic!("{id}"))
-                .clone()
-        };
         for id in ["ift.exact", "omega.exact"] {
-            let v = verdict(id);
+            let v = row.verdict(id).unwrap_or_else(|| panic!("{id}"));
             assert_eq!(v.verdict, "pass", "t = {t}: {v:?}");
         }
         // S(t) is the mean int Omega, <Omega> the mean Omega.
         assert!((row.entropy.value - df.value).abs() < 5.0 * SYNTHETIC_SD);
         if df.value > 0.1 {
-            assert_eq!(verdict("ift.paper").verdict, "fail", "t = {t}");
+            assert_eq!(
+                row.verdict("ift.paper").expect("judged").verdict,
+                "fail",
+                "t = {t}"
+            );
         }
     }
     assert!(rate_seen, "some judged time has a nonzero d/dt Z_t/Z_0");
@@ -1068,9 +1065,7 @@ fn crooks_fits_at_the_documented_resolution_and_judges_bar() {
     let (plan, acc) = crooks_synthetic(ln2, 7);
     let c = crooks(&plan, &acc).expect("works present");
     let get = |id: &str| {
-        c.verdicts
-            .iter()
-            .find(|v| v.id == id)
+        c.verdict(id)
             .unwrap_or_else(|| panic!("{id}"))
             .verdict
             .clone()
@@ -1099,11 +1094,7 @@ fn crooks_fits_at_the_documented_resolution_and_judges_bar() {
     // Negative control: works of Delta F = 0 judged against ln 2 fail bar.exact.
     let (_, zero) = crooks_synthetic(0.0, 8);
     let wrong = crooks(&plan, &zero).expect("works present");
-    let v = wrong
-        .verdicts
-        .iter()
-        .find(|v| v.id == "bar.exact")
-        .expect("bar.exact");
+    let v = wrong.verdict("bar.exact").expect("bar.exact");
     assert_eq!(v.verdict, "fail", "{v:?}");
     // Two pairs are enough to report; a non-finite work is not judged.
     let mut few = acc.clone();

@@ -151,14 +151,7 @@ fn the_runners_verdicts_see_lambda() {
     s.duration = 0.1;
     let (r, samples) = collected(&s);
     let row = r.identities.last().expect("judged at the last time");
-    let verdict = |id: &str| {
-        row.verdicts
-            .iter()
-            .find(|v| v.id == id)
-            .unwrap_or_else(|| panic!("{id} judged"))
-            .clone()
-    };
-    let exact = verdict("ift.exact");
+    let exact = row.verdict("ift.exact").expect("ift.exact judged");
     println!("t = {}: Delta F = {:?}; {exact:?}", row.t, row.delta_f);
     assert_eq!(exact.verdict, "pass");
     let k_int = column_of(&s, "int_omega");

@@ -15,8 +15,17 @@
 //!   `bar.paper` fails.
 //!
 //! Gates: [`noneq::analysis::SCENE_ALPHA`] = 0.01 family-wise per claim over the judged
-//! times (Bonferroni). "Never fails" allows Inconclusive where the weights' tail index says
-//! no error bar exists. Negative controls: the same accumulated samples judged against a
+//! times (Bonferroni: 7-8 judged times, |z| > 3.2 per gate); the estimators are the ones
+//! `noneq reproduce` reports (delta-method error of the exponential average, Moments error
+//! of omega(t) with the tail check, Shirts error of BAR, Fisher error of the Crooks slope).
+//! "Never fails" allows Inconclusive where the weights' tail index says no error bar exists.
+//! What they detect (power 0.9, about 4.5 standard errors per judged time; 3.9 for the
+//! single-time Crooks gates at alpha = 0.01), from the errors `noneq reproduce` prints: a
+//! Delta F off by 0.06 kT for the stiffness ramp (se 0.013 at t = 3), 0.03 kT for BAR
+//! (se 0.008) and 0.28 in the Crooks slope (se 0.071); for the paper's system at 64 samples
+//! only gross violations (Delta F off by ~0.3 at t = 0.12, omega(t) off by ~1.8 at t = 0.21);
+//! the velocity-rescaled start is one: its omega(0.21) is off by 1.5 with an error of 0.20.
+//! Negative controls: the same accumulated samples judged against a
 //! wrong exact reference (the ramp's Delta F doubled: k1 = 16) fail `ift.exact` and
 //! `bar.exact`; the reverse works doubled (beta applied twice) fail `crooks.exact`.
 
@@ -106,9 +115,7 @@ fn crooks_and_bar_with_the_conjugate_companion_run() {
     let c = crooks(&plan, &acc).expect("companion run");
     println!("{c:#?}");
     let get = |c: &noneq::analysis::CrooksRecord, id: &str| {
-        c.verdicts
-            .iter()
-            .find(|v| v.id == id)
+        c.verdict(id)
             .unwrap_or_else(|| panic!("{id}"))
             .verdict
             .clone()

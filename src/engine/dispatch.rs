@@ -239,22 +239,40 @@ where
     M: Split + Observe<Point = <M as Model>::State>,
     I: Information<M>,
 {
-    match (job.plan.integrator, job.plan.tracks_information) {
-        (IntegratorKind::Leapfrog, true) => {
-            ensemble(job, dynamics, &Leapfrog::new, start, reverse, info)
+    match job.plan.integrator {
+        IntegratorKind::Leapfrog => {
+            with_information(job, dynamics, &Leapfrog::new, start, reverse, info)
         }
-        (IntegratorKind::Leapfrog, false) => ensemble(
+        IntegratorKind::Rk4 => with_information(job, dynamics, &|| Rk4, start, reverse, info),
+    }
+}
+
+/// The start's information if the plan tracks it, else [`NoInformation`] (no int Lambda,
+/// no I in the path loop).
+fn with_information<M, G, I>(
+    job: &Job,
+    dynamics: &(dyn Fn(f64) -> M + Sync),
+    new_integrator: &(dyn Fn() -> G + Sync),
+    start: &(dyn Fn(&mut Pcg64) -> M::State + Sync),
+    reverse: Option<Reverse<M>>,
+    info: &I,
+) -> Result<Vec<Node<SeriesAccumulator>>, RunError>
+where
+    M: Model + Observe<Point = <M as Model>::State>,
+    G: Integrator<M>,
+    I: Information<M>,
+{
+    if job.plan.tracks_information {
+        ensemble(job, dynamics, new_integrator, start, reverse, info)
+    } else {
+        ensemble(
             job,
             dynamics,
-            &Leapfrog::new,
+            new_integrator,
             start,
             reverse,
             &NoInformation,
-        ),
-        (IntegratorKind::Rk4, true) => ensemble(job, dynamics, &|| Rk4, start, reverse, info),
-        (IntegratorKind::Rk4, false) => {
-            ensemble(job, dynamics, &|| Rk4, start, reverse, &NoInformation)
-        }
+        )
     }
 }
 
