@@ -233,7 +233,8 @@ pub fn exact(reference: &FreeEnergyReference, t: f64) -> Option<(Estimate, Estim
 
 /// The identity rows of a run at the plan's judged times.
 pub fn identity_rows(plan: &Plan, acc: &SeriesAccumulator) -> Vec<IdentityRow> {
-    if acc.ift.is_empty() {
+    // One sample judges nothing (the plan warns about it).
+    if acc.ift.is_empty() || plan.samples < 2 {
         return Vec::new();
     }
     let alpha = SCENE_ALPHA / plan.verdict_times.len().max(1) as f64;

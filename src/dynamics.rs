@@ -60,6 +60,20 @@ pub trait Model: Sync {
 
     /// Check that the state is finite; otherwise name the particle and the cause.
     fn check_finite(&self, state: &Self::State, step: u64, t: f64) -> Result<(), SimError>;
+
+    /// Check that a step `dt` still resolves the dynamics at `state`, naming the particle and
+    /// the cause if not. The path loop calls it at every output time (O(N)); the default
+    /// accepts every state (a model without a length scale relies on the scene validation's
+    /// stability limit).
+    fn check_resolution(
+        &self,
+        _state: &Self::State,
+        _dt: f64,
+        _step: u64,
+        _t: f64,
+    ) -> Result<(), SimError> {
+        Ok(())
+    }
 }
 
 /// Step of the central difference [`derivative_along_flow`]. The paper uses dtau = 1e-5.

@@ -17,6 +17,22 @@ pub enum SimError {
         /// What went wrong, in words.
         cause: String,
     },
+    /// A recorded observable became NaN or infinite although the phase point is finite.
+    #[error(
+        "non-finite observable at step {step} (t = {time}): `{observable}` = {value}: {cause}"
+    )]
+    NonFinite {
+        /// Integration step (counted from the start of the run).
+        step: u64,
+        /// Simulation time.
+        time: f64,
+        /// The observable's scene-file name.
+        observable: String,
+        /// Its value (NaN or +-inf).
+        value: f64,
+        /// What it means, in words.
+        cause: String,
+    },
 }
 
 /// A scene file that cannot describe a simulation; the message names the field.
@@ -45,6 +61,9 @@ pub enum RunError {
     /// The scene is invalid.
     #[error(transparent)]
     Scene(#[from] SceneError),
+    /// The shard cannot be run.
+    #[error(transparent)]
+    Shard(#[from] crate::engine::reducer::ShardError),
     /// A sample blew up.
     #[error("sample {sample}: {error}")]
     Sim {
@@ -70,6 +89,7 @@ impl SimError {
                 particle,
                 cause,
             },
+            SimError::NonFinite { .. } => self,
         }
     }
 }

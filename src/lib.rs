@@ -18,6 +18,7 @@
 //! - [`scene`] (input), [`plan`] (validated, typed), [`shards`] (running and merging),
 //!   [`results`] and [`analysis`] (what a run reports, judged by the gates), [`report`]
 //!   (report.md text).
+//! - [`limits`]: the size, cost and stability limits a scene is checked against.
 //! - [`stats`]: estimators with honest errors and the one statistical gate every test uses.
 
 pub mod analysis;
@@ -28,6 +29,7 @@ pub mod error;
 pub mod granular;
 pub mod identities;
 pub mod integrators;
+pub mod limits;
 pub mod observables;
 pub mod plan;
 pub mod protocol;

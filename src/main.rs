@@ -3,6 +3,7 @@
 mod cli;
 
 use clap::{Parser, Subcommand};
+use cli::checkpoint::Checkpoint;
 use cli::io::{
     ensure_dir, load_scene, read_shards, write_results, write_shard, write_text, CliError,
 };
@@ -44,8 +45,8 @@ enum Command {
         /// Output directory.
         #[arg(long)]
         out: PathBuf,
-        /// Override the number of samples.
-        #[arg(long)]
+        /// Override the number of samples (a whole number >= 1).
+        #[arg(long, allow_hyphen_values = true, value_parser = parse_samples)]
         samples: Option<u64>,
         /// Override the seed.
         #[arg(long)]
@@ -57,6 +58,10 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Complete an interrupted run from its checkpoint in DIR (same scene, overrides and
+        /// shard), bitwise equal to an uninterrupted run.
+        #[arg(long)]
+        resume: bool,
     },
     /// Combine the shard files of one run (files, or directories holding shard-*.json)
     /// into DIR/results.json, bitwise equal to the single run.
@@ -77,6 +82,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Complete the scenes an interrupted reproduce left checkpoints for.
+        #[arg(long)]
+        resume: bool,
     },
     /// The strain free energy ln Z(beta, s)/Z(beta, 0) of a granular scene's system by
     /// thermodynamic integration over fixed-tilt canonical ensembles, and the curvature at
@@ -92,6 +100,17 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// `--samples`: a whole number >= 1, with a message that says so (clap would otherwise
+/// read `-1` as a flag).
+fn parse_samples(s: &str) -> Result<u64, String> {
+    let bad = || format!("`{s}` is not a sample count: give a whole number >= 1");
+    let n: u64 = s.trim().parse().map_err(|_| bad())?;
+    if n == 0 {
+        return Err(bad());
+    }
+    Ok(n)
 }
 
 /// A progress bar over `len` samples (hidden if `quiet`).
@@ -111,20 +130,80 @@ fn progress(len: u64, name: &str, quiet: bool) -> ProgressBar {
 }
 
 /// Run `scene` (its `shard`) into `out`: results.json (or the shard file) and the
-/// per-sample file if the scene asks for one. Returns the file written and the results.
+/// per-sample file if the scene asks for one, with a checkpoint of the finished chunks
+/// while it runs (completed by `resume`). Returns the file written and the results. The
+/// scene and the output folder are checked before any computation; a folder this call
+/// created is removed again if the run fails before writing anything.
 fn run_into(
     scene: &Scene,
     shard: Option<ShardSpec>,
     out: &Path,
     quiet: bool,
+    resume: bool,
 ) -> Result<(PathBuf, Option<noneq::results::RunResult>), CliError> {
     let plan = Plan::from_scene(scene)?;
+    for w in &plan.warnings {
+        eprintln!("warning: scene `{}`: {w}", scene.name);
+    }
+    if let Some(s) = shard {
+        noneq::shards::check_shard_count(s)?;
+    }
+    if resume && plan.per_sample.is_some() {
+        return Err(format!(
+            "scene `{}`: --resume cannot complete output.per_sample (the finished chunks' samples are not in the checkpoint); rerun without --resume",
+            scene.name
+        )
+        .into());
+    }
+    let created = !out.exists();
     ensure_dir(out)?;
+    let result = run_checked(scene, &plan, shard, out, quiet, resume);
+    if result.is_err() && created {
+        // Only removes an empty folder: nothing of the failed run is left behind.
+        let _ = std::fs::remove_dir(out);
+    }
+    result
+}
+
+fn run_checked(
+    scene: &Scene,
+    plan: &Plan,
+    shard: Option<ShardSpec>,
+    out: &Path,
+    quiet: bool,
+    resume: bool,
+) -> Result<(PathBuf, Option<noneq::results::RunResult>), CliError> {
+    let checkpoint = Checkpoint::open(out, scene, plan, shard, resume)?;
+    let restored = checkpoint.restored(plan.samples);
+    if resume {
+        eprintln!(
+            "{}: resuming with {restored} of {} samples done",
+            scene.name,
+            shard.unwrap_or(ShardSpec::WHOLE).samples(plan.samples)
+        );
+    }
+    let result = run_observed(scene, plan, shard, out, quiet, &checkpoint);
+    match &result {
+        Ok(_) => checkpoint.finish()?,
+        Err(e) if e.downcast_ref::<noneq::error::RunError>().is_some() => checkpoint.discard(),
+        Err(_) => {} // an I/O failure: the finished work stays resumable
+    }
+    result
+}
+
+fn run_observed(
+    scene: &Scene,
+    plan: &Plan,
+    shard: Option<ShardSpec>,
+    out: &Path,
+    quiet: bool,
+    checkpoint: &Checkpoint,
+) -> Result<(PathBuf, Option<noneq::results::RunResult>), CliError> {
     let spec = shard.unwrap_or(ShardSpec::WHOLE);
     let (first, _) = spec.chunks(noneq::engine::reducer::chunk_count(plan.samples));
     let first = first * noneq::engine::reducer::CHUNK_SAMPLES;
     let tag = shard.map(|s| format!("{}-of-{}", s.index(), s.count()));
-    let writer = SampleWriter::create(&plan, out, first, tag)
+    let writer = SampleWriter::create(plan, out, first, tag)
         .map_err(|e| format!("{}: {e}", out.display()))?;
     let bar = progress(spec.samples(plan.samples), &scene.name, quiet);
     let sample = |i: u64, s: &noneq::engine::series::Series| {
@@ -135,6 +214,7 @@ fn run_into(
     let observers = Observers {
         chunk_done: &|k| bar.inc(k),
         sample: &sample,
+        store: Some(checkpoint),
     };
     let r = run_shard(scene, spec, &observers)?;
     bar.finish_and_clear();
@@ -168,6 +248,7 @@ fn execute(command: Command) -> Result<(), CliError> {
             seed,
             shard,
             quiet,
+            resume,
         } => {
             let mut s = load_scene(&scene)?;
             if let Some(n) = samples {
@@ -177,7 +258,7 @@ fn execute(command: Command) -> Result<(), CliError> {
                 s.seed = seed;
             }
             let started = std::time::Instant::now();
-            let (path, _) = run_into(&s, shard, &out, quiet)?;
+            let (path, _) = run_into(&s, shard, &out, quiet, resume)?;
             eprintln!(
                 "{}{}: {} samples in {:.2} s -> {}",
                 s.name,
@@ -198,12 +279,14 @@ fn execute(command: Command) -> Result<(), CliError> {
                 path.display()
             );
         }
-        Command::Reproduce { out, quiet } => {
+        Command::Reproduce { out, quiet, resume } => {
             ensure_dir(&out)?;
             let mut runs = Vec::new();
             for scene in scenes::builtin() {
                 let started = std::time::Instant::now();
-                let (_, r) = run_into(&scene, None, &out.join(&scene.name), quiet)?;
+                let dir = out.join(&scene.name);
+                let pending = resume && cli::checkpoint::path(&dir, None).exists();
+                let (_, r) = run_into(&scene, None, &dir, quiet, pending)?;
                 let secs = started.elapsed().as_secs_f64();
                 if !quiet {
                     eprintln!("{}: {secs:.2} s", scene.name);

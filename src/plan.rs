@@ -12,6 +12,7 @@ use crate::error::SceneError;
 use crate::granular::neighbors::PairSearch;
 use crate::granular::options::SpringRamp;
 use crate::granular::{Granular, Material};
+use crate::limits::{self, Warning};
 use crate::observables::{Observable, SystemKind};
 use crate::protocol::{Segment, ShearSchedule};
 use crate::scene::{
@@ -61,6 +62,8 @@ pub struct Plan {
     pub reference: FreeEnergyReference,
     /// The conjugate-dynamics companion run (Crooks/BAR at the last output time).
     pub conjugate: bool,
+    /// What to watch for in the results (a run goes ahead; the command line prints them).
+    pub warnings: Vec<Warning>,
 }
 
 /// Per-sample output: which observables (indices into [`Plan::observables`]) at which
@@ -165,16 +168,38 @@ impl Plan {
             return Err(SceneError::new("samples", "need at least one sample"));
         }
         positive("output.interval", scene.output.interval)?;
+        limits::at_most(
+            "samples",
+            "the sample count",
+            scene.samples as f64,
+            limits::MAX_SAMPLES as f64,
+        )?;
+        if scene.integrator.dt > scene.output.interval {
+            return Err(SceneError::new(
+                "integrator.dt",
+                format!(
+                    "dt = {} is larger than output.interval = {}: steps end at every output time, so no step could be longer than the interval; set dt <= interval",
+                    scene.integrator.dt, scene.output.interval
+                ),
+            ));
+        }
         let (system, kind, shear) = system_plan(scene)?;
         let observables = scene.output.observables.clone();
-        for o in &observables {
+        for (i, o) in observables.iter().enumerate() {
             if !o.defined_for(kind) {
                 return Err(SceneError::new(
                     "output.observables",
                     format!("`{}` is not defined for this system", o.name()),
                 ));
             }
+            if observables[..i].contains(o) {
+                return Err(SceneError::new(
+                    "output.observables",
+                    format!("`{}` is listed twice", o.name()),
+                ));
+            }
         }
+        let warnings = costs(scene, &system, &shear)?;
         let tracks_information =
             observables.iter().any(|o| o.needs_information()) || scene.analysis.conjugate;
         if (tracks_information || scene.analysis.conjugate) && shear.t0 > 0.0 {
@@ -207,7 +232,19 @@ impl Plan {
             system,
             reference,
             conjugate,
+            warnings,
         })
+    }
+
+    /// What every accumulator of this run looks like (shard files are checked against it).
+    pub fn accumulator_shape(&self) -> crate::engine::series::AccumulatorShape {
+        crate::engine::series::AccumulatorShape {
+            observables: self.observables.len(),
+            times: self.times.len(),
+            tracked: self.tracks_information,
+            conjugate: self.conjugate,
+            keep_series: self.keep_series,
+        }
     }
 
     /// Total integration steps of one path.
@@ -455,3 +492,131 @@ fn conjugate_check(scene: &Scene, system: &SystemPlan) -> Result<(), SceneError>
     }
     Ok(())
 }
+
+/// The scene's size, cost and stability against [`crate::limits`], before anything is
+/// allocated; returns the warnings of a scene that passes.
+fn costs(
+    scene: &Scene,
+    system: &SystemPlan,
+    shear: &ShearSchedule,
+) -> Result<Vec<Warning>, SceneError> {
+    let span = shear.t0 + scene.duration;
+    let (dt, interval) = (scene.integrator.dt, scene.output.interval);
+    let times = span / interval + 1.0;
+    // A run dominated by its shear stretch before t = 0 is too long because of t0.
+    let field = |own: &'static str| {
+        if shear.t0 > scene.duration {
+            "system.granular.shear.t0"
+        } else {
+            own
+        }
+    };
+    limits::at_most(
+        field("output.interval"),
+        "the number of output times (t0 + duration) / interval",
+        times,
+        limits::MAX_OUTPUT_TIMES,
+    )?;
+    let (particles, omega) = match system {
+        SystemPlan::Granular(g) => {
+            let m = g.system.material;
+            let k = g.spring_ramp.map_or(m.stiffness, |r| r.k1.max(m.stiffness));
+            (g.system.n as f64, (2.0 * k / m.mass).sqrt())
+        }
+        SystemPlan::Oscillator(o) => {
+            let k = match o.stiffness {
+                StiffnessSpec::Constant { k } => k,
+                StiffnessSpec::Ramp { k0, k1, .. } => k0.max(k1),
+            };
+            (1.0, (k / o.mass).sqrt())
+        }
+    };
+    limits::at_most(
+        field("integrator.dt"),
+        "the particle-steps per sample N (t0 + duration) / dt",
+        particles * span / dt,
+        limits::MAX_PARTICLE_STEPS_PER_SAMPLE,
+    )?;
+    let (name, stability) = match scene.integrator.kind {
+        IntegratorKind::Leapfrog => ("leapfrog", limits::LEAPFROG_STABILITY),
+        IntegratorKind::Rk4 => ("RK4", limits::RK4_STABILITY),
+    };
+    limits::stable_step("integrator.dt", dt, omega, stability, name)?;
+    let tracked = scene
+        .output
+        .observables
+        .iter()
+        .any(|o| o.needs_information())
+        || scene.analysis.conjugate;
+    let per_time = scene.output.observables.len() as f64 * MOMENT_BYTES
+        + if tracked {
+            2.0 * 8.0 * (crate::stats::tail::hill_k(scene.samples) as f64 + 1.0)
+        } else {
+            0.0
+        };
+    limits::at_most(
+        "samples",
+        "the memory of one accumulator in bytes, output times x (observables x 24 + 16 (sqrt(samples) + 1) for the identities)",
+        times * per_time,
+        limits::MAX_ACCUMULATOR_BYTES,
+    )?;
+    let mut warnings = Vec::new();
+    if scene.samples == 1 {
+        warnings.push(Warning {
+            field: "samples".into(),
+            message: "one sample: every error bar is missing (null) and no gate can decide".into(),
+        });
+    }
+    if let (SystemPlan::Granular(g), SystemSpec::Granular(spec)) = (system, &scene.system) {
+        match g.start {
+            Preparation::Metropolis(m) => {
+                let n = particles;
+                limits::at_most(
+                    "start.preparation.metropolis.sweeps",
+                    "the Metropolis pair energies per start sweeps x N x N",
+                    m.sweeps as f64 * n * n,
+                    limits::MAX_START_PAIR_ENERGIES,
+                )?;
+                if m.sweeps == 0 {
+                    warnings.push(Warning {
+                        field: "start.preparation.metropolis.sweeps".into(),
+                        message: "0 sweeps: the start is the initial lattice with Maxwell-Boltzmann momenta, not a canonical state".into(),
+                    });
+                }
+            }
+            Preparation::VelocityRescaling(r) => limits::stable_step(
+                "start.preparation.velocity_rescaling.dt",
+                r.dt,
+                omega,
+                limits::LEAPFROG_STABILITY,
+                "leapfrog",
+            )?,
+        }
+        let thermal_step = (1.0 / (scene.start.beta * spec.mass)).sqrt() * dt;
+        if thermal_step > spec.diameter {
+            return Err(SceneError::new(
+                "start.beta",
+                format!(
+                    "at 1/beta = {:.3e} a thermal particle moves sqrt(kT/m) dt = {thermal_step:.3e} per step, more than a diameter ({}): no contact can be resolved",
+                    1.0 / scene.start.beta,
+                    spec.diameter
+                ),
+            ));
+        }
+        let phi = particles * std::f64::consts::PI * spec.diameter.powi(3)
+            / (6.0 * g.system.length.powi(3));
+        if phi > limits::RANDOM_CLOSE_PACKING {
+            warnings.push(Warning {
+                field: "system.granular.volume_fraction".into(),
+                message: format!(
+                    "phi = {phi:.3} is past random close packing ({}): every configuration overlaps (the paper's 0.66 is too)",
+                    limits::RANDOM_CLOSE_PACKING
+                ),
+            });
+        }
+    }
+    Ok(warnings)
+}
+
+/// Bytes of one observable's streaming moments at one output time (count, mean, M2).
+const MOMENT_BYTES: f64 = 24.0;

@@ -102,6 +102,9 @@ pub fn summarize(scene: &Scene, plan: &Plan, acc: &SeriesAccumulator) -> RunResu
             .keep_series
             .then(|| acc.per_sample.iter().map(|v| v[k].clone()).collect());
         let s = match o {
+            // One sample: the exponential average has no error (nor a tail index); its
+            // value is the one weight, the plain mean.
+            _ if plan.samples < 2 => series(acc.moments[k].iter().map(moments_point), per_sample),
             Observable::IftWeight => series(
                 acc.ift
                     .iter()

@@ -355,6 +355,12 @@ impl GranularSpec {
                 format!("need at least 2 particles, got {}", self.n),
             ));
         }
+        crate::limits::at_most(
+            "system.granular.n",
+            "the particle number",
+            self.n as f64,
+            crate::limits::MAX_PARTICLES as f64,
+        )?;
         positive("system.granular.mass", self.mass)?;
         positive("system.granular.diameter", self.diameter)?;
         positive("system.granular.stiffness", self.stiffness)?;
@@ -414,7 +420,11 @@ impl OscillatorSpec {
 impl Scene {
     /// Parse and validate a scene from JSON text.
     pub fn from_json(text: &str) -> Result<Scene, SceneError> {
-        let scene: Scene = serde_json::from_str(text).map_err(|e| json_error(text, &e))?;
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let mut de = serde_json::Deserializer::from_str(text);
+        let scene: Scene = serde_path_to_error::deserialize(&mut de)
+            .map_err(|e| json_error(text, &e.path().to_string(), e.inner()))?;
+        de.end().map_err(|e| json_error(text, "", &e))?;
         scene.validate()?;
         Ok(scene)
     }
@@ -431,29 +441,55 @@ impl Scene {
     }
 }
 
-/// Turn a serde_json error into one that names the field: serde names unknown and missing
-/// fields itself; for a syntax error (NaN, Infinity are not JSON) the key on the offending
-/// line is named.
-fn json_error(text: &str, e: &serde_json::Error) -> SceneError {
-    let msg = e.to_string();
-    if let Some(rest) = msg.strip_prefix("unknown field `") {
-        let name = rest.split('`').next().unwrap_or("?");
-        return SceneError::new(name, format!("unknown field ({msg})"));
-    }
-    if let Some(rest) = msg.strip_prefix("missing field `") {
-        let name = rest.split('`').next().unwrap_or("?");
-        return SceneError::new(name, format!("missing ({msg})"));
-    }
-    let line = text.lines().nth(e.line().saturating_sub(1)).unwrap_or("");
-    let upto = &line[..e.column().saturating_sub(1).min(line.len())];
-    let key = upto
-        .rsplit_once("\":")
-        .and_then(|(before, _)| before.rsplit_once('"').map(|(_, k)| k.to_string()))
-        .unwrap_or_else(|| format!("line {}", e.line()));
+/// Turn a parse error into one that names the field by its dotted path in the scene file
+/// (`system.granular.zeta`, `output.observables[3]`); for a syntax error (NaN and Infinity
+/// are not JSON) the path is where the parser stopped, and the line and column are given.
+fn json_error(text: &str, path: &str, inner: &serde_json::Error) -> SceneError {
+    let line = text
+        .lines()
+        .nth(inner.line().saturating_sub(1))
+        .unwrap_or("");
     let hint = if line.contains("NaN") || line.contains("Infinity") || line.contains("inf") {
         " (NaN and Infinity are not numbers in JSON)"
     } else {
         ""
     };
-    SceneError::new(key, format!("{msg}{hint}"))
+    let msg = inner.to_string();
+    let top = path == "." || path.is_empty();
+    // serde names a missing field in its message, the path ends at the struct that lacks it.
+    let missing = msg
+        .strip_prefix("missing field `")
+        .and_then(|r| r.split('`').next());
+    let field = match (top, missing) {
+        (true, Some(m)) => m.to_string(),
+        (false, Some(m)) => format!("{path}.{m}"),
+        (true, None) => "(top level)".to_string(),
+        (false, None) => path.to_string(),
+    };
+    SceneError::new(
+        field,
+        format!(
+            "{} (line {}, column {}){hint}",
+            plain_types(strip_position(&msg)),
+            inner.line(),
+            inner.column()
+        ),
+    )
+}
+
+/// serde's Rust type names in words a scene author reads.
+fn plain_types(msg: &str) -> String {
+    [
+        ("expected usize", "expected a whole number >= 0"),
+        ("expected u64", "expected a whole number >= 0"),
+        ("expected f64", "expected a number"),
+        ("expected a boolean", "expected true or false"),
+    ]
+    .iter()
+    .fold(msg.to_string(), |m, (from, to)| m.replace(from, to))
+}
+
+/// serde_json's message without its trailing " at line L column C".
+fn strip_position(msg: &str) -> &str {
+    msg.rsplit_once(" at line ").map_or(msg, |(m, _)| m)
 }

@@ -2,20 +2,24 @@
 //!
 //! A run is the merge of its shards' reduction-tree nodes ([`crate::engine::reducer`]); a
 //! single run is the one shard `0/1`. Shard files carry the scene, the version and the
-//! chunk size, and [`merge_shards`] refuses shards that do not belong to one run or do not
-//! cover it exactly once.
+//! chunk size and a SHA-256 checksum of their content, and [`merge_shards`] refuses a file
+//! that was changed after it was written, shards that do not belong to one run or do not
+//! cover it exactly once, and accumulators whose shape is not the run's.
 
 use crate::engine::dispatch::{run_nodes, Observers};
-use crate::engine::reducer::{merge_nodes, Node, ShardError, ShardSpec, CHUNK_SAMPLES};
+use crate::engine::reducer::{
+    chunk_count, merge_nodes, Node, ShardError, ShardSpec, CHUNK_SAMPLES,
+};
 use crate::engine::series::SeriesAccumulator;
 use crate::error::RunError;
 use crate::plan::Plan;
 use crate::results::{summarize, RunResult};
 use crate::scene::Scene;
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 
-/// Format tag of shard files.
-pub const SHARD_FORMAT: &str = "noneq-shard/2";
+/// Format tag of shard files (3: with a checksum).
+pub const SHARD_FORMAT: &str = "noneq-shard/3";
 
 /// What `noneq run --shard i/n` writes: the accumulators of the shard's samples.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -34,6 +38,25 @@ pub struct ShardResult {
     pub steps_per_sample: u64,
     /// The tree nodes covering the shard's chunks, in chunk order.
     pub nodes: Vec<Node<SeriesAccumulator>>,
+    /// SHA-256 (hex) of the file's JSON with this field empty ([`ShardResult::content_checksum`]).
+    #[serde(default)]
+    pub checksum: String,
+}
+
+impl ShardResult {
+    /// SHA-256 of the compact JSON of this shard with an empty `checksum` field: what
+    /// [`run_shard`] stores and [`merge_shards`] verifies (a changed value, a truncated and
+    /// repaired file, a shard edited by hand). serde_json writes floats in their shortest
+    /// round-trip form, so a file read back serialises to the same bytes.
+    pub fn content_checksum(&self) -> String {
+        let mut unsigned = self.clone();
+        unsigned.checksum.clear();
+        let json = serde_json::to_vec(&unsigned).expect("a shard serialises");
+        Sha256::digest(json)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect()
+    }
 }
 
 /// Run a scene: all samples in parallel, deterministically (sample i uses the stream
@@ -56,8 +79,9 @@ pub fn run_shard(
     observers: &Observers,
 ) -> Result<ShardResult, RunError> {
     let plan = Plan::from_scene(scene)?;
+    check_shard_count(shard)?;
     let nodes = run_nodes(&plan, shard, observers)?;
-    Ok(ShardResult {
+    let mut result = ShardResult {
         format: SHARD_FORMAT.to_string(),
         noneq_version: env!("CARGO_PKG_VERSION").to_string(),
         scene: scene.clone(),
@@ -65,7 +89,26 @@ pub fn run_shard(
         chunk_samples: CHUNK_SAMPLES,
         steps_per_sample: plan.steps_per_sample(),
         nodes,
-    })
+        checksum: String::new(),
+    };
+    result.checksum = result.content_checksum();
+    Ok(result)
+}
+
+/// At most [`crate::limits::MAX_SHARDS`] shards (a shard past the run's chunks is empty,
+/// which is allowed: a job array need not know the sample count).
+///
+/// # Errors
+/// A shard count past the limit.
+pub fn check_shard_count(shard: ShardSpec) -> Result<(), ShardError> {
+    if shard.count() > crate::limits::MAX_SHARDS {
+        return Err(ShardError::Spec(format!(
+            "--shard {shard}: {} shards exceed the limit {:.0e} (noneq::limits)",
+            shard.count(),
+            crate::limits::MAX_SHARDS as f64
+        )));
+    }
+    Ok(())
 }
 
 /// Combine the shards of one run into its results, bitwise equal to the single run.
@@ -85,6 +128,12 @@ pub fn merge_shards(shards: &[ShardResult]) -> Result<RunResult, ShardError> {
             return mismatch(format!(
                 "shard {}: field `format` is `{}`, expected `{SHARD_FORMAT}`",
                 s.shard, s.format
+            ));
+        }
+        if s.checksum != s.content_checksum() {
+            return mismatch(format!(
+                "shard {} of scene `{}`: field `checksum` does not match the content: the file was changed after noneq wrote it",
+                s.shard, s.scene.name
             ));
         }
         ShardSpec::new(s.shard.index(), s.shard.count())
@@ -116,22 +165,40 @@ pub fn merge_shards(shards: &[ShardResult]) -> Result<RunResult, ShardError> {
             head.chunk_samples
         ));
     }
-    let count = head.shard.count();
-    let mut seen = vec![false; count as usize];
-    for s in shards {
-        if std::mem::replace(&mut seen[s.shard.index() as usize], true) {
-            return mismatch(format!("shard {} given twice", s.shard));
-        }
-    }
-    let missing: Vec<String> = (0..count)
-        .filter(|&i| !seen[i as usize])
-        .map(|i| format!("{i}/{count}"))
-        .collect();
-    if !missing.is_empty() {
-        return mismatch(format!("missing shard(s) {}", missing.join(", ")));
-    }
     let plan = Plan::from_scene(&head.scene)
         .map_err(|e| ShardError::Mismatch(format!("field `scene`: {e}")))?;
+    if plan.steps_per_sample() != head.steps_per_sample {
+        return mismatch(format!(
+            "field `steps_per_sample` is {}, the scene has {}",
+            head.steps_per_sample,
+            plan.steps_per_sample()
+        ));
+    }
+    check_shard_count(head.shard)
+        .map_err(|e| ShardError::Mismatch(format!("field `shard`: {e}")))?;
+    coverage(shards, head.shard.count())?;
+    let shape = plan.accumulator_shape();
+    let chunks = chunk_count(plan.samples);
+    for s in shards {
+        for n in &s.nodes {
+            let height = u64::BITS - chunks.leading_zeros();
+            if n.level > height || u128::from(n.index) << n.level >= u128::from(chunks) {
+                return mismatch(format!(
+                    "shard {}: field `nodes`: node ({}, {}) lies outside the run's {chunks} chunks",
+                    s.shard, n.level, n.index
+                ));
+            }
+            let (first, last) = n.chunk_range();
+            let samples =
+                (last.saturating_mul(CHUNK_SAMPLES)).min(plan.samples) - first * CHUNK_SAMPLES;
+            n.acc.check_shape(&shape, samples).map_err(|e| {
+                ShardError::Mismatch(format!(
+                    "shard {}: node ({}, {}): {e}",
+                    s.shard, n.level, n.index
+                ))
+            })?;
+        }
+    }
     let nodes = shards
         .iter()
         .flat_map(|s| s.nodes.iter().map(move |n| (n, s.shard)));
@@ -141,4 +208,38 @@ pub fn merge_shards(shards: &[ShardResult]) -> Result<RunResult, ShardError> {
     let mut result = summarize(&head.scene, &plan, &root);
     result.noneq_version.clone_from(&head.noneq_version);
     Ok(result)
+}
+
+/// Every shard `0..count` given exactly once (without allocating per shard of the count).
+fn coverage(shards: &[ShardResult], count: u64) -> Result<(), ShardError> {
+    let mut given: Vec<u64> = shards.iter().map(|s| s.shard.index()).collect();
+    given.sort_unstable();
+    if let Some(w) = given.windows(2).find(|w| w[0] == w[1]) {
+        return Err(ShardError::Mismatch(format!(
+            "shard {}/{count} given twice",
+            w[0]
+        )));
+    }
+    let missing = count - given.len() as u64;
+    if missing == 0 {
+        return Ok(());
+    }
+    const LISTED: usize = 8;
+    let mut next = 0;
+    let mut listed = Vec::new();
+    for i in (0..count).filter(|i| {
+        let found = given.get(next) == Some(i);
+        next += usize::from(found);
+        !found
+    }) {
+        listed.push(format!("{i}/{count}"));
+        if listed.len() == LISTED {
+            break;
+        }
+    }
+    Err(ShardError::Mismatch(format!(
+        "missing {missing} shard(s): {}{}",
+        listed.join(", "),
+        if missing > LISTED as u64 { ", ..." } else { "" }
+    )))
 }

@@ -45,8 +45,8 @@ use noneq::dynamics::{derivative_along_flow, Model};
 use noneq::engine::dispatch::Observers;
 use noneq::engine::path::{run_path, FixedSteps, LimitedSteps, PathPoint, Recorder};
 use noneq::engine::reducer::{
-    chunk_count, collect, cover, merge_nodes, reduce_shard, Accumulate, Node, ShardSpec,
-    CHUNK_SAMPLES,
+    chunk_count, collect, cover, merge_nodes, reduce_shard, Accumulate, ChunkHooks, Node,
+    ShardSpec, CHUNK_SAMPLES,
 };
 use noneq::engine::series::{SampleRecord, Series, SeriesAccumulator, SeriesContext};
 use noneq::ensemble::toy::GaussianStart;
@@ -164,13 +164,14 @@ impl<M: Model, I: Information<M>> Recorder<M> for Trace<'_, I> {
         Ok(())
     }
 
-    fn record(&mut self, model: &M, s: &M::State, at: &PathPoint) {
+    fn record(&mut self, model: &M, s: &M::State, at: &PathPoint) -> Result<(), SimError> {
         let i = if I::TRACKED {
             self.info.value(model, s, at.t)
         } else {
             f64::NAN
         };
         self.records.push((*at, i, model.contraction(s, at.t)));
+        Ok(())
     }
 }
 
@@ -681,9 +682,13 @@ fn the_reducer_builds_the_documented_tree_for_every_shard_split() {
                 next_chunk = last;
                 assert_eq!(cover(first, last), documented_cover(first, last));
                 let done = Mutex::new(0u64);
-                let mine = reduce_shard::<Shape, ()>(samples, shard, &(), Ok::<u64, ()>, &|k| {
-                    *done.lock().expect("lock") += k
-                })
+                let mine = reduce_shard::<Shape, ()>(
+                    samples,
+                    shard,
+                    &(),
+                    Ok::<u64, ()>,
+                    &ChunkHooks::reporting(&|k| *done.lock().expect("lock") += k),
+                )
                 .expect("runs");
                 let ranges: Vec<(u64, u64)> = mine.iter().map(Node::chunk_range).collect();
                 let covered: Vec<(u64, u64)> = documented_cover(first, last)
@@ -720,7 +725,14 @@ fn the_reducer_builds_the_documented_tree_for_every_shard_split() {
 #[test]
 fn a_shard_missing_a_node_is_refused() {
     let shard = ShardSpec::new(2, 3).expect("valid");
-    let nodes = reduce_shard::<Shape, ()>(200, shard, &(), Ok::<u64, ()>, &|_| {}).expect("runs");
+    let nodes = reduce_shard::<Shape, ()>(
+        200,
+        shard,
+        &(),
+        Ok::<u64, ()>,
+        &ChunkHooks::reporting(&|_| {}),
+    )
+    .expect("runs");
     assert!(nodes.len() > 1);
     let partial = merge_nodes(200, nodes[1..].iter().map(|n| (n, shard)));
     assert!(partial.is_err(), "{partial:?}");
@@ -1181,8 +1193,9 @@ fn the_start_is_recorded_whatever_the_schedule_begins_with() {
         let mut out = Vec::new();
         struct Last<'a>(&'a mut Vec<PathPoint>);
         impl<M: Model> Recorder<M> for Last<'_> {
-            fn record(&mut self, _m: &M, _s: &M::State, at: &PathPoint) {
+            fn record(&mut self, _m: &M, _s: &M::State, at: &PathPoint) -> Result<(), SimError> {
                 self.0.push(*at);
+                Ok(())
             }
         }
         run_path(

@@ -129,8 +129,8 @@ fn collected(s: &Scene) -> (noneq::results::RunResult, Vec<(u64, Series)>) {
     let r = run_scene(
         s,
         &Observers {
-            chunk_done: &|_| {},
             sample: &sample,
+            ..Observers::NONE
         },
     )
     .expect("runs");

@@ -32,13 +32,18 @@ fn every_builtin_scene_is_valid() {
 #[rstest]
 #[case::negative_dt(PAPER, "\"dt\": 0.003", "\"dt\": -0.003", "integrator.dt")]
 #[case::zero_dt(PAPER, "\"dt\": 0.003", "\"dt\": 0.0", "integrator.dt")]
-#[case::nan(PAPER, "\"dt\": 0.003", "\"dt\": NaN", "dt")]
-#[case::infinity(PAPER, "\"zeta\": 0.00045", "\"zeta\": Infinity", "zeta")]
+#[case::nan(PAPER, "\"dt\": 0.003", "\"dt\": NaN", "integrator.dt")]
+#[case::infinity(
+    PAPER,
+    "\"zeta\": 0.00045",
+    "\"zeta\": Infinity",
+    "system.granular.zeta"
+)]
 #[case::unknown_field(
     PAPER,
     "\"zeta\": 0.00045",
     "\"zeta\": 0.00045, \"friction\": 0.1",
-    "friction"
+    "system.granular.friction"
 )]
 #[case::missing_field(PAPER, "\"duration\": 5.0,", "", "duration")]
 #[case::box_below_two_diameters(
@@ -108,6 +113,45 @@ fn every_builtin_scene_is_valid() {
 )]
 #[case::zero_duration(OSC, "\"duration\": 5.0", "\"duration\": 0.0", "duration")]
 #[case::zero_samples(OSC, "\"samples\": 1000", "\"samples\": 0", "samples")]
+// The sizes and costs of issue 11 that used to panic, abort on allocation or hang
+// (noneq::limits names each limit with its reasoning).
+#[case::n_past_usize_capacity(
+    PAPER,
+    "\"n\": 18",
+    "\"n\": 10000000000000000000",
+    "system.granular.n"
+)]
+#[case::n_1e12(PAPER, "\"n\": 18", "\"n\": 1000000000000", "system.granular.n")]
+#[case::n_200000(PAPER, "\"n\": 18", "\"n\": 200000", "system.granular.n")]
+#[case::n_as_text(PAPER, "\"n\": 18", "\"n\": \"18\"", "system.granular.n")]
+#[case::t0_1e7(FIG2, "\"t0\": 1.0", "\"t0\": 1e7", "system.granular.shear.t0")]
+#[case::interval_1e7_below_dt(PAPER, "\"interval\": 0.03", "\"interval\": 1e-7", "integrator.dt")]
+#[case::dt_past_interval(PAPER, "\"dt\": 0.003", "\"dt\": 0.05", "integrator.dt")]
+#[case::dt_1e9(PAPER, "\"dt\": 0.003", "\"dt\": 1e-9", "integrator.dt")]
+#[case::million_output_times(OSC, "\"duration\": 5.0", "\"duration\": 5000.0", "output.interval")]
+#[case::observable_twice(
+    PAPER,
+    "\"omega_eq\",",
+    "\"omega_eq\", \"omega_eq\",",
+    "output.observables"
+)]
+#[case::unknown_observable(PAPER, "\"omega_eq\",", "\"IntOmega\",", "output.observables[0]")]
+#[case::unknown_integrator(PAPER, "\"leapfrog\"", "\"verlet\"", "integrator.kind")]
+#[case::samples_2_pow_64_minus_1(
+    OSC,
+    "\"samples\": 1000",
+    "\"samples\": 18446744073709551615",
+    "samples"
+)]
+#[case::metropolis_1e12_sweeps(
+    PAPER,
+    "\"sweeps\": 4000",
+    "\"sweeps\": 1000000000000",
+    "start.preparation.metropolis.sweeps"
+)]
+#[case::leapfrog_past_stability(OSC, "\"k\": 1.0", "\"k\": 1e7", "integrator.dt")]
+#[case::kt_1e300(PAPER, "\"beta\": 250.0", "\"beta\": 1e-300", "start.beta")]
+#[case::trailing_text(OSC, "\"seed\": 11\n}", "\"seed\": 11\n}}", "(top level)")]
 fn bad_scene_is_refused_naming_the_field(
     #[case] base: &str,
     #[case] from: &str,
@@ -124,13 +168,17 @@ fn bad_scene_is_refused_naming_the_field(
     assert!(err.to_string().contains(field));
 }
 
-/// A run that blows up stops with the step, the particle and the cause. Two ways to blow
-/// up: the damped oscillator's leapfrog is unstable for dt > 2/omega (here dt = 3, omega = 1),
-/// so the amplitude grows geometrically to overflow; a dashpot with dt zeta / m >> 1 makes
-/// the implicit kick's fixed-point iteration diverge. (Granular spheres with a sane dashpot
-/// do not overflow at large dt: the linear spring force is bounded by k d.)
+/// A run that blows up stops with the step, the particle and the cause. A step past the
+/// leapfrog's pair-contact limit is refused before the run (above); below it, a dense
+/// packing's stiffer collective modes can still be unstable, and a run that heats up
+/// (physically or not) outgrows its step: the path loop stops it once a particle moves more
+/// than half a diameter per step (`granular::MAX_STEP_DISPLACEMENT`; dt = 0.5 reaches it at
+/// t = 44.5 where the energy grew from 0.2 to ~20). A dashpot with dt zeta / m >> 1 makes the
+/// implicit kick's fixed-point iteration diverge.
 #[rstest]
-#[case::unstable_leapfrog(OSC, &[("\"dt\": 0.001", "\"dt\": 3.0"), ("\"interval\": 0.01", "\"interval\": 3.0"), ("\"duration\": 5.0", "\"duration\": 30000.0")], "non-finite")]
+#[case::step_unresolved(PAPER, &[("\"dt\": 0.003", "\"dt\": 0.5"), ("\"interval\": 0.03", "\"interval\": 0.5"), ("\"duration\": 5.0", "\"duration\": 1000.0")], "diameters")]
+// kT = 1e-300: the phase point stays finite, e^{-int Omega} overflows at int Omega ~ -1e296.
+#[case::weight_overflows(PAPER, &[("\"beta\": 250.0", "\"beta\": 1e300")], "ift_weight")]
 #[case::divergent_dashpot(PAPER, &[("\"zeta\": 0.00045", "\"zeta\": 1000.0")], "did not converge")]
 fn blow_up_names_step_particle_and_cause(
     #[case] base: &str,
@@ -146,12 +194,18 @@ fn blow_up_names_step_particle_and_cause(
         Err(RunError::Sim { sample, error }) => {
             let msg = error.to_string();
             assert_eq!(sample, 0);
-            assert!(
-                msg.contains("step") && msg.contains("particle") && msg.contains(cause),
-                "{msg}"
-            );
-            let noneq::error::SimError::BlowUp { step, .. } = error;
-            assert!(step > 0, "{msg}");
+            assert!(msg.contains("step") && msg.contains(cause), "{msg}");
+            match error {
+                noneq::error::SimError::BlowUp { step, .. } => {
+                    assert!(step > 0 && msg.contains("particle"), "{msg}")
+                }
+                noneq::error::SimError::NonFinite {
+                    step, observable, ..
+                } => assert!(
+                    step > 0 && msg.contains(&format!("`{observable}`")),
+                    "{msg}"
+                ),
+            }
         }
         Err(other) => panic!("expected a blow-up, got {other}"),
         Ok(r) => panic!(

@@ -130,7 +130,7 @@ fn merging_shards_of_different_scenes_is_refused() {
 fn merging_with_a_missing_or_duplicated_shard_is_refused() {
     let parts = shards(&small("damped-oscillator"));
     let msg = refusal(&parts[..2]);
-    assert!(msg.contains("missing shard(s) 2/3"), "{msg}");
+    assert!(msg.contains("missing 1 shard(s): 2/3"), "{msg}");
     let dup = vec![parts[0].clone(), parts[1].clone(), parts[1].clone()];
     let msg = refusal(&dup);
     assert!(msg.contains("shard 1/3 given twice"), "{msg}");

@@ -115,7 +115,9 @@ fn too_large_dt_zeta_is_a_blow_up() {
     assert!(!model.contacts(&s0).is_empty());
     let mut s = s0.clone();
     let err = Leapfrog::new().step(&model, &mut s, 0.0, DT).unwrap_err();
-    let SimError::BlowUp { cause, .. } = &err;
+    let SimError::BlowUp { cause, .. } = &err else {
+        panic!("a blow-up, got {err}")
+    };
     eprintln!("{err}");
     assert!(
         cause.contains("implicit dashpot kick did not converge") && cause.contains("too large"),
@@ -153,7 +155,10 @@ fn nan_is_caught_naming_the_particle() {
         step,
         cause,
         ..
-    } = &err;
+    } = &err
+    else {
+        panic!("a blow-up, got {err}")
+    };
     assert_eq!((*particle, *step), (7, 12));
     assert!(cause.contains("momentum") && err.to_string().contains("particle 7"));
     // A NaN propagated by a step is caught too.

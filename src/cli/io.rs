@@ -26,8 +26,39 @@ pub fn load_scene(name_or_path: &str) -> Result<Scene, CliError> {
             .expect_err("not built in")
             .into());
     }
-    let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
-    Ok(Scene::from_json(&text)?)
+    let text = read_regular(path, MAX_SCENE_BYTES)?;
+    Scene::from_json(&text).map_err(|e| io_error(path, e))
+}
+
+/// Largest scene file: a scene is a few kilobytes; 1 MiB leaves room for long per-sample
+/// time lists and refuses a wrong file (a results.json, a data dump) at once.
+const MAX_SCENE_BYTES: u64 = 1 << 20;
+
+/// Largest shard file: the accumulators of 10^5 output times x 18 observables with the
+/// identities' order statistics are a few hundred MB (see `noneq::limits`).
+const MAX_SHARD_BYTES: u64 = 4 << 30;
+
+/// The text of the regular file `path` of at most `limit` bytes. Pipes, devices and
+/// folders are refused before they are read (a named pipe would block forever).
+fn read_regular(path: &Path, limit: u64) -> Result<String, CliError> {
+    let meta = std::fs::metadata(path).map_err(|e| io_error(path, e))?;
+    if !meta.is_file() {
+        return Err(io_error(
+            path,
+            "not a regular file (a folder, a pipe or a device): give a file",
+        ));
+    }
+    if meta.len() > limit {
+        return Err(io_error(
+            path,
+            format!(
+                "{} bytes is more than the {limit} a file of this kind can have",
+                meta.len()
+            ),
+        ));
+    }
+    let bytes = std::fs::read(path).map_err(|e| io_error(path, e))?;
+    String::from_utf8(bytes).map_err(|e| io_error(path, format!("not UTF-8 text: {e}")))
 }
 
 /// Create `dir` (and its parents).
@@ -95,7 +126,7 @@ pub fn read_shards(paths: &[PathBuf]) -> Result<Vec<ShardResult>, CliError> {
     files
         .iter()
         .map(|f| {
-            let text = std::fs::read_to_string(f).map_err(|e| io_error(f, e))?;
+            let text = read_regular(f, MAX_SHARD_BYTES)?;
             serde_json::from_str(&text).map_err(|e| io_error(f, format!("not a shard file: {e}")))
         })
         .collect()

@@ -4,7 +4,7 @@
 //! from the compiled step (`Elastic`, `NoShear`, a constant spring, `NoInformation`).
 
 use super::path::{run_path, FixedSteps, PathPoint, Recorder};
-use super::reducer::{reduce_shard, Node, ShardSpec};
+use super::reducer::{reduce_shard, ChunkHooks, Node, ShardSpec};
 use super::series::{SampleRecord, Series, SeriesAccumulator, SeriesContext, SeriesRecorder};
 use crate::dynamics::{Model, Split};
 use crate::ensemble::granular::prepare;
@@ -39,6 +39,19 @@ pub struct Observers<'a> {
     /// After every sample's forward path, with its index and series (called from the
     /// worker threads, in no particular order).
     pub sample: &'a (dyn Fn(u64, &Series) + Sync),
+    /// Where finished chunks are kept and found again (`noneq run --resume`); `None`: not
+    /// kept.
+    pub store: Option<&'a dyn ChunkStore>,
+}
+
+/// Keeps the accumulators of finished nodes of the reduction tree so that an interrupted
+/// run can be completed (the command line's checkpoint file).
+pub trait ChunkStore: Sync {
+    /// The value of node `(level, index)` from an earlier run of the same scene and shard,
+    /// if kept.
+    fn restore(&self, level: u32, index: u64) -> Option<SeriesAccumulator>;
+    /// Node `(level, index)` is finished: keep it if the store keeps that level.
+    fn save(&self, level: u32, index: u64, acc: &SeriesAccumulator);
 }
 
 impl Observers<'_> {
@@ -46,6 +59,7 @@ impl Observers<'_> {
     pub const NONE: Observers<'static> = Observers {
         chunk_done: &|_| {},
         sample: &|_, _| {},
+        store: None,
     };
 }
 
@@ -280,8 +294,9 @@ where
 struct FinalIntegral(f64);
 
 impl<M: Model> Recorder<M> for FinalIntegral {
-    fn record(&mut self, _model: &M, _s: &M::State, at: &PathPoint) {
+    fn record(&mut self, _model: &M, _s: &M::State, at: &PathPoint) -> Result<(), SimError> {
         self.0 = at.int_omega;
+        Ok(())
     }
 }
 
@@ -356,6 +371,14 @@ where
                 reverse_work,
             })
         },
-        job.observers.chunk_done,
+        &ChunkHooks {
+            done: job.observers.chunk_done,
+            restore: &|level, index| job.observers.store.and_then(|s| s.restore(level, index)),
+            save: &|level, index, acc| {
+                if let Some(s) = job.observers.store {
+                    s.save(level, index, acc);
+                }
+            },
+        },
     )
 }

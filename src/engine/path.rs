@@ -57,13 +57,16 @@ pub trait Recorder<M: Model> {
         Ok(())
     }
 
-    /// At the start of the path and at the end of every stretch (the output grid).
-    fn record(&mut self, model: &M, state: &M::State, at: &PathPoint);
+    /// At the start of the path and at the end of every stretch (the output grid). An error
+    /// (a non-finite observable, say) stops the path with that error.
+    fn record(&mut self, model: &M, state: &M::State, at: &PathPoint) -> Result<(), SimError>;
 }
 
 /// A recorder that records nothing (for paths run for their end state).
 impl<M: Model> Recorder<M> for () {
-    fn record(&mut self, _model: &M, _state: &M::State, _at: &PathPoint) {}
+    fn record(&mut self, _model: &M, _state: &M::State, _at: &PathPoint) -> Result<(), SimError> {
+        Ok(())
+    }
 }
 
 /// How the steps of a stretch are chosen.
@@ -117,10 +120,11 @@ impl<S, F: Fn(&S) -> f64> StepRule<S> for LimitedSteps<F> {
 /// models ignore it); the integrator's cache is reset at each segment start. I(Gamma) at the
 /// start of the first non-empty segment is the reference of int Omega (and that start is the
 /// first record); with `I::TRACKED = false`
-/// neither Lambda nor I is evaluated. Every step is checked with [`Model::check_finite`].
+/// neither Lambda nor I is evaluated. Every step is checked with [`Model::check_finite`],
+/// every output time with [`Model::check_resolution`].
 ///
 /// # Errors
-/// The integrator's error (with the step number), a non-finite state, a step rule that
+/// The integrator's error (with the step number), a non-finite or unresolved state, a step rule that
 /// does not advance the time (h <= 0, e.g. a state-limited step that collapsed), or the
 /// recorder's error from [`Recorder::after_step`].
 pub fn run_path<M, G, I, R, Rule>(
@@ -164,7 +168,7 @@ where
                 int_lambda: l,
                 int_omega: o,
             };
-            recorder.record(&model, state, &at);
+            recorder.record(&model, state, &at)?;
         }
         let mut lambda_prev = if I::TRACKED {
             model.contraction(state, first.start)
@@ -207,8 +211,9 @@ where
                     recorder.after_step(&model, state, &at, h)?;
                 }
             }
+            model.check_resolution(state, stretch.dt, step, t_now)?;
             let at = point(&model, info, state, t_now, step, info0, int_lambda);
-            recorder.record(&model, state, &at);
+            recorder.record(&model, state, &at)?;
         }
     }
     Ok(step)
@@ -260,10 +265,11 @@ impl<M: Model, F: FnMut(u64, f64, &M::State)> Recorder<M> for EveryStep<F> {
         Ok(())
     }
 
-    fn record(&mut self, _model: &M, s: &M::State, at: &PathPoint) {
+    fn record(&mut self, _model: &M, s: &M::State, at: &PathPoint) -> Result<(), SimError> {
         if at.step == 0 {
             (self.0)(0, at.t, s);
         }
+        Ok(())
     }
 }
 

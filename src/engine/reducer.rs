@@ -194,6 +194,7 @@ fn tree_node<A: Accumulate, E: Send>(
     index: u64,
     chunks: u64,
     known: &(impl Fn(u32, u64) -> Option<Result<A, E>> + Sync),
+    merged: &(impl Fn(u32, u64, &A) + Sync + ?Sized),
 ) -> Result<Option<A>, E> {
     if index << level >= chunks {
         return Ok(None);
@@ -203,20 +204,48 @@ fn tree_node<A: Accumulate, E: Send>(
     }
     assert!(level > 0, "leaf {index} neither known nor computable");
     let (a, b) = rayon::join(
-        || tree_node(level - 1, 2 * index, chunks, known),
-        || tree_node(level - 1, 2 * index + 1, chunks, known),
+        || tree_node(level - 1, 2 * index, chunks, known, merged),
+        || tree_node(level - 1, 2 * index + 1, chunks, known, merged),
     );
-    Ok(match (a?, b?) {
+    let node = match (a?, b?) {
         (Some(a), Some(b)) => Some(a.merge(b)),
         (a, None) => a,
         (None, b) => b,
-    })
+    };
+    if let Some(v) = &node {
+        merged(level, index, v);
+    }
+    Ok(node)
+}
+
+/// What the reducer tells, and asks, about the tree's nodes while it runs.
+pub struct ChunkHooks<'a, A> {
+    /// After `k` samples are done, computed (a chunk) or restored (a node) (progress).
+    pub done: &'a (dyn Fn(u64) + Sync),
+    /// The value of tree node `(level, index)` from an earlier, interrupted run (`None`:
+    /// compute it). A restored value must be the one the node computes (the same scene, bit
+    /// for bit), which makes a resumed run bitwise equal to an uninterrupted one.
+    pub restore: &'a (dyn Fn(u32, u64) -> Option<A> + Sync),
+    /// After tree node `(level, index)` was computed, with its value (to keep it for a
+    /// resume; the hook chooses which levels it keeps).
+    pub save: &'a (dyn Fn(u32, u64, &A) + Sync),
+}
+
+impl<'a, A: 'a> ChunkHooks<'a, A> {
+    /// Progress only: nothing restored or saved.
+    pub fn reporting(done: &'a (dyn Fn(u64) + Sync)) -> Self {
+        ChunkHooks {
+            done,
+            restore: &|_, _| None,
+            save: &|_, _, _| {},
+        }
+    }
 }
 
 /// Run the samples of `shard` of a `samples`-sample ensemble: sample `i` is `one(i)`; each
-/// chunk sequentially, chunks reduced along the fixed tree (module docs); `done(k)` after
-/// each chunk of `k` samples (progress). Returns the tree nodes covering the shard, in
-/// chunk order.
+/// chunk sequentially (or restored by `hooks.restore`), chunks reduced along the fixed tree
+/// (module docs), `hooks` told of every chunk. Returns the tree nodes covering the shard,
+/// in chunk order.
 ///
 /// # Errors
 /// The error of the first failing sample of a chunk (`E` names the sample).
@@ -225,14 +254,22 @@ pub fn reduce_shard<A, E>(
     shard: ShardSpec,
     ctx: &A::Context,
     one: impl Fn(u64) -> Result<A::Sample, E> + Sync,
-    done: &(dyn Fn(u64) + Sync),
+    hooks: &ChunkHooks<A>,
 ) -> Result<Vec<Node<A>>, E>
 where
     A: Accumulate,
     E: Send,
 {
     let chunks = chunk_count(samples);
+    let samples_of = |level: u32, index: u64| {
+        let (first, last) = (index << level, (index + 1) << level);
+        (last * CHUNK_SAMPLES).min(samples) - first * CHUNK_SAMPLES
+    };
     let leaf = |level: u32, c: u64| -> Option<Result<A, E>> {
+        if let Some(acc) = (hooks.restore)(level, c) {
+            (hooks.done)(samples_of(level, c));
+            return Some(Ok(acc));
+        }
         (level == 0).then(|| {
             let start = c * CHUNK_SAMPLES;
             let end = (start + CHUNK_SAMPLES).min(samples);
@@ -240,7 +277,8 @@ where
             for i in start + 1..end {
                 acc.push(ctx, one(i)?);
             }
-            done(end - start);
+            (hooks.save)(0, c, &acc);
+            (hooks.done)(end - start);
             Ok(acc)
         })
     };
@@ -248,7 +286,8 @@ where
     let parts: Vec<Result<Node<A>, E>> = cover(first, last)
         .into_par_iter()
         .map(|(level, index)| {
-            let acc = tree_node(level, index, chunks, &leaf)?.expect("node inside the run");
+            let acc =
+                tree_node(level, index, chunks, &leaf, hooks.save)?.expect("node inside the run");
             Ok(Node { level, index, acc })
         })
         .collect();
@@ -269,7 +308,13 @@ where
     A: Accumulate + Clone + Sync,
     E: Send,
 {
-    let nodes = reduce_shard(samples, ShardSpec::WHOLE, ctx, one, &|_| {})?;
+    let nodes = reduce_shard(
+        samples,
+        ShardSpec::WHOLE,
+        ctx,
+        one,
+        &ChunkHooks::reporting(&|_| {}),
+    )?;
     Ok(
         merge_nodes(samples, nodes.iter().map(|n| (n, ShardSpec::WHOLE)))
             .expect("the nodes of one whole shard merge"),
@@ -330,7 +375,13 @@ where
     }
     let levels = u64::BITS - chunks.saturating_sub(1).leading_zeros();
     let lookup = |level: u32, index: u64| -> Option<Result<A, ShardError>> {
-        known.get(&(level, index)).map(|a| Ok((*a).clone()))
+        match known.get(&(level, index)) {
+            Some(a) => Some(Ok((*a).clone())),
+            None if level == 0 => Some(Err(ShardError::Mismatch(format!(
+                "chunk {index} is in no shard's `nodes` (a shard file without its nodes?)"
+            )))),
+            None => None,
+        }
     };
-    tree_node(levels, 0, chunks, &lookup)
+    tree_node(levels, 0, chunks, &lookup, &|_, _, _| {})
 }

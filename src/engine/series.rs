@@ -15,6 +15,7 @@
 use super::path::{PathPoint, Recorder};
 use super::reducer::Accumulate;
 use crate::dynamics::Model;
+use crate::error::SimError;
 use crate::identities::information::{dissipation_function, BetaH, Information};
 use crate::observables::{Observable, Observe};
 use crate::stats::exp_average::ExpAccumulator;
@@ -67,7 +68,7 @@ where
     M: Model + Observe<Point = <M as Model>::State>,
     I: Information<M>,
 {
-    fn record(&mut self, model: &M, s: &M::State, at: &PathPoint) {
+    fn record(&mut self, model: &M, s: &M::State, at: &PathPoint) -> Result<(), SimError> {
         self.row.clear();
         model.observe(s, at.t, self.which, &mut self.row);
         let omega = if self.tracked {
@@ -86,12 +87,35 @@ where
                 Observable::OmegaWeighted => omega * (-at.int_omega).exp(),
                 _ => self.row[k],
             };
+            if !v.is_finite() {
+                return Err(non_finite(*o, v, at));
+            }
             self.series.values[k].push(v);
         }
         if self.tracked {
             self.series.int_omega.push(at.int_omega);
             self.series.omega.push(omega);
         }
+        Ok(())
+    }
+}
+
+/// The error of a non-finite observable at a finite phase point (the path loop checks the
+/// point every step), with what it most likely means.
+fn non_finite(o: Observable, value: f64, at: &PathPoint) -> SimError {
+    let cause = match o {
+        Observable::IftWeight | Observable::OmegaWeighted if at.int_omega.is_finite() => format!(
+            "e^{{-int Omega}} overflows double precision at int Omega = {:.4e}; record `int_omega` instead",
+            at.int_omega
+        ),
+        _ => "the phase point is finite, so the observable overflowed: a parameter (zeta, beta, k, the shear rate) many orders of magnitude from the others".to_string(),
+    };
+    SimError::NonFinite {
+        step: at.step,
+        time: at.t,
+        observable: o.name(),
+        value,
+        cause,
     }
 }
 
@@ -207,5 +231,103 @@ impl Accumulate for SeriesAccumulator {
         }
         self.per_sample.extend(next.per_sample);
         self
+    }
+}
+
+/// What an accumulator of a run must look like: read from a shard file, it is checked
+/// against this before it is merged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AccumulatorShape {
+    /// Recorded observables.
+    pub observables: usize,
+    /// Output times.
+    pub times: usize,
+    /// The information function is tracked (the identity estimators are present).
+    pub tracked: bool,
+    /// The conjugate companion run's works are present.
+    pub conjugate: bool,
+    /// Every sample's series is kept.
+    pub keep_series: bool,
+}
+
+impl SeriesAccumulator {
+    /// Check that this accumulator has `shape` and holds `samples` samples; the error names
+    /// the field that differs.
+    pub fn check_shape(&self, shape: &AccumulatorShape, samples: u64) -> Result<(), String> {
+        let per_time = if shape.tracked { shape.times } else { 0 };
+        let lengths = [
+            ("moments", self.moments.len(), shape.observables),
+            ("ift", self.ift.len(), per_time),
+            ("omega_weighted", self.omega_weighted.len(), per_time),
+            ("omega", self.omega.len(), per_time),
+            ("int_omega", self.int_omega.len(), per_time),
+            (
+                "per_sample",
+                self.per_sample.len(),
+                if shape.keep_series {
+                    samples as usize
+                } else {
+                    0
+                },
+            ),
+        ];
+        for (field, got, want) in lengths {
+            if got != want {
+                return Err(format!(
+                    "field `{field}` has {got} entries, expected {want}"
+                ));
+            }
+        }
+        let counts = self
+            .moments
+            .iter()
+            .flatten()
+            .chain(&self.omega)
+            .chain(&self.int_omega)
+            .map(Moments::count)
+            .chain(self.ift.iter().map(ExpAccumulator::count))
+            .chain(self.omega_weighted.iter().map(TailMoments::count));
+        for (k, m) in self.moments.iter().enumerate() {
+            if m.len() != shape.times {
+                return Err(format!(
+                    "field `moments[{k}]` has {} output times, expected {}",
+                    m.len(),
+                    shape.times
+                ));
+            }
+        }
+        if let Some(c) = counts.into_iter().find(|&c| c != samples) {
+            return Err(format!(
+                "an accumulator holds {c} samples, the node covers {samples}"
+            ));
+        }
+        if let Some((k, s)) =
+            self.per_sample.iter().enumerate().find(|(_, s)| {
+                s.len() != shape.observables || s.iter().any(|v| v.len() != shape.times)
+            })
+        {
+            return Err(format!(
+                "field `per_sample[{k}]` does not have {} observables x {} times ({} rows)",
+                shape.observables,
+                shape.times,
+                s.len()
+            ));
+        }
+        match (&self.works, shape.conjugate) {
+            (None, false) => Ok(()),
+            (Some(w), true)
+                if w.forward.len() == samples as usize && w.reverse.len() == samples as usize =>
+            {
+                Ok(())
+            }
+            _ => Err(format!(
+                "field `works` does not hold {samples} forward and reverse works{}",
+                if shape.conjugate {
+                    ""
+                } else {
+                    " (none expected)"
+                }
+            )),
+        }
     }
 }

@@ -130,6 +130,14 @@ pub struct GranularRate {
 /// dt zeta / m is far too large.
 pub const IMPLICIT_MAX_SWEEPS: usize = 50;
 
+/// Largest distance, in diameters, a particle may move in one step (checked at output
+/// times). Two particles approaching at speed v close their gap by 2 v dt per step; past
+/// d/2 per particle a pair can go from touching to coincident centres in one step, where
+/// the contact force k (d - r) along r/|r| is neither resolved nor defined. The paper's run
+/// moves 2e-4 d per step at 1/beta = 0.004 and 0.04 d in the hot regime it heats into by
+/// t = 200.
+pub const MAX_STEP_DISPLACEMENT: f64 = 0.5;
+
 /// Cell edge L = (N pi d^3 / (6 phi))^(1/3) for volume fraction phi.
 pub fn box_length(n: usize, volume_fraction: f64, diameter: f64) -> f64 {
     (n as f64 * std::f64::consts::PI * diameter.powi(3) / (6.0 * volume_fraction)).cbrt()
@@ -444,6 +452,39 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
             });
         }
         Ok(())
+    }
+
+    /// Refuses a step in which the fastest particle moves more than
+    /// [`MAX_STEP_DISPLACEMENT`] diameters (peculiar velocity; the streaming velocity is
+    /// drifted exactly).
+    fn check_resolution(
+        &self,
+        s: &Configuration,
+        dt: f64,
+        step: u64,
+        time: f64,
+    ) -> Result<(), SimError> {
+        let (fastest, p2) =
+            s.p.iter()
+                .map(|p| p.norm_squared())
+                .enumerate()
+                .fold(
+                    (0, 0.0),
+                    |best, (i, p2)| if p2 > best.1 { (i, p2) } else { best },
+                );
+        let moved = p2.sqrt() / self.mass() * dt;
+        if moved <= MAX_STEP_DISPLACEMENT * self.diameter() {
+            return Ok(());
+        }
+        Err(SimError::BlowUp {
+            step,
+            time,
+            particle: fastest,
+            cause: format!(
+                "it moves {moved:.3e} per step (speed {:.3e} x dt {dt:.4e}), more than {MAX_STEP_DISPLACEMENT} diameters: a pair can pass from touching to coincident centres within one step, so the contacts are no longer resolved (the system heated up or the integration is unstable; reduce dt)",
+                p2.sqrt() / self.mass()
+            ),
+        })
     }
 }
 

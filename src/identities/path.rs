@@ -64,12 +64,12 @@ impl<M: Model, I: Information<M>> Recorder<M> for PathRecorder<'_, M, I> {
         Ok(())
     }
 
-    fn record(&mut self, model: &M, s: &M::State, at: &PathPoint) {
+    fn record(&mut self, model: &M, s: &M::State, at: &PathPoint) -> Result<(), SimError> {
         if at.step == 0 {
             self.omega_prev = dissipation_function(self.info, model, s, at.t);
             self.extra_prev = self.extras.iter().map(|f| f(s, at.t)).collect();
             if !self.record_start {
-                return;
+                return Ok(());
             }
         }
         let p = &mut self.path;
@@ -81,6 +81,7 @@ impl<M: Model, I: Information<M>> Recorder<M> for PathRecorder<'_, M, I> {
         for (j, v) in self.int_extra.iter().enumerate() {
             p.extras[j].push(*v);
         }
+        Ok(())
     }
 }
 
@@ -162,7 +163,7 @@ where
                 int_lambda: 0.0,
                 int_omega: 0.0,
             };
-            Recorder::<M>::record(&mut rec, model, start, &at);
+            Recorder::<M>::record(&mut rec, model, start, &at)?;
         }
         return Ok(rec.path);
     }
@@ -213,7 +214,9 @@ impl<M: Model, F: Fn(&M::State) -> bool> Recorder<M> for EscapeWatch<F> {
         Ok(())
     }
 
-    fn record(&mut self, _model: &M, _s: &M::State, _at: &PathPoint) {}
+    fn record(&mut self, _model: &M, _s: &M::State, _at: &PathPoint) -> Result<(), SimError> {
+        Ok(())
+    }
 }
 
 /// Does Gamma have a past of length `t` under `model` (docs/physics.md Sec. 3 item 5)? The
@@ -251,7 +254,9 @@ where
         &mut EscapeWatch(escaped),
     ) {
         Ok(_) => History::Exists,
-        Err(SimError::BlowUp { time, .. }) => History::EscapedAfter(time),
+        Err(SimError::BlowUp { time, .. } | SimError::NonFinite { time, .. }) => {
+            History::EscapedAfter(time)
+        }
     }
 }
 
@@ -273,10 +278,11 @@ fn one_stretch(t: f64, dt: f64) -> Vec<Segment> {
 struct IntegralAt(Vec<f64>);
 
 impl<M: Model> Recorder<M> for IntegralAt {
-    fn record(&mut self, _model: &M, _s: &M::State, at: &PathPoint) {
+    fn record(&mut self, _model: &M, _s: &M::State, at: &PathPoint) -> Result<(), SimError> {
         if at.step > 0 {
             self.0.push(at.int_omega);
         }
+        Ok(())
     }
 }
 
