@@ -180,6 +180,13 @@ pub fn merge_shards(shards: &[ShardResult]) -> Result<RunResult, ShardError> {
     let shape = plan.accumulator_shape();
     let chunks = chunk_count(plan.samples);
     for s in shards {
+        let (first, last) = s.shard.chunks(chunks);
+        if s.nodes.is_empty() && first < last {
+            return mismatch(format!(
+                "shard {}: field `nodes` is empty, but the shard covers chunks {first}..{last}",
+                s.shard
+            ));
+        }
         for n in &s.nodes {
             let height = u64::BITS - chunks.leading_zeros();
             if n.level > height || u128::from(n.index) << n.level >= u128::from(chunks) {

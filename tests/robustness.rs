@@ -160,19 +160,31 @@ fn first_moments(v: &mut serde_json::Value) -> &mut Vec<serde_json::Value> {
         .expect("moments of the first observable")
 }
 
+/// How a shard file is spoiled: a value changed (checksum not updated), one output time
+/// removed from an accumulator, every node removed (both re-signed: only the shape check can
+/// catch them; the last made merge hit an assert before, found by tests/fuzz.rs).
+#[derive(Debug, Clone, Copy)]
+enum Spoil {
+    Value,
+    TimeRemoved,
+    NodesRemoved,
+}
+
 #[rstest]
-#[case::value_changed(false, "checksum")]
-#[case::time_removed_and_resigned(true, "output times, expected")]
-fn a_changed_shard_is_refused_by_merge(#[case] resign: bool, #[case] says: &str) {
+#[case::value_changed(Spoil::Value, "checksum")]
+#[case::time_removed_and_resigned(Spoil::TimeRemoved, "output times, expected")]
+#[case::nodes_removed_and_resigned(Spoil::NodesRemoved, "field `nodes`")]
+fn a_changed_shard_is_refused_by_merge(#[case] spoil: Spoil, #[case] says: &str) {
     let (_, shards) = two_shards();
     assert!(merge_shards(&shards).is_ok(), "control: untouched shards");
     let mut bad = shards.clone();
-    bad[0] = edited(&shards[0], |v| {
-        if resign {
+    let resign = !matches!(spoil, Spoil::Value);
+    bad[0] = edited(&shards[0], |v| match spoil {
+        Spoil::Value => first_moments(v)[3]["mean"] = serde_json::json!(0.125),
+        Spoil::TimeRemoved => {
             first_moments(v).pop();
-        } else {
-            first_moments(v)[3]["mean"] = serde_json::json!(0.125);
         }
+        Spoil::NodesRemoved => v["nodes"] = serde_json::json!([]),
     });
     if resign {
         bad[0].checksum = bad[0].content_checksum();
@@ -202,6 +214,22 @@ fn absurd_shard_counts_are_refused() {
     bad.checksum = bad.content_checksum();
     let err = merge_shards(&[bad]).expect_err("refused").to_string();
     assert!(err.contains("samples") && err.contains("limit"), "{err}");
+}
+
+/// One sample runs (found by tests/fuzz.rs: the exponential average panicked): the means
+/// are the sample's values, every error bar is null with the reason, no identity is judged,
+/// and the plan warns.
+#[test]
+fn one_sample_runs_without_error_bars() {
+    let mut scene = noneq::scenes::load("damped-oscillator").expect("built in");
+    scene.samples = 1;
+    let plan = scene.plan().expect("valid");
+    assert!(plan.warnings.iter().any(|w| w.field == "samples"));
+    let r = noneq::shards::run_scene(&scene, &Observers::NONE).expect("runs");
+    let w = &r.observables["ift_weight"];
+    assert!(w.mean.iter().all(|m| m.is_finite()) && w.std_error.iter().all(Option::is_none));
+    assert_eq!(w.note.as_deref(), Some("one sample: no error bar"));
+    assert!(r.identities.is_empty());
 }
 
 /// A failing run leaves no output folder; a pipe, a folder, a BOM and `--samples -1`.
@@ -274,4 +302,33 @@ fn failures_write_nothing_and_say_what_is_wrong() {
         std::fs::remove_file(f).ok();
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Warnings for scenes that run but need care; none for a plain scene (the control).
+#[rstest]
+#[case::past_random_close_packing("paper-fig1", &[], "system.granular.volume_fraction")]
+#[case::zero_sweeps("elastic-spheres", &[("\"sweeps\": 4000", "\"sweeps\": 0")], "start.preparation.metropolis.sweeps")]
+#[case::one_sample("damped-oscillator", &[("\"samples\": 1000", "\"samples\": 1")], "samples")]
+#[case::none("damped-oscillator", &[], "")]
+fn scenes_that_need_care_warn(
+    #[case] name: &str,
+    #[case] edits: &[(&str, &str)],
+    #[case] field: &str,
+) {
+    let text =
+        serde_json::to_string_pretty(&noneq::scenes::load(name).expect("built in")).expect("json");
+    let text = edits.iter().fold(text, |t, (a, b)| {
+        assert!(t.contains(a), "fixture lacks {a}");
+        t.replacen(a, b, 1)
+    });
+    let plan = Scene::from_json(&text)
+        .expect("valid")
+        .plan()
+        .expect("valid");
+    let fields: Vec<&str> = plan.warnings.iter().map(|w| w.field.as_str()).collect();
+    if field.is_empty() {
+        assert!(fields.is_empty(), "{fields:?}");
+    } else {
+        assert!(fields.contains(&field), "{fields:?}");
+    }
 }
