@@ -141,7 +141,7 @@ fn run_into(
     quiet: bool,
     resume: bool,
 ) -> Result<(PathBuf, Option<noneq::results::RunResult>), CliError> {
-    let plan = Plan::from_scene(scene)?;
+    let plan = Plan::from_scene(scene).map_err(|e| format!("scene `{}`: {e}", scene.name))?;
     for w in &plan.warnings {
         eprintln!("warning: scene `{}`: {w}", scene.name);
     }
@@ -162,7 +162,7 @@ fn run_into(
         // Only removes an empty folder: nothing of the failed run is left behind.
         let _ = std::fs::remove_dir(out);
     }
-    result
+    result.map_err(|e| format!("scene `{}`: {e}", scene.name).into())
 }
 
 fn run_checked(
