@@ -330,5 +330,11 @@ fn scenes_that_need_care_warn(
         assert!(fields.is_empty(), "{fields:?}");
     } else {
         assert!(fields.contains(&field), "{fields:?}");
+        let printed = plan
+            .warnings
+            .iter()
+            .map(ToString::to_string)
+            .collect::<String>();
+        assert!(printed.contains(&format!("field `{field}`")), "{printed}");
     }
 }

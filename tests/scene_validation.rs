@@ -150,6 +150,9 @@ fn every_builtin_scene_is_valid() {
     "start.preparation.metropolis.sweeps"
 )]
 #[case::leapfrog_past_stability(OSC, "\"k\": 1.0", "\"k\": 1e7", "integrator.dt")]
+// omega dt = 2 exactly (k = 4e6, dt = 0.001 = 2/2000): the leapfrog's marginal mode grows
+// linearly, so the limit itself is refused.
+#[case::leapfrog_at_stability_limit(OSC, "\"k\": 1.0", "\"k\": 4e6", "integrator.dt")]
 #[case::kt_1e300(PAPER, "\"beta\": 250.0", "\"beta\": 1e-300", "start.beta")]
 #[case::trailing_text(OSC, "\"seed\": 11\n}", "\"seed\": 11\n}}", "(top level)")]
 fn bad_scene_is_refused_naming_the_field(
