@@ -54,6 +54,13 @@ pub enum Observable {
     IftWeight,
     /// Omega(t) e^{-int_0^t Omega}: its mean is omega(t), Eq. (19) with the corrected sign.
     OmegaWeighted,
+    /// The transient-time-correlation (generalized Green-Kubo) estimate of <sigma_xy(t)>,
+    /// Eq. (28) with the corrected integrand: per sample
+    /// sigma_xy(0) + Omega(0) int_0^t sigma_xy(tau) dtau, whose mean is
+    /// <sigma_xy>_start + int_0^t <sigma_xy(tau) Omega(0)> dtau (docs/physics.md 3.6).
+    StressXyTtcf,
+    /// The same TTCF estimate of <H(t)>.
+    EnergyTtcf,
 }
 
 /// Which kind of system a scene simulates (for [`Observable::defined_for`]).
@@ -76,7 +83,18 @@ impl Observable {
                 | Observable::IntOmega
                 | Observable::IftWeight
                 | Observable::OmegaWeighted
+                | Observable::StressXyTtcf
+                | Observable::EnergyTtcf
         )
+    }
+
+    /// For a TTCF estimate (Eq. (28)), the observable it estimates the mean of.
+    pub fn ttcf_of(self) -> Option<Observable> {
+        match self {
+            Observable::StressXyTtcf => Some(Observable::StressXy),
+            Observable::EnergyTtcf => Some(Observable::Energy),
+            _ => None,
+        }
     }
 
     /// True if the observable is defined for systems of `kind`.
@@ -89,7 +107,7 @@ impl Observable {
             | Observable::KineticTemperature
             | Observable::Contacts
             | Observable::Strain => kind == SystemKind::Granular,
-            _ => true,
+            _ => self.ttcf_of().is_none_or(|a| a.defined_for(kind)),
         }
     }
 

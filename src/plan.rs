@@ -177,11 +177,8 @@ impl Plan {
         }
         let tracks_information =
             observables.iter().any(|o| o.needs_information()) || scene.analysis.conjugate;
-        if (tracks_information || scene.analysis.conjugate) && shear.t0 > 0.0 {
-            return Err(SceneError::new(
-                "output.observables",
-                "the path integrals need I at t = 0 = beta H, i.e. shear.t0 = 0 (for t0 > 0, I involves the backward flow of the first dynamics)",
-            ));
+        if shear.t0 > 0.0 {
+            prepared_start_check(scene, &system, shear.t0, tracks_information)?;
         }
         let segments = shear.segments(scene.duration, scene.integrator.dt, scene.output.interval);
         let times = output_times(&segments);
@@ -451,6 +448,49 @@ fn conjugate_check(scene: &Scene, system: &SystemPlan) -> Result<(), SceneError>
                     ));
                 }
             }
+        }
+    }
+    Ok(())
+}
+
+/// A start prepared by t0 of the first dynamics: the path integrals use the information
+/// (40) by the backward flow of that dynamics (docs/physics.md 3.7), which needs the
+/// time-reversible leapfrog and a constant spring; the conjugate companion run needs a
+/// canonical start at t = 0.
+fn prepared_start_check(
+    scene: &Scene,
+    system: &SystemPlan,
+    t0: f64,
+    tracks_information: bool,
+) -> Result<(), SceneError> {
+    use crate::identities::prepared_start::{PREPARED_START_ACCURACY, PREPARED_START_T0_LIMIT};
+    if scene.analysis.conjugate {
+        return Err(SceneError::new(
+            "analysis.conjugate",
+            "Crooks/BAR needs a canonical start at t = 0, i.e. shear.t0 = 0",
+        ));
+    }
+    if !tracks_information {
+        return Ok(());
+    }
+    if t0 > PREPARED_START_T0_LIMIT {
+        return Err(SceneError::new(
+            "system.granular.shear.t0",
+            format!("t0 = {t0}: beyond t0 = {PREPARED_START_T0_LIMIT} the backward flow of the information (40) amplifies round-off past {PREPARED_START_ACCURACY} kT in double precision (Lyapunov growth, tests/backward_stability.rs)"),
+        ));
+    }
+    if !matches!(scene.integrator.kind, IntegratorKind::Leapfrog) {
+        return Err(SceneError::new(
+            "integrator.kind",
+            "with shear.t0 > 0 the information (40) runs the first dynamics backward, which only the time-reversible leapfrog inverts",
+        ));
+    }
+    if let SystemPlan::Granular(g) = system {
+        if g.spring_ramp.is_some() {
+            return Err(SceneError::new(
+                "system.granular.stiffness_ramp",
+                "a stiffness ramp with shear.t0 > 0 is not supported (the backward flow would have to run the ramp back)",
+            ));
         }
     }
     Ok(())

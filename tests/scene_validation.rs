@@ -76,11 +76,17 @@ fn every_builtin_scene_is_valid() {
     "\"gamma\": -0.5",
     "system.oscillator.friction.gamma"
 )]
-#[case::path_integral_with_t0(
+#[case::path_integral_with_t0_and_rk4(
     FIG2,
-    "\"strain\"]",
-    "\"strain\", \"int_omega\"]",
-    "output.observables"
+    "\"kind\": \"leapfrog\"",
+    "\"kind\": \"rk4\"",
+    "integrator.kind"
+)]
+#[case::path_integral_with_t0_beyond_the_backward_limit(
+    FIG2,
+    "\"t0\": 1.0",
+    "\"t0\": 50.0",
+    "system.granular.shear.t0"
 )]
 #[case::conjugate_with_gaussian_start(
     OSC_NONEQ,

@@ -16,6 +16,7 @@ use crate::granular::options::{
 };
 use crate::granular::Granular;
 use crate::identities::information::{BetaH, Information, NoInformation};
+use crate::identities::prepared_start::PreparedStart;
 use crate::integrators::{Integrator, Leapfrog, Rk4};
 use crate::observables::Observe;
 use crate::plan::{GranularPlan, OscillatorPlan, OscillatorStart, Plan, SystemPlan};
@@ -138,7 +139,29 @@ where
         dynamics: &reverse_dynamics,
         start: &reverse_start,
     });
-    with_integrator(job, dynamics, &start, reverse, &BetaH(beta))
+    match prepared_start(plan, dynamics) {
+        Some(info) => with_integrator(job, dynamics, &start, reverse, &info),
+        None => with_integrator(job, dynamics, &start, reverse, &BetaH(beta)),
+    }
+}
+
+/// The information (40) of a start prepared by the plan's first segment (shear.t0 > 0:
+/// the segment of gdot0 followed by the one of gdot1), or `None` for a canonical start at
+/// t = 0.
+fn prepared_start<M: Model + Clone>(
+    plan: &Plan,
+    dynamics: &dyn Fn(f64) -> M,
+) -> Option<PreparedStart<M>> {
+    let [first, second] = plan.segments.as_slice() else {
+        return None;
+    };
+    Some(PreparedStart {
+        beta: plan.beta,
+        first: dynamics(first.gdot),
+        second: dynamics(second.gdot),
+        preparation: first.stretches.clone(),
+        drop_contraction: false,
+    })
 }
 
 fn oscillator_friction<K: Well + Reversible>(

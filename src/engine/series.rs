@@ -33,6 +33,45 @@ pub struct Series {
     pub omega: Vec<f64>,
 }
 
+/// Slack below t = 0 within which an output time counts as the switch (absorbs the
+/// round-off of the preparation's stretch ends).
+const SWITCH_SLACK: f64 = 1e-9;
+
+/// The running per-sample TTCF estimate A(0) + Omega(0) int_0^t A dtau of Eq. (28)
+/// (trapezoid rule on the output grid; quadrature error O(interval^2 |A''|) per unit time).
+#[derive(Debug, Clone, Copy, Default)]
+struct Ttcf {
+    /// A(0) and Omega(0) at the switch, once reached.
+    origin: Option<(f64, f64)>,
+    /// int_0^t A dtau so far.
+    integral: f64,
+    /// The last (t, A(t)).
+    last: (f64, f64),
+}
+
+impl Ttcf {
+    /// The estimate at time t with A(t) = a and Omega(t) = omega: A itself before the switch
+    /// (the response starts at t = 0), A(0) at the switch, then A(0) + Omega(0) int_0^t A.
+    fn record(&mut self, t: f64, a: f64, omega: f64) -> f64 {
+        if t < -SWITCH_SLACK {
+            return a;
+        }
+        let value = match self.origin {
+            None => {
+                self.origin = Some((a, omega));
+                a
+            }
+            Some((a0, omega0)) => {
+                let (t_last, a_last) = self.last;
+                self.integral += 0.5 * (t - t_last) * (a_last + a);
+                a0 + omega0 * self.integral
+            }
+        };
+        self.last = (t, a);
+        value
+    }
+}
+
 /// Records a scene's observables at the output times.
 pub struct SeriesRecorder<'a, I> {
     which: &'a [Observable],
@@ -40,6 +79,7 @@ pub struct SeriesRecorder<'a, I> {
     info: &'a I,
     tracked: bool,
     row: Vec<f64>,
+    ttcf: Vec<Ttcf>,
     /// What was recorded.
     pub series: Series,
 }
@@ -54,6 +94,7 @@ impl<'a, I> SeriesRecorder<'a, I> {
             info,
             tracked,
             row: Vec::with_capacity(which.len()),
+            ttcf: vec![Ttcf::default(); which.len()],
             series: Series {
                 values: vec![Vec::new(); which.len()],
                 ..Series::default()
@@ -84,6 +125,12 @@ where
                 Observable::IntOmega => at.int_omega,
                 Observable::IftWeight => (-at.int_omega).exp(),
                 Observable::OmegaWeighted => omega * (-at.int_omega).exp(),
+                Observable::StressXyTtcf | Observable::EnergyTtcf => {
+                    let mut a = Vec::with_capacity(1);
+                    let base = o.ttcf_of().expect("a TTCF observable");
+                    model.observe(s, at.t, &[base], &mut a);
+                    self.ttcf[k].record(at.t, a[0], omega)
+                }
                 _ => self.row[k],
             };
             self.series.values[k].push(v);

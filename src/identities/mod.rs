@@ -12,6 +12,8 @@
 //!   [`backward_history`] (does a point have a past of length t? docs/physics.md 3.5),
 //!   [`integral_adaptive`] (int Omega with state-limited steps); all run by the one path
 //!   loop [`crate::engine::path::run_path`].
+//! * [`prepared_start`]: [`PreparedStart`], the information of a start prepared by a
+//!   stretch t0 of the first dynamics (Eq. (40)), by the backward flow (docs/physics.md 3.7).
 //! * [`ensemble`]: [`run_ensemble`] (independent paths, seeded per sample, through the one
 //!   ensemble reducer).
 //! * [`strain_free_energy`]: ln Z(beta, s)/Z(beta, 0) by thermodynamic integration and by
@@ -23,6 +25,7 @@ pub mod ensemble;
 pub mod estimators;
 pub mod information;
 pub mod path;
+pub mod prepared_start;
 pub mod strain_free_energy;
 
 pub use ensemble::{run_ensemble, Ensemble};
@@ -31,3 +34,4 @@ pub use estimators::{
 };
 pub use information::{dissipation_function, BetaH, Information, NoInformation};
 pub use path::{backward_history, integral_adaptive, trajectory, History, Integrand, Path};
+pub use prepared_start::PreparedStart;

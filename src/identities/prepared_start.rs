@@ -1,0 +1,172 @@
+//! The information function of a start prepared by a stretch t0 of the first dynamics
+//! (paper Eq. (40); docs/physics.md 3.7).
+//!
+//! The ensemble is canonical at strain 0 at time -t0 and runs the first dynamics (gdot0)
+//! until 0. Its density at time 0 is the push-forward, so
+//!
+//! ```text
+//! I(Gamma) = beta H(Gamma_0(-t0)) + int_{-t0}^0 Lambda(Gamma_0(u)) du       (3.7, = (40))
+//! ```
+//!
+//! with Gamma_0(u) the flow of the first dynamics. [`PreparedStart::value`] evaluates it by
+//! running the first dynamics backward through the one path loop: flip the momenta, run the
+//! conjugate dynamics (zeta -> -zeta, gdot0 -> -gdot0) on the preparation's own step lattice,
+//! flip again (docs/physics.md 3.4). Along the conjugate path Gamma*, with I^c = beta H,
+//! the path loop's end-point integral is int Omega^c = beta H(Gamma*_end) - beta H(Gamma) -
+//! int Lambda^c, and Lambda^c(T Gamma) = -Lambda(Gamma), H(T Gamma) = H(Gamma); hence
+//! I(Gamma) = beta H(Gamma) + int Omega^c. The symmetric leapfrog makes the discrete backward
+//! map the inverse of the forward one up to round-off, so at the end of the actual
+//! preparation I(Gamma(0)) reproduces beta H(Gamma(-t0)) + int Lambda of the forward run.
+//!
+//! During the preparation (t in [-t0, 0)) the information is that of the evolving ensemble
+//! itself, I_t(Gamma) = beta H(Gamma_0(-(t + t0))) + int Lambda over the last t + t0: its
+//! Omega vanishes identically (d I_t/dt = Lambda along the flow), so the path loop's int Omega,
+//! referred to I = beta H at -t0, is int_0^t Omega from t = 0 on (and 0 before).
+
+use super::information::{BetaH, Information};
+use crate::dynamics::{derivative_along_flow, Model, Split};
+use crate::engine::path::{run_path, FixedSteps, PathPoint, Recorder};
+use crate::integrators::Leapfrog;
+use crate::protocol::{Segment, Stretch};
+
+/// Largest Lyapunov exponent (per unit time) assumed for the paper's system along the
+/// backward flow: measured 0.34-0.44 forward and backward from canonical starts at
+/// beta = 250, gdot0 = 0.1 (tests/backward_stability.rs, Benettin over 30 time units), and
+/// 0.40-0.55 from the growth of the error of I between t0 = 40, 60 and 80 (the cell heats).
+pub const PREPARED_START_LYAPUNOV: f64 = 0.5;
+
+/// Round-off error of I (units of kT) after a short backward flow: measured <= 5e-14 at
+/// t0 <= 5 and 3e-13 at t0 = 10 (tests/backward_stability.rs); I ~ beta H ~ 60.
+pub const PREPARED_START_ROUNDOFF: f64 = 1e-13;
+
+/// Accuracy of I (units of kT) required of a prepared start: well below the statistical
+/// error of any Delta F the harness can measure (>= 0.005 kT at 10^5 samples, Sec. 4).
+pub const PREPARED_START_ACCURACY: f64 = 1e-3;
+
+/// The longest preparation t0 for which I is computable to [`PREPARED_START_ACCURACY`] in
+/// double precision: round-off grows like e^{lambda t0}, so
+/// t0_max = ln(ACCURACY / ROUNDOFF) / LYAPUNOV = ln(1e10)/0.5 = 46.1. Measured: the error of
+/// I is 3.6e-7 at t0 = 40, 1.0e-3 at t0 = 60 and 67 kT at t0 = 80
+/// (tests/backward_stability.rs); `plan` refuses longer preparations.
+pub const PREPARED_START_T0_LIMIT: f64 = 46.0;
+
+/// The information of a start prepared by leapfrog steps of `first` on the lattice
+/// `preparation` (the stretches from -t0 to 0) from a canonical ensemble at `beta`
+/// (Eq. (40)), for the run that continues with `second` from t = 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PreparedStart<M> {
+    /// Inverse temperature of the canonical ensemble at -t0.
+    pub beta: f64,
+    /// The first dynamics (gdot0), run backward.
+    pub first: M,
+    /// The second dynamics (gdot1): Omega from t = 0 on is its rate of I.
+    pub second: M,
+    /// The preparation's stretches, in forward order from -t0 to 0: the backward flow runs
+    /// them in reverse, so that the discrete backward map inverts the forward one.
+    pub preparation: Vec<Stretch>,
+    /// Drop the int Lambda term of I (a deliberately wrong information: negative control).
+    pub drop_contraction: bool,
+}
+
+/// Keeps the last path point.
+struct Last(Option<PathPoint>);
+
+impl<M: Model> Recorder<M> for Last {
+    fn record(&mut self, _model: &M, _s: &M::State, at: &PathPoint) {
+        self.0 = Some(*at);
+    }
+}
+
+/// Slack for "this stretch ends at or before t" (absorbs the round-off of stretch ends).
+const LATTICE_SLACK: f64 = 1e-9;
+
+impl<M: Split + Clone> PreparedStart<M> {
+    /// t0, the length of the preparation.
+    pub fn t0(&self) -> f64 {
+        self.preparation.iter().map(|s| s.steps as f64 * s.dt).sum()
+    }
+
+    /// The stretches of the backward flow whose information holds at time t, in the order
+    /// they are run (the preparation's stretches that end by t, reversed, from time 0): all
+    /// of them from t = 0 on.
+    fn backward_lattice(&self, t: f64) -> Vec<Stretch> {
+        let mut from = 0.0;
+        self.preparation
+            .iter()
+            .filter(|s| t >= 0.0 || s.start + s.steps as f64 * s.dt <= t + LATTICE_SLACK)
+            .rev()
+            .map(|s| {
+                let b = Stretch { start: from, ..*s };
+                from += s.steps as f64 * s.dt;
+                b
+            })
+            .collect()
+    }
+
+    /// Gamma_0(-tau) and int_{-tau}^0 Lambda(Gamma_0(u)) du of the backward flow of the first
+    /// dynamics from `s` over the stretches `lattice` (tau their total length), or `None` if
+    /// the conjugate flow failed (a blow-up).
+    pub fn backward(&self, s: &M::State, lattice: Vec<Stretch>) -> Option<(M::State, f64)> {
+        if lattice.is_empty() {
+            return Some((s.clone(), 0.0));
+        }
+        let conj = self.first.conjugate();
+        let mut x = self.first.time_reversal(s);
+        let segments = [Segment {
+            gdot: f64::NAN,
+            stretches: lattice,
+        }];
+        let mut last = Last(None);
+        run_path(
+            |_| conj.clone(),
+            &mut Leapfrog::new(),
+            &BetaH(self.beta),
+            &FixedSteps,
+            &segments,
+            &mut x,
+            &mut last,
+        )
+        .ok()?;
+        // int Lambda^c along the conjugate path is minus int Lambda along the backward flow.
+        let int_lambda = -last.0?.int_lambda;
+        Some((self.first.time_reversal(&x), int_lambda))
+    }
+
+    /// I(Gamma) of Eq. (40) at t = 0: the full backward flow over t0.
+    pub fn at_switch(&self, s: &M::State) -> f64 {
+        Information::<M>::value(self, &self.first, s, 0.0)
+    }
+}
+
+impl<M: Split + Clone> Information<M> for PreparedStart<M> {
+    /// I_t(Gamma): beta H at the end of the backward flow plus int Lambda over it (NaN if the
+    /// backward flow blows up).
+    fn value(&self, model: &M, s: &M::State, t: f64) -> f64 {
+        let lattice = self.backward_lattice(t);
+        match self.backward(s, lattice) {
+            Some((past, int_lambda)) => {
+                let lambda = if self.drop_contraction {
+                    0.0
+                } else {
+                    int_lambda
+                };
+                self.beta * model.energy(&past, t) + lambda
+            }
+            None => f64::NAN,
+        }
+    }
+
+    /// dI/dt: during the preparation Lambda (Omega = 0, the ensemble's own information);
+    /// from t = 0 on the central difference along the second dynamics with dtau =
+    /// [`crate::dynamics::FLOW_DIFF_STEP`] (the paper's finite difference, Sec. IV B), taken
+    /// with `second` also at t = 0, where the path loop records with the first dynamics.
+    fn time_derivative(&self, model: &M, s: &M::State, t: f64) -> f64 {
+        if t < 0.0 {
+            model.contraction(s, t)
+        } else {
+            derivative_along_flow(&self.second, s, t, |x, t| {
+                self.value(&self.second, x, t.max(0.0))
+            })
+        }
+    }
+}

@@ -1,0 +1,194 @@
+//! Claim (docs/physics.md 3.7, paper Eq. (40)): for a start prepared by t0 of the first
+//! dynamics (gdot0 = 0.1) from a canonical ensemble, the information at t = 0 is
+//! I(Gamma) = beta H(Gamma_0(-t0)) + int_{-t0}^0 Lambda, and the backward flow (momenta
+//! flipped, conjugate dynamics on the preparation's own lattice, flipped back) evaluates it.
+//!
+//! Exact check: at the end of the actual preparation, the backward flow of Gamma(0) must
+//! give back beta H(Gamma(-t0)) + int Lambda of the forward run (the symmetric leapfrog is
+//! inverted by its conjugate up to round-off, tests/time_reversal.rs; the trapezoid sums of
+//! Lambda on the mirrored lattice are the same numbers). Tolerance SWITCH_TOL: the return
+//! error of positions is <= 1e-12 over t0 = 1 (round-off amplified by at most e^{lambda t0},
+//! lambda measured below), and I ~ beta H ~ 60 has |dI/dGamma| ~ beta k d ~ 250, so 1e-9
+//! absolute covers it by 4 orders; any wrong term is >= 1e-3 (below). Through the scene runner
+//! the path loop's int Omega (referred to beta H at -t0) is then 0 on [-t0, 0].
+//!
+//! Negative controls (each must miss by far more than SWITCH_TOL):
+//! - the int Lambda term dropped from I (misses by |int Lambda| = 2 zeta n_c t0 / m ~ 0.03);
+//! - I = beta H at the current point (the printed I for t0 = 0, applied to a t0 > 0 start);
+//!
+//! Measured also: the backward flow on a uniform lattice of step 0.004 instead of the
+//! preparation's (the inverse of another map) misses by the O(dt^2) error of the trajectory.
+
+use noneq::dynamics::Model;
+use noneq::engine::dispatch::Observers;
+use noneq::engine::path::{run_path, FixedSteps, PathPoint, Recorder};
+use noneq::engine::series::Series;
+use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
+use noneq::ensemble::sample_rng;
+use noneq::granular::options::{LinearDashpot, Sheared};
+use noneq::granular::{paper, Configuration, Granular};
+use noneq::identities::{BetaH, Information, PreparedStart};
+use noneq::integrators::Leapfrog;
+use noneq::protocol::{Segment, ShearSchedule, Stretch};
+use noneq::shards::run_scene;
+use std::sync::Mutex;
+
+/// Absolute tolerance of I(Gamma(0)) by the backward flow against the forward value (file doc).
+const SWITCH_TOL: f64 = 1e-9;
+/// Smallest miss a negative control must show: 1e6 SWITCH_TOL.
+const CONTROL_MIN: f64 = 1e-3;
+
+type Paper = Granular<LinearDashpot, Sheared>;
+
+fn dynamics(gdot: f64) -> Paper {
+    paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { gdot })
+}
+
+fn canonical(seed: u64, i: u64) -> Configuration {
+    let prep = Preparation::Metropolis(MetropolisParams {
+        sweeps: 1000,
+        anneal_from_beta: 10.0,
+    });
+    prepare(
+        &dynamics(0.1),
+        &prep,
+        paper::BETA,
+        0.0,
+        &mut sample_rng(seed, i),
+    )
+    .config
+}
+
+struct Last(Option<PathPoint>);
+impl<M: Model> Recorder<M> for Last {
+    fn record(&mut self, _m: &M, _s: &M::State, at: &PathPoint) {
+        self.0 = Some(*at);
+    }
+}
+
+/// The preparation segment of the paper's schedule with t0 (output interval 0.03).
+fn preparation(t0: f64) -> Segment {
+    let schedule = ShearSchedule {
+        gdot0: 0.1,
+        t0,
+        gdot1: 0.2,
+    };
+    schedule.segments(0.0, paper::DT, 0.03).remove(0)
+}
+
+/// Gamma(0) and the exact forward I: beta H(Gamma(-t0)) + int Lambda of the preparation.
+fn prepared(start: &Configuration, prep: &Segment) -> (Configuration, f64) {
+    let mut s = start.clone();
+    let mut last = Last(None);
+    run_path(
+        dynamics,
+        &mut Leapfrog::new(),
+        &BetaH(paper::BETA),
+        &FixedSteps,
+        std::slice::from_ref(prep),
+        &mut s,
+        &mut last,
+    )
+    .expect("runs");
+    let int_lambda = last.0.expect("recorded").int_lambda;
+    let h0 = paper::BETA * dynamics(0.1).energy(start, 0.0);
+    (s, h0 + int_lambda)
+}
+
+fn info(prep: &Segment) -> PreparedStart<Paper> {
+    PreparedStart {
+        beta: paper::BETA,
+        first: dynamics(prep.gdot),
+        second: dynamics(0.2),
+        preparation: prep.stretches.clone(),
+        drop_contraction: false,
+    }
+}
+
+#[test]
+fn the_backward_flow_gives_back_the_preparations_information() {
+    let prep = preparation(1.0);
+    let mut worst = 0.0f64;
+    let (mut dropped, mut current, mut other_lattice) = (f64::MAX, f64::MAX, f64::MAX);
+    for i in 0..4 {
+        let start = canonical(81, i);
+        let (s, exact) = prepared(&start, &prep);
+        let good = info(&prep);
+        let err = (good.at_switch(&s) - exact).abs();
+        worst = worst.max(err);
+        let no_lambda = PreparedStart {
+            drop_contraction: true,
+            ..good.clone()
+        };
+        dropped = dropped.min((no_lambda.at_switch(&s) - exact).abs());
+        let here = BetaH(paper::BETA).value(&dynamics(0.2), &s, 0.0);
+        current = current.min((here - exact).abs());
+        let steps = 250;
+        let uniform = PreparedStart {
+            preparation: vec![Stretch {
+                start: -1.0,
+                steps,
+                dt: 1.0 / steps as f64,
+            }],
+            ..good
+        };
+        other_lattice = other_lattice.min((uniform.at_switch(&s) - exact).abs());
+    }
+    println!(
+        "|I_backward - I_forward| <= {worst:.2e}; controls (smallest miss): no int Lambda {dropped:.3e}, beta H(Gamma(0)) {current:.3e}, lattice dt = 0.004 {other_lattice:.3e}"
+    );
+    assert!(worst <= SWITCH_TOL, "backward flow misses by {worst:e}");
+    // Another lattice inverts another map: I is then off by the O(dt^2) trajectory error
+    // of the preparation (a measurement of I against dt, not a wrong formula).
+    assert!(other_lattice > 1e3 * worst.max(f64::EPSILON));
+    for (name, miss) in [
+        ("no int Lambda", dropped),
+        ("beta H at the current point", current),
+    ] {
+        assert!(
+            miss >= CONTROL_MIN,
+            "control `{name}` is not caught: {miss:e}"
+        );
+    }
+}
+
+/// Through the scene runner: paper-fig2 (t0 = 1) records int Omega = 0 on [-t0, 0] (the
+/// ensemble's own information) and finite values after.
+#[test]
+fn the_scene_runner_refers_int_omega_to_the_switch() {
+    let mut scene = noneq::scenes::load("paper-fig2").expect("built-in");
+    scene.samples = 4;
+    scene.duration = 0.2;
+    scene.output.interval = 0.1;
+    scene.output.observables = vec![
+        noneq::observables::Observable::IntOmega,
+        noneq::observables::Observable::Omega,
+    ];
+    let seen = Mutex::new(Vec::<(u64, Series)>::new());
+    let sample = |i: u64, x: &Series| seen.lock().expect("lock").push((i, x.clone()));
+    let r = run_scene(
+        &scene,
+        &Observers {
+            chunk_done: &|_| {},
+            sample: &sample,
+        },
+    )
+    .expect("runs");
+    let mut worst = 0.0f64;
+    let mut after = Vec::new();
+    for (_, x) in seen.into_inner().expect("lock") {
+        for (k, t) in r.times.iter().enumerate() {
+            if *t <= 1e-12 {
+                worst = worst.max(x.values[0][k].abs());
+                if *t < -1e-12 {
+                    assert_eq!(x.values[1][k], 0.0, "Omega = 0 during the preparation");
+                }
+            } else {
+                after.push(x.values[0][k]);
+            }
+        }
+    }
+    println!("|int Omega| on [-1, 0] <= {worst:.2e}; int_0^t Omega after: {after:?}");
+    assert!(worst <= SWITCH_TOL);
+    assert!(after.iter().all(|v| v.is_finite() && v.abs() > CONTROL_MIN));
+}

@@ -1,0 +1,185 @@
+//! Claim (docs/physics.md 3.6, paper Eqs. (26)-(28)): the generalized Green-Kubo (transient
+//! time correlation) formula with the corrected integrand,
+//!
+//! ```text
+//! <A(t)> = <A>_start + int_0^t <A(tau) Omega(0)> dtau,
+//! ```
+//!
+//! is exact for an autonomous flow on a fixed phase space, and under Lees-Edwards its initial
+//! slope misses the direct simulation (DS) by the strain response of the equilibrium ensemble,
+//! d<A>/dt|0 = <A Omega_eq> + gdot1 d<A>_{eq,s}/ds|0 (= -gdot1 G for A = sigma_xy).
+//!
+//! The TTCF estimate is recorded per sample by the scene runner (`energy_ttcf`,
+//! `stress_xy_ttcf`: A(0) + Omega(0) int_0^t A, trapezoid on the output grid) beside the DS
+//! observable, from the same samples; its mean and Moments error are the TTCF estimate and its
+//! error, and the per-sample difference TTCF - DS has a paired error.
+//!
+//! 1. Toy, exact: the damped oscillator (m = k = 1, gamma = 0.5) started canonical at beta = 1
+//!    (the friction is switched on at t = 0: a sudden change of an autonomous flow). Closed
+//!    form <H(t)> = (k Sigma_xx(t) + Sigma_pp(t)/m)/2 with Sigma(t) = M Sigma0 M^T. Gates
+//!    (DEFAULT_ALPHA, Moments error): TTCF = closed form and DS = closed form at t = 0.5, 1, 2.
+//!    Negative control: the printed (28) integrand <A(t) Omega(0)> inside the tau integral,
+//!    H(0) + t Omega(0) H(t) per sample, fails.
+//! 2. Granular (paper-fig1, t0 = 0, Lees-Edwards): the initial slope. Estimator per sample:
+//!    D = (sigma(h) - sigma(0))/h - sigma(0) Omega_eq(0), extrapolated h -> 0 from h = 0.003,
+//!    0.006 (2 D(h) - D(2h), error O(h^2)). Exact: <D> = -gdot1 G with G the static shear
+//!    modulus of the scene's strain curvature (G = -c/(beta V)); the printed GK (<D> = 0) is
+//!    the claim rejected. Gate DEFAULT_ALPHA with the errors of D and of c combined.
+
+use noneq::engine::dispatch::Observers;
+use noneq::engine::series::Series;
+use noneq::ensemble::toy::GaussianStart;
+use noneq::observables::Observable;
+use noneq::scene::Scene;
+use noneq::shards::run_scene;
+use noneq::stats::gate::Gate;
+use noneq::stats::summary::Estimate;
+use noneq::stats::tolerances::DEFAULT_ALPHA;
+use noneq::toy::analytic::DampedGaussian;
+use noneq::toy::DampedOscillator;
+use std::sync::Mutex;
+
+/// Every sample's series of `scene`, in sample order, and the output times.
+fn collect(scene: &Scene) -> (Vec<f64>, Vec<Series>) {
+    let seen = Mutex::new(Vec::<(u64, Series)>::new());
+    let sample = |i: u64, x: &Series| seen.lock().expect("lock").push((i, x.clone()));
+    let r = run_scene(
+        scene,
+        &Observers {
+            chunk_done: &|_| {},
+            sample: &sample,
+        },
+    )
+    .expect("runs");
+    let mut v = seen.into_inner().expect("lock");
+    v.sort_by_key(|(i, _)| *i);
+    (r.times, v.into_iter().map(|(_, x)| x).collect())
+}
+
+fn index(times: &[f64], t: f64) -> usize {
+    times
+        .iter()
+        .position(|&x| (x - t).abs() < 1e-9)
+        .expect("on the grid")
+}
+
+fn mean(x: &[f64]) -> Estimate {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0);
+    Estimate::new(m, (var / n).sqrt(), n)
+}
+
+fn show(e: &Estimate) -> String {
+    format!("{:.5} +- {:.5}", e.value, e.std_error)
+}
+
+#[test]
+fn ttcf_is_exact_for_the_damped_oscillator_after_a_sudden_change() {
+    let mut s = noneq::scenes::load("damped-oscillator").expect("built-in");
+    s.samples = 20_000;
+    s.duration = 2.0;
+    s.output.observables = vec![
+        Observable::Energy,
+        Observable::EnergyTtcf,
+        Observable::Omega,
+    ];
+    let (times, series) = collect(&s);
+    let model = DampedOscillator::damped(1.0, 1.0, 0.5);
+    let exact = DampedGaussian::new(&model, &GaussianStart::canonical(1.0, 1.0, 1.0));
+    let column =
+        |c: usize, k: usize| -> Vec<f64> { series.iter().map(|x| x.values[c][k]).collect() };
+    for t in [0.5, 1.0, 2.0] {
+        let k = index(&times, t);
+        let (_, sigma) = exact.moments(t);
+        let h = 0.5 * (sigma[(0, 0)] + sigma[(1, 1)]);
+        let ds = mean(&column(0, k));
+        let ttcf = mean(&column(1, k));
+        let printed: Vec<f64> = series
+            .iter()
+            .map(|x| x.values[0][0] + t * x.values[2][0] * x.values[0][k])
+            .collect();
+        let printed = mean(&printed);
+        println!(
+            "t = {t}: <H> exact {h:.5}, DS {}, TTCF {}, printed (28) {}",
+            show(&ds),
+            show(&ttcf),
+            show(&printed)
+        );
+        let gate = |what: &str| Gate::new(format!("{what} at t = {t}"), DEFAULT_ALPHA);
+        gate("TTCF = <H(t)>").check_equal(&ttcf, h).assert_pass();
+        gate("DS = <H(t)>").check_equal(&ds, h).assert_pass();
+        gate("printed (28) = <H(t)>")
+            .check_equal(&printed, h)
+            .assert_fail();
+    }
+}
+
+#[test]
+fn the_initial_slope_under_lees_edwards_has_the_strain_response_term() {
+    let mut s = noneq::scenes::load("paper-fig1").expect("built-in");
+    s.samples = 2000;
+    s.duration = 0.006;
+    s.output.interval = 0.003;
+    s.output.observables = vec![
+        Observable::StressXy,
+        Observable::StressXyTtcf,
+        Observable::Omega,
+    ];
+    if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
+        m.sweeps = 1000;
+    }
+    let (times, series) = collect(&s);
+    let curvature = s
+        .analysis
+        .strain_curvature
+        .clone()
+        .expect("paper-fig1 has c");
+    let plan = noneq::plan::Plan::from_scene(&s).expect("valid");
+    let volume = match &plan.system {
+        noneq::plan::SystemPlan::Granular(g) => g.system.volume(),
+        noneq::plan::SystemPlan::Oscillator(_) => unreachable!("granular scene"),
+    };
+    let gdot1 = 0.2;
+    // -gdot1 G = gdot1 c / (beta V).
+    let scale = gdot1 / (plan.beta * volume);
+    let expected = Estimate::new(
+        scale * curvature.value,
+        scale * curvature.std_error,
+        f64::INFINITY,
+    );
+    let d = |h: f64| -> Vec<f64> {
+        let k = index(&times, h);
+        series
+            .iter()
+            .map(|x| (x.values[0][k] - x.values[0][0]) / h - x.values[0][0] * x.values[2][0])
+            .collect()
+    };
+    let (d1, d2) = (d(0.003), d(0.006));
+    let extrapolated: Vec<f64> = d1.iter().zip(&d2).map(|(a, b)| 2.0 * a - b).collect();
+    let slope = mean(&extrapolated);
+    let ttcf_slope = mean(
+        &series
+            .iter()
+            .map(|x| (x.values[1][1] - x.values[1][0]) / 0.003 - x.values[0][0] * x.values[2][0])
+            .collect::<Vec<f64>>(),
+    );
+    println!(
+        "d<sigma>/dt|0 - <sigma Omega_eq>: h = 0.003 {}, 0.006 {}, extrapolated {}; exact -gdot1 G = {}; TTCF's own slope minus <sigma Omega>: {}",
+        show(&mean(&d1)),
+        show(&mean(&d2)),
+        show(&slope),
+        show(&expected),
+        show(&ttcf_slope)
+    );
+    let diff = Estimate::new(
+        slope.value - expected.value,
+        slope.std_error.hypot(expected.std_error),
+        slope.n_eff,
+    );
+    let gate = Gate::new("initial slope: DS - GK = -gdot1 G", DEFAULT_ALPHA);
+    gate.check_equal(&diff, 0.0).assert_pass();
+    Gate::new("initial slope as printed: DS - GK = 0", DEFAULT_ALPHA)
+        .check_equal(&slope, 0.0)
+        .assert_fail();
+}
