@@ -8,6 +8,10 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("paper-fig1", include_str!("../scenes/paper-fig1.json")),
     ("paper-fig2", include_str!("../scenes/paper-fig2.json")),
     (
+        "paper-fig5-t0",
+        include_str!("../scenes/paper-fig5-t0.json"),
+    ),
+    (
         "paper-fig5-t5",
         include_str!("../scenes/paper-fig5-t5.json"),
     ),

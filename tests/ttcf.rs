@@ -183,3 +183,40 @@ fn the_initial_slope_under_lees_edwards_has_the_strain_response_term() {
         .check_equal(&slope, 0.0)
         .assert_fail();
 }
+
+/// Fig 5 (t0 = 0) at the paper's parameters: the DS and the GK/TTCF estimate of
+/// <sigma_xy(0.5)> from the same 1000 canonical starts differ (paired per-sample difference,
+/// DEFAULT_ALPHA). The paper's claim that the two agree is rejected; the gap has the sign and
+/// roughly the size of the strain-response term, -gdot1 G t ~ -0.004 at t = 0.5 (3.6).
+/// The toy test above is the control: there the same estimator agrees with DS.
+#[test]
+fn fig5_direct_simulation_and_green_kubo_differ_under_lees_edwards() {
+    let mut s = noneq::scenes::load("paper-fig1").expect("built-in");
+    s.samples = 1000;
+    s.seed = 5;
+    s.duration = 0.5;
+    s.output.interval = 0.01;
+    s.output.observables = vec![Observable::StressXy, Observable::StressXyTtcf];
+    if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
+        m.sweeps = 1000;
+    }
+    let (times, series) = collect(&s);
+    let k = index(&times, 0.5);
+    let column = |c: usize| -> Vec<f64> { series.iter().map(|x| x.values[c][k]).collect() };
+    let (ds, gk) = (mean(&column(0)), mean(&column(1)));
+    let gap: Vec<f64> = series
+        .iter()
+        .map(|x| x.values[1][k] - x.values[0][k])
+        .collect();
+    let gap = mean(&gap);
+    println!(
+        "t = 0.5: DS {}, GK {}, GK - DS {}",
+        show(&ds),
+        show(&gk),
+        show(&gap)
+    );
+    Gate::new("Fig 5: GK - DS = 0 at t = 0.5", DEFAULT_ALPHA)
+        .check_equal(&gap, 0.0)
+        .assert_fail();
+    assert!(gap.value > 0.0, "GK misses the negative strain response");
+}
