@@ -23,7 +23,7 @@ use noneq::ensemble::sample_rng;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::prepared_start::{
-    PREPARED_START_ACCURACY, PREPARED_START_LYAPUNOV, PREPARED_START_T0_LIMIT,
+    PointwiseRate, PREPARED_START_ACCURACY, PREPARED_START_LYAPUNOV, PREPARED_START_T0_LIMIT,
 };
 use noneq::identities::{BetaH, PreparedStart};
 use noneq::integrators::{Integrator, Leapfrog};
@@ -171,6 +171,7 @@ fn information_error(start: &Configuration, t0: f64) -> f64 {
         second: dynamics(0.2),
         preparation: prep.stretches,
         drop_contraction: false,
+        rate: PointwiseRate::ShearGenerator,
     };
     (info.at_switch(&s) - exact).abs()
 }

@@ -27,7 +27,8 @@ use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
 use noneq::ensemble::sample_rng;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
-use noneq::identities::{BetaH, Information, PreparedStart};
+use noneq::identities::prepared_start::PointwiseRate;
+use noneq::identities::{dissipation_function, BetaH, Information, PreparedStart};
 use noneq::integrators::Leapfrog;
 use noneq::protocol::{Segment, ShearSchedule, Stretch};
 use noneq::shards::run_scene;
@@ -68,12 +69,17 @@ impl<M: Model> Recorder<M> for Last {
 
 /// The preparation segment of the paper's schedule with t0 (output interval 0.03).
 fn preparation(t0: f64) -> Segment {
+    preparation_with(t0, paper::DT)
+}
+
+/// The same with nominal step `dt`.
+fn preparation_with(t0: f64, dt: f64) -> Segment {
     let schedule = ShearSchedule {
         gdot0: 0.1,
         t0,
         gdot1: 0.2,
     };
-    schedule.segments(0.0, paper::DT, 0.03).remove(0)
+    schedule.segments(0.0, dt, 0.03).remove(0)
 }
 
 /// Gamma(0) and the exact forward I: beta H(Gamma(-t0)) + int Lambda of the preparation.
@@ -102,6 +108,7 @@ fn info(prep: &Segment) -> PreparedStart<Paper> {
         second: dynamics(0.2),
         preparation: prep.stretches.clone(),
         drop_contraction: false,
+        rate: PointwiseRate::ShearGenerator,
     }
 }
 
@@ -192,3 +199,105 @@ fn the_scene_runner_refers_int_omega_to_the_switch() {
     assert!(worst <= SWITCH_TOL);
     assert!(after.iter().all(|v| v.is_finite() && v.abs() > CONTROL_MIN));
 }
+
+/// Absolute tolerance of the pointwise Omega against Omega_eq(Gamma_0(-t0)) when the two
+/// dynamics agree: the `ShearGenerator` rate then has no difference at all, only the same
+/// phase functions at the same backward end point, so round-off (1e-12 of Omega ~ 2).
+const POINTWISE_TOL: f64 = 1e-10;
+
+/// docs/physics.md 3.7(b) with gdot1 = gdot0: the rate of I along the first dynamics minus
+/// Lambda is Omega_eq (41) at gdot0 evaluated where the backward path ends,
+/// iL0 I(Gamma) - Lambda(Gamma) = Omega_eq(Gamma_0(-t0)). The default rate (`ShearGenerator`)
+/// must give it; the paper's difference of the discrete-map I (dtau = 1e-5) is measured
+/// against it and misses (I of the discrete backward map is only piecewise smooth), and
+/// Omega_eq at the current point (the t0 = 0 formula) misses by O(1).
+#[rstest::rstest]
+#[case(0.003)]
+#[case(0.0015)]
+#[case(0.00075)]
+fn the_pointwise_omega_along_the_first_dynamics_is_omega_eq_at_the_start_of_the_past(
+    #[case] dt: f64,
+) {
+    let prep = preparation_with(1.0, dt);
+    let along_first = PreparedStart {
+        second: dynamics(prep.gdot),
+        ..info(&prep)
+    };
+    let paper_difference = PreparedStart {
+        rate: PointwiseRate::PaperDifference,
+        ..along_first.clone()
+    };
+    let first = dynamics(prep.gdot);
+    let (mut worst, mut paper_miss, mut control) = (0.0f64, 0.0f64, f64::MAX);
+    for i in 0..4 {
+        let (s, _) = prepared(&canonical(82, i), &prep);
+        let omega = dissipation_function(&along_first, &first, &s, 0.0);
+        let fd = dissipation_function(&paper_difference, &first, &s, 0.0);
+        let (past, _) = along_first.past(&s).expect("backward flow");
+        let exact = dissipation_function(&BetaH(paper::BETA), &first, &past, -1.0);
+        let here = dissipation_function(&BetaH(paper::BETA), &first, &s, 0.0);
+        worst = worst.max((omega - exact).abs());
+        paper_miss = paper_miss.max((fd - exact).abs());
+        control = control.min((here - exact).abs());
+    }
+    println!(
+        "dt = {dt}: |Omega - Omega_eq(Gamma_0(-t0))| <= {worst:.2e}; the paper's difference misses by up to {paper_miss:.3e}; Omega_eq(Gamma) by >= {control:.3}"
+    );
+    assert!(worst <= POINTWISE_TOL, "{worst:e}");
+    assert!(
+        paper_miss > 1e3 * POINTWISE_TOL,
+        "the paper's difference is exact here?"
+    );
+    assert!(control >= CONTROL_MIN, "control not caught: {control:e}");
+}
+
+/// Along a path of the second dynamics (gdot1 = 0.2, t in [0, 0.3], 100 steps) from four
+/// prepared starts: the trapezoid sum of the pointwise Omega against the end-point int Omega
+/// (exact for the discrete map, 3.7(a)), for both rates. Measured, and bounded for the
+/// default: PATH_TOL. Negative control: the trapezoid of Omega_eq at the current point (the
+/// t0 = 0 formula) misses the same end-point integral by O(1).
+#[test]
+fn the_pointwise_omega_integrates_to_the_end_point_int_omega() {
+    let prep = preparation(1.0);
+    let second = dynamics(0.2);
+    let omega_eq =
+        move |s: &Configuration, t: f64| dissipation_function(&BetaH(paper::BETA), &second, s, t);
+    let mut control = f64::MAX;
+    let mut rows = Vec::new();
+    for rate in [
+        PointwiseRate::ShearGenerator,
+        PointwiseRate::PaperDifference,
+    ] {
+        let info = PreparedStart {
+            rate,
+            ..info(&prep)
+        };
+        let mut worst = 0.0f64;
+        for i in 0..4 {
+            let (s, _) = prepared(&canonical(83, i), &prep);
+            let path = noneq::identities::trajectory(
+                &dynamics(0.2),
+                &info,
+                &mut Leapfrog::new(),
+                &s,
+                0.0,
+                paper::DT,
+                &[100],
+                &[&omega_eq],
+            )
+            .expect("runs");
+            worst = worst.max((path.integral_trapezoid[0] - path.integral[0]).abs());
+            control = control.min((path.extras[0][0] - path.integral[0]).abs());
+        }
+        println!("{rate:?}: |trapezoid of Omega - end-point int Omega| <= {worst:.3e}");
+        rows.push(worst);
+    }
+    println!("control, Omega_eq(Gamma): misses by >= {control:.3}");
+    assert!(rows[0] <= PATH_TOL, "{}", rows[0]);
+    assert!(control > 10.0 * PATH_TOL, "control not caught: {control}");
+}
+
+/// Bound on |trapezoid of the default pointwise Omega - end-point int Omega| over t = 0.3:
+/// measured 3.1e-3 at four starts (the trapezoid's O(dt^2) error is ~1e-6; the rest is the
+/// difference along the shear generator of the piecewise-smooth discrete-map I), times 3.
+const PATH_TOL: f64 = 1e-2;

@@ -16,7 +16,7 @@ use crate::granular::options::{
 };
 use crate::granular::Granular;
 use crate::identities::information::{BetaH, Information, NoInformation};
-use crate::identities::prepared_start::PreparedStart;
+use crate::identities::prepared_start::{PointwiseRate, PreparedStart};
 use crate::integrators::{Integrator, Leapfrog, Rk4};
 use crate::observables::Observe;
 use crate::plan::{GranularPlan, OscillatorPlan, OscillatorStart, Plan, SystemPlan};
@@ -161,6 +161,7 @@ fn prepared_start<M: Model + Clone>(
         second: dynamics(second.gdot),
         preparation: first.stretches.clone(),
         drop_contraction: false,
+        rate: PointwiseRate::ShearGenerator,
     })
 }
 

@@ -24,7 +24,7 @@
 //! referred to I = beta H at -t0, is int_0^t Omega from t = 0 on (and 0 before).
 
 use super::information::{BetaH, Information};
-use crate::dynamics::{derivative_along_flow, Model, Split};
+use crate::dynamics::{derivative_along_flow, Model, PhasePoint, Split};
 use crate::engine::path::{run_path, FixedSteps, PathPoint, Recorder};
 use crate::integrators::Leapfrog;
 use crate::protocol::{Segment, Stretch};
@@ -66,6 +66,22 @@ pub struct PreparedStart<M> {
     pub preparation: Vec<Stretch>,
     /// Drop the int Lambda term of I (a deliberately wrong information: negative control).
     pub drop_contraction: bool,
+    /// How the pointwise Omega is taken from t = 0 on.
+    pub rate: PointwiseRate,
+}
+
+/// How dI/dt along the second dynamics is evaluated for t >= 0 (docs/physics.md 3.7(b)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PointwiseRate {
+    /// The paper's finite difference (Sec. IV B) of I along the second dynamics, dtau = 1e-5.
+    /// I of the discrete map is only piecewise smooth (the spring force's kink at r = d is
+    /// sampled at the step lattice of the backward path), so this misses the continuous rate
+    /// by O(dt) per contact event, erratically in dtau (tests/prepared_start.rs).
+    PaperDifference,
+    /// iL1 I = iL0 I + (iL1 - iL0) I with the exact iL0 I(Gamma) = beta Hdot_0(Gamma_0(-t0)) +
+    /// Lambda(Gamma) - Lambda(Gamma_0(-t0)), so Omega = Omega_eq(Gamma_0(-t0)) + (gdot1 - gdot0) G I;
+    /// only the shear-generator part is a difference (none at all when gdot1 = gdot0).
+    ShearGenerator,
 }
 
 /// Keeps the last path point.
@@ -132,6 +148,11 @@ impl<M: Split + Clone> PreparedStart<M> {
         Some((self.first.time_reversal(&x), int_lambda))
     }
 
+    /// Gamma_0(-t0) and int_{-t0}^0 Lambda of the full backward flow from `s`.
+    pub fn past(&self, s: &M::State) -> Option<(M::State, f64)> {
+        self.backward(s, self.backward_lattice(0.0))
+    }
+
     /// I(Gamma) of Eq. (40) at t = 0: the full backward flow over t0.
     pub fn at_switch(&self, s: &M::State) -> f64 {
         Information::<M>::value(self, &self.first, s, 0.0)
@@ -157,16 +178,49 @@ impl<M: Split + Clone> Information<M> for PreparedStart<M> {
     }
 
     /// dI/dt: during the preparation Lambda (Omega = 0, the ensemble's own information);
-    /// from t = 0 on the central difference along the second dynamics with dtau =
-    /// [`crate::dynamics::FLOW_DIFF_STEP`] (the paper's finite difference, Sec. IV B), taken
-    /// with `second` also at t = 0, where the path loop records with the first dynamics.
+    /// from t = 0 on the rate along the second dynamics by [`PreparedStart::rate`] (also at
+    /// t = 0, where the path loop records with the first dynamics).
     fn time_derivative(&self, model: &M, s: &M::State, t: f64) -> f64 {
         if t < 0.0 {
-            model.contraction(s, t)
-        } else {
-            derivative_along_flow(&self.second, s, t, |x, t| {
-                self.value(&self.second, x, t.max(0.0))
-            })
+            return model.contraction(s, t);
         }
+        let value = |x: &M::State| self.value(&self.second, x, 0.0);
+        match self.rate {
+            PointwiseRate::PaperDifference => {
+                derivative_along_flow(&self.second, s, t, |x, _| value(x))
+            }
+            PointwiseRate::ShearGenerator => {
+                let Some((past, _)) = self.past(s) else {
+                    return f64::NAN;
+                };
+                let t0 = self.t0();
+                let along_first = self.beta * self.first.energy_rate(&past, -t0)
+                    - self.first.contraction(&past, -t0)
+                    + self.first.contraction(s, 0.0);
+                along_first + self.shear_generator_rate(s, value)
+            }
+        }
+    }
+}
+
+impl<M: Split + Clone> PreparedStart<M> {
+    /// (iL1 - iL0) I(Gamma): the central difference of I along w = v1(Gamma) - v0(Gamma), the
+    /// difference of the phase-space velocities of the two dynamics ((gdot1 - gdot0) times the
+    /// shear generator G of docs/physics.md 3.7(b)), with step
+    /// [`crate::dynamics::FLOW_DIFF_STEP`]; exactly 0 when the rates agree.
+    fn shear_generator_rate(&self, s: &M::State, value: impl Fn(&M::State) -> f64) -> f64 {
+        let (mut v1, mut v0) = (s.clone(), s.clone());
+        self.second.velocity(s, 0.0, &mut v1);
+        self.first.velocity(s, 0.0, &mut v0);
+        let mut w = v1;
+        w.axpy(-1.0, &v0);
+        if w.coordinates().iter().all(|&x| x == 0.0) {
+            return 0.0;
+        }
+        let h = crate::dynamics::FLOW_DIFF_STEP;
+        let (mut a, mut b) = (s.clone(), s.clone());
+        a.axpy(h, &w);
+        b.axpy(-h, &w);
+        (value(&a) - value(&b)) / (2.0 * h)
     }
 }
