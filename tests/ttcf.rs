@@ -70,6 +70,9 @@ fn mean(x: &[f64]) -> Estimate {
     Estimate::new(m, (var / n).sqrt(), n)
 }
 
+/// One sample's sigma(t), GK X(t) and LE X(t) at every step.
+type Responses = (Vec<f64>, Vec<f64>, Vec<f64>);
+
 fn show(e: &Estimate) -> String {
     format!("{:.5} +- {:.5}", e.value, e.std_error)
 }
@@ -284,7 +287,7 @@ fn an_exact_response_formula_under_lees_edwards_reproduces_the_direct_simulation
         c
     };
     // Per sample: (sigma(t), GK X(t), LE X(t)) at every step.
-    let per_sample: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..1000u64)
+    let per_sample: Vec<Responses> = (0..1000u64)
         .into_par_iter()
         .map(|i| {
             let start = prepare(&model, &prep, paper::BETA, 0.0, &mut sample_rng(7, i)).config;
@@ -314,7 +317,7 @@ fn an_exact_response_formula_under_lees_edwards_reproduces_the_direct_simulation
         })
         .collect();
     for k in [167usize, 333] {
-        let at = |f: &dyn Fn(&(Vec<f64>, Vec<f64>, Vec<f64>)) -> f64| -> Estimate {
+        let at = |f: &dyn Fn(&Responses) -> f64| -> Estimate {
             mean(&per_sample.iter().map(f).collect::<Vec<f64>>())
         };
         let ds = at(&|x| x.0[k]);
