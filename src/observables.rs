@@ -61,7 +61,18 @@ pub enum Observable {
     StressXyTtcf,
     /// The same TTCF estimate of <H(t)>.
     EnergyTtcf,
+    /// The exact response of <sigma_xy(t)> under Lees-Edwards from a canonical start at
+    /// s = 0 (docs/physics.md 3.6): per sample sigma_xy(0) + int_0^t [Omega(0) sigma_xy(tau) +
+    /// gdot1 (beta W(0) sigma_xy(tau) + d sigma_xy(tau)/ds)] dtau, the last term from two
+    /// companion paths whose start is tilted affinely by +-[`STRAIN_RESPONSE_TILT`].
+    StressXyTtcfLe,
 }
+
+/// The affine tilt of the companion paths of [`Observable::StressXyTtcfLe`]: positions move by
+/// at most eps L = 2.4e-5, so the central difference's truncation (eps^2 times the third strain
+/// derivative) and the chance that the tilt flips a contact at a step are negligible, while
+/// round-off eps_mach |sigma| / eps ~ 1e-12 is far below the statistical error.
+pub const STRAIN_RESPONSE_TILT: f64 = 1e-5;
 
 /// Which kind of system a scene simulates (for [`Observable::defined_for`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,13 +96,19 @@ impl Observable {
                 | Observable::OmegaWeighted
                 | Observable::StressXyTtcf
                 | Observable::EnergyTtcf
+                | Observable::StressXyTtcfLe
         )
+    }
+
+    /// True if the observable needs the tilted companion paths.
+    pub fn needs_strain_response(self) -> bool {
+        self == Observable::StressXyTtcfLe
     }
 
     /// For a TTCF estimate (Eq. (28)), the observable it estimates the mean of.
     pub fn ttcf_of(self) -> Option<Observable> {
         match self {
-            Observable::StressXyTtcf => Some(Observable::StressXy),
+            Observable::StressXyTtcf | Observable::StressXyTtcfLe => Some(Observable::StressXy),
             Observable::EnergyTtcf => Some(Observable::Energy),
             _ => None,
         }
@@ -129,6 +146,13 @@ pub trait Observe {
     /// the observables of the information function (the recorder fills those).
     /// `out` receives one value per entry of `which`.
     fn observe(&self, s: &Self::Point, t: f64, which: &[Observable], out: &mut Vec<f64>);
+
+    /// The point tilted affinely by the strain eps (x_i -> x_i + eps y_i, the image lattice
+    /// at s + eps, momenta kept: the affine coordinates of docs/physics.md 3.1), or `None` for
+    /// a model without a strain.
+    fn tilted(&self, _s: &Self::Point, _eps: f64) -> Option<Self::Point> {
+        None
+    }
 }
 
 impl<D: Dashpot, S: Shear, K: SpringLaw> Observe for Granular<D, S, K> {
@@ -151,6 +175,17 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Observe for Granular<D, S, K> {
                 _ => f64::NAN,
             });
         }
+    }
+
+    fn tilted(&self, s: &Self::Point, eps: f64) -> Option<Self::Point> {
+        use crate::dynamics::Model;
+        let mut c = s.clone();
+        for r in &mut c.r {
+            r.x += eps * r.y;
+        }
+        c.strain += eps;
+        self.wrap(&mut c);
+        Some(c)
     }
 }
 

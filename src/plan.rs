@@ -473,6 +473,20 @@ fn prepared_start_check(
     if !tracks_information {
         return Ok(());
     }
+    if let Some(o) = scene
+        .output
+        .observables
+        .iter()
+        .find(|o| o.needs_strain_response())
+    {
+        return Err(SceneError::new(
+            "output.observables",
+            format!(
+                "`{}` is the exact response from a canonical start at strain 0, i.e. shear.t0 = 0",
+                o.name()
+            ),
+        ));
+    }
     if t0 > PREPARED_START_T0_LIMIT {
         return Err(SceneError::new(
             "system.granular.shear.t0",

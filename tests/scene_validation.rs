@@ -82,6 +82,12 @@ fn every_builtin_scene_is_valid() {
     "\"kind\": \"rk4\"",
     "integrator.kind"
 )]
+#[case::exact_lees_edwards_response_with_t0(
+    FIG2,
+    "\"omega_weighted\"]",
+    "\"omega_weighted\", \"stress_xy_ttcf_le\"]",
+    "output.observables"
+)]
 #[case::path_integral_with_t0_beyond_the_backward_limit(
     FIG2,
     "\"t0\": 1.0",

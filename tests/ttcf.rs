@@ -70,9 +70,6 @@ fn mean(x: &[f64]) -> Estimate {
     Estimate::new(m, (var / n).sqrt(), n)
 }
 
-/// One sample's sigma(t), GK X(t) and LE X(t) at every step.
-type Responses = (Vec<f64>, Vec<f64>, Vec<f64>);
-
 fn show(e: &Estimate) -> String {
     format!("{:.5} +- {:.5}", e.value, e.std_error)
 }
@@ -234,111 +231,49 @@ fn fig5_direct_simulation_and_green_kubo_differ_under_lees_edwards() {
 /// with M(tau; s) the mean of A(tau) from canonical starts at strain s: in the affine
 /// coordinates of 3.1 the start density at tilt s has d ln rho/ds = beta (W - <W>_s), and
 /// the pathwise derivative follows the same start tilted affinely (x_i -> x_i + eps y_i, the
-/// image lattice at eps, momenta kept) by central differences (eps = TILT). <W>_0 = 0
-/// (ln Z is even in s). Per sample X_LE(t) = sigma(0) + int_0^t [Omega(0) sigma + gdot1 (beta
-/// W(0) sigma + d sigma/ds)] dtau (trapezoid on the step lattice), beside sigma(t) itself, from
-/// the same 1000 canonical starts; all three paths by the one path loop (`run_steps`).
-/// Gate (DEFAULT_ALPHA, paired): X_LE - sigma = 0 at t = 0.5 and 1. Negative control: the
-/// plain TTCF (the strain term dropped) fails at t = 0.5.
+/// image lattice at eps, momenta kept) by central differences (`STRAIN_RESPONSE_TILT`).
+/// <W>_0 = 0 (ln Z is even in s). The scene runner records it per sample as
+/// `stress_xy_ttcf_le` beside `stress_xy` (DS) and `stress_xy_ttcf` (GK), from the same 1000
+/// canonical starts (output every step, so the trapezoid is the step lattice's).
+/// Gate (DEFAULT_ALPHA, paired): LE - DS = 0 at t = 0.501 and 0.999. Negative control: the
+/// plain TTCF (the strain term dropped) fails at t = 0.501.
 #[test]
 fn an_exact_response_formula_under_lees_edwards_reproduces_the_direct_simulation() {
-    use noneq::dynamics::Model;
-    use noneq::engine::path::run_steps;
-    use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
-    use noneq::ensemble::sample_rng;
-    use noneq::granular::options::{LinearDashpot, Sheared};
-    use noneq::granular::{paper, Configuration};
-    use noneq::identities::{dissipation_function, BetaH};
-    use noneq::integrators::Leapfrog;
-    use rayon::prelude::*;
-
-    const TILT: f64 = 1e-5;
-    const STEPS: u64 = 333;
-    let model = paper::system(
-        LinearDashpot { zeta: paper::ZETA },
-        Sheared { gdot: paper::GDOT1 },
-    );
-    let prep = Preparation::Metropolis(MetropolisParams {
-        sweeps: 1000,
-        anneal_from_beta: 10.0,
-    });
-    let stresses = |start: &Configuration| -> Vec<f64> {
-        let mut s = start.clone();
-        let mut out = Vec::with_capacity(STEPS as usize + 1);
-        run_steps(
-            &model,
-            &mut Leapfrog::new(),
-            &mut s,
-            0.0,
-            paper::DT,
-            STEPS,
-            |_, t, x| out.push(model.phase_functions_at(x, t).stress_xy),
-        )
-        .expect("runs");
-        out
-    };
-    let tilted = |start: &Configuration, eps: f64| -> Configuration {
-        let mut c = start.clone();
-        for r in &mut c.r {
-            r.x += eps * r.y;
-        }
-        c.strain = eps;
-        model.wrap(&mut c);
-        c
-    };
-    // Per sample: (sigma(t), GK X(t), LE X(t)) at every step.
-    let per_sample: Vec<Responses> = (0..1000u64)
-        .into_par_iter()
-        .map(|i| {
-            let start = prepare(&model, &prep, paper::BETA, 0.0, &mut sample_rng(7, i)).config;
-            let sigma = stresses(&start);
-            let (plus, minus) = (
-                stresses(&tilted(&start, TILT)),
-                stresses(&tilted(&start, -TILT)),
-            );
-            let omega0 = dissipation_function(&BetaH(paper::BETA), &model, &start, 0.0);
-            let w0 = model.phase_functions_at(&start, 0.0).tilt_derivative;
-            let rate_gk = |k: usize| omega0 * sigma[k];
-            let rate_le = |k: usize| {
-                rate_gk(k)
-                    + paper::GDOT1
-                        * (paper::BETA * w0 * sigma[k] + (plus[k] - minus[k]) / (2.0 * TILT))
-            };
-            let integrate = |rate: &dyn Fn(usize) -> f64| -> Vec<f64> {
-                let mut x = vec![sigma[0]];
-                for k in 1..sigma.len() {
-                    let last = x[k - 1];
-                    x.push(last + 0.5 * paper::DT * (rate(k - 1) + rate(k)));
-                }
-                x
-            };
-            let (gk, le) = (integrate(&rate_gk), integrate(&rate_le));
-            (sigma, gk, le)
-        })
-        .collect();
-    for k in [167usize, 333] {
-        let at = |f: &dyn Fn(&Responses) -> f64| -> Estimate {
-            mean(&per_sample.iter().map(f).collect::<Vec<f64>>())
+    let mut s = noneq::scenes::load("paper-fig1").expect("built-in");
+    s.samples = 1000;
+    s.seed = 7;
+    s.duration = 0.999;
+    s.output.interval = 0.003;
+    s.output.observables = vec![
+        Observable::StressXy,
+        Observable::StressXyTtcf,
+        Observable::StressXyTtcfLe,
+    ];
+    if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
+        m.sweeps = 1000;
+    }
+    let (times, series) = collect(&s);
+    for t in [0.501, 0.999] {
+        let k = index(&times, t);
+        let at = |f: &dyn Fn(&Series) -> f64| -> Estimate {
+            mean(&series.iter().map(f).collect::<Vec<f64>>())
         };
-        let ds = at(&|x| x.0[k]);
-        let (gk, le) = (at(&|x| x.1[k]), at(&|x| x.2[k]));
-        let (gap_gk, gap_le) = (at(&|x| x.1[k] - x.0[k]), at(&|x| x.2[k] - x.0[k]));
+        let ds = at(&|x| x.values[0][k]);
+        let (gk, le) = (at(&|x| x.values[1][k]), at(&|x| x.values[2][k]));
+        let gap_gk = at(&|x| x.values[1][k] - x.values[0][k]);
+        let gap_le = at(&|x| x.values[2][k] - x.values[0][k]);
         println!(
-            "t = {:.3}: DS {}, GK {}, LE {}; GK - DS {}, LE - DS {}",
-            k as f64 * paper::DT,
+            "t = {t}: DS {}, GK {}, LE {}; GK - DS {}, LE - DS {}",
             show(&ds),
             show(&gk),
             show(&le),
             show(&gap_gk),
             show(&gap_le)
         );
-        Gate::new(
-            format!("LE response = DS at t = {:.3}", k as f64 * paper::DT),
-            DEFAULT_ALPHA,
-        )
-        .check_equal(&gap_le, 0.0)
-        .assert_pass();
-        if k == 167 {
+        Gate::new(format!("LE response = DS at t = {t}"), DEFAULT_ALPHA)
+            .check_equal(&gap_le, 0.0)
+            .assert_pass();
+        if t < 0.6 {
             Gate::new("control: GK = DS at t = 0.501", DEFAULT_ALPHA)
                 .check_equal(&gap_gk, 0.0)
                 .assert_fail();

@@ -5,7 +5,10 @@
 
 use super::path::{run_path, FixedSteps, PathPoint, Recorder};
 use super::reducer::{reduce_shard, Node, ShardSpec};
-use super::series::{SampleRecord, Series, SeriesAccumulator, SeriesContext, SeriesRecorder};
+use super::series::{
+    BaseSeries, SampleRecord, Series, SeriesAccumulator, SeriesContext, SeriesRecorder,
+    StrainResponse,
+};
 use crate::dynamics::{Model, Split};
 use crate::ensemble::granular::prepare;
 use crate::ensemble::sample_rng;
@@ -18,7 +21,7 @@ use crate::granular::Granular;
 use crate::identities::information::{BetaH, Information, NoInformation};
 use crate::identities::prepared_start::{PointwiseRate, PreparedStart};
 use crate::integrators::{Integrator, Leapfrog, Rk4};
-use crate::observables::Observe;
+use crate::observables::{Observable, Observe, STRAIN_RESPONSE_TILT};
 use crate::plan::{GranularPlan, OscillatorPlan, OscillatorStart, Plan, SystemPlan};
 use crate::protocol::{Reversible, Segment};
 use crate::scene::{FrictionSpec, IntegratorKind, StiffnessSpec};
@@ -309,6 +312,53 @@ impl<M: Model> Recorder<M> for FinalIntegral {
     }
 }
 
+/// The strain-response term of the exact Lees-Edwards TTCF for the start `state` (canonical
+/// at s = 0, a single segment): W(0) and the stress along the two companion paths tilted by
+/// +-[`STRAIN_RESPONSE_TILT`] (docs/physics.md 3.6), through the one path loop.
+fn strain_response<M, G>(
+    plan: &Plan,
+    dynamics: &(dyn Fn(f64) -> M + Sync),
+    new_integrator: &(dyn Fn() -> G + Sync),
+    state: &M::State,
+) -> Result<StrainResponse, SimError>
+where
+    M: Model + Observe<Point = <M as Model>::State>,
+    G: Integrator<M>,
+{
+    let gdot1 = plan.segments.last().map_or(0.0, |s| s.gdot);
+    let first = dynamics(plan.segments.first().map_or(0.0, |s| s.gdot));
+    let t_start = plan.times.first().copied().unwrap_or(0.0);
+    let mut w0 = Vec::with_capacity(1);
+    first.observe(state, t_start, &[Observable::TiltDerivative], &mut w0);
+    let eps = STRAIN_RESPONSE_TILT;
+    let companion = |eps: f64| -> Result<Vec<f64>, SimError> {
+        let mut x = first
+            .tilted(state, eps)
+            .expect("the plan admits the strain response only for sheared cells");
+        let mut rec = BaseSeries {
+            base: Observable::StressXy,
+            values: Vec::with_capacity(plan.times.len()),
+        };
+        run_path(
+            dynamics,
+            &mut new_integrator(),
+            &NoInformation,
+            &FixedSteps,
+            &plan.segments,
+            &mut x,
+            &mut rec,
+        )?;
+        Ok(rec.values)
+    };
+    Ok(StrainResponse {
+        gdot_beta_w0: gdot1 * plan.beta * w0[0],
+        gdot1,
+        eps,
+        plus: companion(eps)?,
+        minus: companion(-eps)?,
+    })
+}
+
 /// Every sample of the job's shard: start i from `sample_rng(seed, i)`, one forward path
 /// (and with the companion run one reverse path from `sample_rng(seed ^ REVERSE_SEED_SALT, i)`),
 /// accumulated along the reducer's fixed tree.
@@ -346,6 +396,11 @@ where
         |i| {
             let mut state = start(&mut sample_rng(plan.seed, i));
             let mut rec = SeriesRecorder::new(&plan.observables, plan.beta, info, I::TRACKED);
+            if plan.observables.iter().any(|o| o.needs_strain_response()) {
+                let response =
+                    strain_response(plan, dynamics, new_integrator, &state).map_err(sim(i))?;
+                rec = rec.with_strain_response(response);
+            }
             run_path(
                 dynamics,
                 &mut new_integrator(),

@@ -37,38 +37,84 @@ pub struct Series {
 /// round-off of the preparation's stretch ends).
 const SWITCH_SLACK: f64 = 1e-9;
 
-/// The running per-sample TTCF estimate A(0) + Omega(0) int_0^t A dtau of Eq. (28)
-/// (trapezoid rule on the output grid; quadrature error O(interval^2 |A''|) per unit time).
+/// The running per-sample TTCF estimate A(0) + int_0^t [Omega(0) A + extra] dtau of Eq. (28)
+/// (extra: the strain-response term of the exact Lees-Edwards form, else 0), by the trapezoid
+/// rule on the output grid (quadrature error O(interval^2 |A''|) per unit time).
 #[derive(Debug, Clone, Copy, Default)]
 struct Ttcf {
     /// A(0) and Omega(0) at the switch, once reached.
     origin: Option<(f64, f64)>,
-    /// int_0^t A dtau so far.
+    /// The integral so far.
     integral: f64,
-    /// The last (t, A(t)).
+    /// The last (t, integrand).
     last: (f64, f64),
 }
 
 impl Ttcf {
-    /// The estimate at time t with A(t) = a and Omega(t) = omega: A itself before the switch
-    /// (the response starts at t = 0), A(0) at the switch, then A(0) + Omega(0) int_0^t A.
-    fn record(&mut self, t: f64, a: f64, omega: f64) -> f64 {
+    /// The estimate at time t with A(t) = a, Omega(t) = omega and the extra integrand: A
+    /// itself before the switch (the response starts at t = 0), A(0) at the switch, then
+    /// A(0) + int_0^t [Omega(0) A + extra].
+    fn record(&mut self, t: f64, a: f64, omega: f64, extra: f64) -> f64 {
         if t < -SWITCH_SLACK {
             return a;
         }
-        let value = match self.origin {
+        match self.origin {
             None => {
                 self.origin = Some((a, omega));
+                self.last = (t, omega * a + extra);
                 a
             }
             Some((a0, omega0)) => {
-                let (t_last, a_last) = self.last;
-                self.integral += 0.5 * (t - t_last) * (a_last + a);
-                a0 + omega0 * self.integral
+                let rate = omega0 * a + extra;
+                let (t_last, rate_last) = self.last;
+                self.integral += 0.5 * (t - t_last) * (rate_last + rate);
+                self.last = (t, rate);
+                a0 + self.integral
             }
-        };
-        self.last = (t, a);
-        value
+        }
+    }
+}
+
+/// The strain-response term of [`Observable::StressXyTtcfLe`] (docs/physics.md 3.6):
+/// gdot1 (beta W(0) A(tau) + dA(tau)/ds), dA/ds from the companion paths tilted by +-eps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StrainResponse {
+    /// gdot1 beta W(0) of the sample.
+    pub gdot_beta_w0: f64,
+    /// gdot1.
+    pub gdot1: f64,
+    /// The tilt eps.
+    pub eps: f64,
+    /// A at the output times along the path tilted by +eps, and by -eps.
+    pub plus: Vec<f64>,
+    /// Likewise for -eps.
+    pub minus: Vec<f64>,
+}
+
+impl StrainResponse {
+    /// The extra integrand at output index k with A = a.
+    fn extra(&self, k: usize, a: f64) -> f64 {
+        self.gdot_beta_w0 * a + self.gdot1 * (self.plus[k] - self.minus[k]) / (2.0 * self.eps)
+    }
+}
+
+/// Records one observable at the output times (the companion paths of
+/// [`StrainResponse`]).
+pub struct BaseSeries {
+    /// The observable.
+    pub base: Observable,
+    /// Its values.
+    pub values: Vec<f64>,
+}
+
+impl<M> Recorder<M> for BaseSeries
+where
+    M: Model + Observe<Point = <M as Model>::State>,
+{
+    fn record(&mut self, model: &M, s: &M::State, at: &PathPoint) {
+        let mut v = Vec::with_capacity(1);
+        model.observe(s, at.t, &[self.base], &mut v);
+        self.values.push(v[0]);
     }
 }
 
@@ -80,6 +126,8 @@ pub struct SeriesRecorder<'a, I> {
     tracked: bool,
     row: Vec<f64>,
     ttcf: Vec<Ttcf>,
+    strain_response: Option<StrainResponse>,
+    records: usize,
     /// What was recorded.
     pub series: Series,
 }
@@ -95,11 +143,21 @@ impl<'a, I> SeriesRecorder<'a, I> {
             tracked,
             row: Vec::with_capacity(which.len()),
             ttcf: vec![Ttcf::default(); which.len()],
+            strain_response: None,
+            records: 0,
             series: Series {
                 values: vec![Vec::new(); which.len()],
                 ..Series::default()
             },
         }
+    }
+}
+
+impl<I> SeriesRecorder<'_, I> {
+    /// With the strain-response term of [`Observable::StressXyTtcfLe`].
+    pub fn with_strain_response(mut self, response: StrainResponse) -> Self {
+        self.strain_response = Some(response);
+        self
     }
 }
 
@@ -125,11 +183,16 @@ where
                 Observable::IntOmega => at.int_omega,
                 Observable::IftWeight => (-at.int_omega).exp(),
                 Observable::OmegaWeighted => omega * (-at.int_omega).exp(),
-                Observable::StressXyTtcf | Observable::EnergyTtcf => {
+                Observable::StressXyTtcf | Observable::EnergyTtcf | Observable::StressXyTtcfLe => {
                     let mut a = Vec::with_capacity(1);
                     let base = o.ttcf_of().expect("a TTCF observable");
                     model.observe(s, at.t, &[base], &mut a);
-                    self.ttcf[k].record(at.t, a[0], omega)
+                    let extra = match (&self.strain_response, o.needs_strain_response()) {
+                        (Some(r), true) => r.extra(self.records, a[0]),
+                        (None, true) => f64::NAN,
+                        (_, false) => 0.0,
+                    };
+                    self.ttcf[k].record(at.t, a[0], omega, extra)
                 }
                 _ => self.row[k],
             };
@@ -139,6 +202,7 @@ where
             self.series.int_omega.push(at.int_omega);
             self.series.omega.push(omega);
         }
+        self.records += 1;
     }
 }
 
