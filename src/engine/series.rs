@@ -10,7 +10,8 @@
 //! as [`crate::stats::exp_average::ExpAverage::from_samples`]), the tail-checked mean of
 //! Omega e^{-int Omega} ([`TailMoments`], as [`crate::identities::omega_weighted`]), and for
 //! the conjugate companion run the final-time work values of both directions (BAR needs
-//! them all).
+//! them all). The TTCF observables (Eq. (28), docs/physics.md 3.6) are per-sample running
+//! integrals kept by the recorder, so their means and errors are ordinary moments.
 
 use super::path::{PathPoint, Recorder};
 use super::reducer::Accumulate;
