@@ -81,11 +81,23 @@ fn every_builtin_scene_is_valid() {
     "\"gamma\": -0.5",
     "system.oscillator.friction.gamma"
 )]
-#[case::path_integral_with_t0(
+#[case::path_integral_with_t0_and_rk4(
     FIG2,
-    "\"strain\"]",
-    "\"strain\", \"int_omega\"]",
+    "\"kind\": \"leapfrog\"",
+    "\"kind\": \"rk4\"",
+    "integrator.kind"
+)]
+#[case::exact_lees_edwards_response_with_t0(
+    FIG2,
+    "\"omega_weighted\"]",
+    "\"omega_weighted\", \"stress_xy_ttcf_le\"]",
     "output.observables"
+)]
+#[case::path_integral_with_t0_beyond_the_backward_limit(
+    FIG2,
+    "\"t0\": 1.0",
+    "\"t0\": 50.0",
+    "system.granular.shear.t0"
 )]
 #[case::conjugate_with_gaussian_start(
     OSC_NONEQ,
