@@ -25,8 +25,8 @@
 
 use nalgebra::Vector3;
 use noneq::ensemble::granular::{
-    metropolis, metropolis_sweep, prepare, uniform_positions, MetropolisParams, Preparation,
-    RescalingParams,
+    metropolis, metropolis_sweep, prepare, uniform_positions, MetropolisChain, MetropolisParams,
+    Preparation, RescalingParams,
 };
 use noneq::ensemble::sample_rng;
 use noneq::granular::options::{Elastic, NoShear};
@@ -254,4 +254,83 @@ fn metropolis_decorrelates_within_the_production_sweeps() {
             "{name}: only {ratio} tau per start"
         );
     }
+}
+
+/// The uncached sweep the cached one replaced: both the old and the trial energy of the
+/// moved particle summed over all partners, contacts only, in partner order. The reference
+/// of (e).
+fn uncached_sweep(
+    sys: &Granular<Elastic, NoShear>,
+    c: &mut Configuration,
+    beta: f64,
+    step: f64,
+    rng: &mut impl rand::Rng,
+) -> u64 {
+    use noneq::granular::contact::{contact_geometry, pair_energy};
+    let le = sys.cell(c.strain);
+    let (d, k) = (sys.diameter(), sys.stiffness(0.0));
+    let mut accepted = 0;
+    for _ in 0..sys.n {
+        let i = rng.random_range(0..sys.n);
+        let mut trial = c.r[i]
+            + Vector3::new(
+                step * (2.0 * rng.random::<f64>() - 1.0),
+                step * (2.0 * rng.random::<f64>() - 1.0),
+                step * (2.0 * rng.random::<f64>() - 1.0),
+            );
+        le.shift(&mut trial);
+        let energy = |at: &Vector3<f64>| -> f64 {
+            (0..sys.n)
+                .filter(|&j| j != i)
+                .filter_map(|j| contact_geometry(&le.displacement(at, &c.r[j]), d))
+                .fold(0.0, |e, g| e + pair_energy(&g, k))
+        };
+        let du = energy(&trial) - energy(&c.r[i]);
+        if du <= 0.0 || rng.random::<f64>() < (-beta * du).exp() {
+            c.r[i] = trial;
+            accepted += 1;
+        }
+    }
+    accepted
+}
+
+/// (e) The pair-energy cache changes no bit: the cached chain (`MetropolisChain`, anneal
+/// included) and the uncached reference sweep, from the same state and stream, agree in
+/// every position and every acceptance count over 600 sweeps (300 of them annealing from
+/// beta = 10, where most moves are accepted and the cache is rewritten constantly).
+/// Planted bug it catches: not writing back the column u_ji on acceptance (the chain
+/// diverges within a sweep).
+#[test]
+fn cached_metropolis_chain_is_bitwise_the_uncached_chain() {
+    let sys = system();
+    let mut rng = sample_rng(303, 0);
+    let start = Configuration {
+        r: uniform_positions(&mut rng, N, sys.length),
+        p: vec![Vector3::zeros(); N],
+        strain: 0.0,
+    };
+    let mut cached = MetropolisChain::new(&sys, start.clone());
+    let mut reference = start;
+    let (mut rng_a, mut rng_b) = (sample_rng(304, 0), sample_rng(304, 0));
+    for sweep in 0..600 {
+        let (beta, step) = if sweep < 300 {
+            (10.0, 0.1)
+        } else {
+            (BETA, 0.02)
+        };
+        let a = cached.sweep(beta, step, &mut rng_a);
+        let b = uncached_sweep(&sys, &mut reference, beta, step, &mut rng_b);
+        assert_eq!(a, b, "acceptances differ at sweep {sweep}");
+        assert_eq!(
+            cached.config().r,
+            reference.r,
+            "positions differ at sweep {sweep}"
+        );
+    }
+    let u = sys.phase_functions(&reference).potential;
+    assert!(
+        ((cached.potential() - u) / u).abs() < 1e-12,
+        "cached U {} vs {u}",
+        cached.potential()
+    );
 }

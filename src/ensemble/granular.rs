@@ -1,9 +1,11 @@
 //! Starts for the granular system.
 
+pub use super::metropolis::{
+    metropolis, metropolis_average, metropolis_sweep, MetropolisChain, MetropolisStats,
+    METROPOLIS_TARGET_ACCEPTANCE,
+};
 use crate::dynamics::Model;
 use crate::engine::path::run_steps;
-use crate::granular::contact::{contact_geometry, pair_energy};
-use crate::granular::lees_edwards::LeesEdwards;
 use crate::granular::options::{Dashpot, LinearDashpot, Shear, SpringLaw};
 use crate::granular::{Configuration, Granular};
 use crate::integrators::{Integrator, Leapfrog};
@@ -52,9 +54,6 @@ pub enum Preparation {
     VelocityRescaling(RescalingParams),
 }
 
-/// Acceptance rate the Metropolis step size is tuned to during the anneal.
-pub const METROPOLIS_TARGET_ACCEPTANCE: f64 = 0.4;
-
 /// Maxwell-Boltzmann momenta: each component N(0, m/beta).
 pub fn maxwell_boltzmann<R: Rng + ?Sized>(
     rng: &mut R,
@@ -79,141 +78,6 @@ pub fn uniform_positions<R: Rng + ?Sized>(rng: &mut R, n: usize, length: f64) ->
             )
         })
         .collect()
-}
-
-/// Elastic energies of particle `i` with all others, at `old` and at `trial` (fixed
-/// strain, stiffness k(0)), in one pass over the partners; each sum runs in partner order,
-/// as two separate sums would.
-fn move_energies<D: Dashpot, S: Shear, K: SpringLaw>(
-    sys: &Granular<D, S, K>,
-    le: &LeesEdwards,
-    c: &Configuration,
-    i: usize,
-    trial: &Vector3<f64>,
-) -> (f64, f64) {
-    let (d, k) = (sys.diameter(), sys.stiffness(0.0));
-    let old = &c.r[i];
-    let (mut e_old, mut e_new) = (0.0, 0.0);
-    for (j, rj) in c.r.iter().enumerate() {
-        if j == i {
-            continue;
-        }
-        if let Some(g) = contact_geometry(&le.displacement(old, rj), d) {
-            e_old += pair_energy(&g, k);
-        }
-        if let Some(g) = contact_geometry(&le.displacement(trial, rj), d) {
-            e_new += pair_energy(&g, k);
-        }
-    }
-    (e_old, e_new)
-}
-
-/// Statistics of a Metropolis run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MetropolisStats {
-    /// Accepted fraction during the fixed-step (production) half.
-    pub acceptance: f64,
-    /// Final trial step size.
-    pub step_size: f64,
-}
-
-/// One Metropolis sweep (N single-particle trial moves, uniform in a cube of half-edge
-/// `step`) of the positions at inverse temperature `beta`, fixed strain and the stiffness
-/// k(0) of the model's spring law (for sampling at another stiffness k pass
-/// [`Granular::frozen`] or a model with `material.stiffness = k`); returns the number of
-/// accepted moves.
-pub fn metropolis_sweep<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
-    sys: &Granular<D, S, K>,
-    c: &mut Configuration,
-    beta: f64,
-    step: f64,
-    rng: &mut R,
-) -> u64 {
-    let le = sys.cell(c.strain);
-    let mut accepted = 0;
-    for _ in 0..sys.n {
-        let i = rng.random_range(0..sys.n);
-        let mut trial = c.r[i]
-            + Vector3::new(
-                step * (2.0 * rng.random::<f64>() - 1.0),
-                step * (2.0 * rng.random::<f64>() - 1.0),
-                step * (2.0 * rng.random::<f64>() - 1.0),
-            );
-        le.shift(&mut trial);
-        let (e_old, e_new) = move_energies(sys, &le, c, i, &trial);
-        let du = e_new - e_old;
-        if du <= 0.0 || rng.random::<f64>() < (-beta * du).exp() {
-            c.r[i] = trial;
-            accepted += 1;
-        }
-    }
-    accepted
-}
-
-/// Metropolis Monte Carlo of the positions at inverse temperature `beta`, fixed strain and
-/// stiffness k(0), from the configuration `c` (its positions are replaced in place).
-pub fn metropolis<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
-    sys: &Granular<D, S, K>,
-    c: &mut Configuration,
-    beta: f64,
-    sweeps: u64,
-    anneal_from_beta: f64,
-    rng: &mut R,
-) -> MetropolisStats {
-    let mut step = 0.1 * sys.diameter();
-    let anneal = sweeps / 2;
-    let (mut accepted, mut tried) = (0u64, 0u64);
-    for sweep in 0..sweeps {
-        let annealing = sweep < anneal;
-        let b = if annealing {
-            let f = sweep as f64 / anneal.max(1) as f64;
-            anneal_from_beta * (beta / anneal_from_beta).powf(f)
-        } else {
-            beta
-        };
-        let acc_sweep = metropolis_sweep(sys, c, b, step, rng);
-        if annealing {
-            let rate = acc_sweep as f64 / sys.n as f64;
-            step *= if rate > METROPOLIS_TARGET_ACCEPTANCE {
-                1.05
-            } else {
-                0.95
-            };
-            step = step.clamp(1e-4 * sys.diameter(), 0.5 * sys.length);
-        } else {
-            accepted += acc_sweep;
-            tried += sys.n as u64;
-        }
-    }
-    MetropolisStats {
-        acceptance: accepted as f64 / tried.max(1) as f64,
-        step_size: step,
-    }
-}
-
-/// Canonical average of a configurational observable at fixed stiffness, for
-/// thermodynamic integration over a protocol parameter (e.g. d ln Z/dk = -beta <U_el>_k / k):
-/// continue the Metropolis chain from `c` (already equilibrated at `beta`, e.g. by
-/// [`metropolis`]) for `sweeps` sweeps at the frozen trial step `step` (detailed balance
-/// holds), evaluating `f` after each sweep. Sampled at stiffness k(0) of the model, so pass
-/// [`Granular::frozen`] for another k. Returns the mean of `f` over the sweeps (a correlated
-/// series: its error needs the integrated autocorrelation time or independent chains) and
-/// leaves `c` at the last state.
-pub fn metropolis_average<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
-    sys: &Granular<D, S, K>,
-    c: &mut Configuration,
-    beta: f64,
-    step: f64,
-    sweeps: u64,
-    rng: &mut R,
-    f: impl Fn(&Configuration) -> f64,
-) -> f64 {
-    let mut sum = 0.0;
-    for _ in 0..sweeps {
-        metropolis_sweep(sys, c, beta, step, rng);
-        sum += f(c);
-    }
-    sum / sweeps.max(1) as f64
 }
 
 /// The paper's relaxation step: a leapfrog step of the damped dynamics, then every momentum

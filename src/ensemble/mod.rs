@@ -10,6 +10,7 @@
 //!   Gaussian with chosen widths).
 
 pub mod granular;
+pub mod metropolis;
 pub mod toy;
 
 use rand::SeedableRng;

@@ -17,20 +17,26 @@ pub struct LeesEdwards {
     pub strain: f64,
     /// s L reduced to [0, L), computed once.
     offset: f64,
+    /// 1 / L, computed once.
+    inverse_length: f64,
 }
 
-/// Image index round(x / l) of a separation component. Separations of wrapped positions
-/// lie in (-l, l), where the index is 0 or ±1: the branches avoid the libm `round` call
-/// (x86-64 without SSE4.1 has no rounding instruction) on the hot path.
-#[inline]
-fn image_index(x: f64, l: f64) -> f64 {
-    let a = x.abs();
-    if a <= 0.5 * l {
-        0.0
-    } else if a < 1.5 * l {
-        1.0_f64.copysign(x)
+/// 1.5 * 2^52: for |y| < 2^51, (y + ROUND_MAGIC) - ROUND_MAGIC is y rounded to the nearest
+/// integer, ties to even (the sum lands on the grid of spacing 1, and ROUND_MAGIC is even).
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// Image index of a separation component x in units of the edge, `x_over_l` = x / L: the
+/// nearest integer, ties to even, without a branch or a libm call (x86-64 without SSE4.1
+/// has no rounding instruction). Exactly odd (index(-y) = -index(y)), so the minimum-image
+/// separation is exactly antisymmetric. A tie (|x| = L/2) picks either image at distance
+/// L/2 from the other, which is never a contact for L >= 2d. |y| >= 2^51 (positions
+/// unwrapped by ~ 10^15 cells) falls back to `round`.
+#[inline(always)]
+fn image_index(x_over_l: f64) -> f64 {
+    if x_over_l.abs() < 2_251_799_813_685_248.0 {
+        (x_over_l + ROUND_MAGIC) - ROUND_MAGIC
     } else {
-        (x / l).round()
+        x_over_l.round()
     }
 }
 
@@ -41,6 +47,7 @@ impl LeesEdwards {
             length,
             strain,
             offset: strain.rem_euclid(1.0) * length,
+            inverse_length: 1.0 / length,
         }
     }
 
@@ -49,13 +56,13 @@ impl LeesEdwards {
     /// [-L/2, L/2]^3, so with L >= 2d at most one image of a pair is within contact.
     #[inline]
     pub fn displacement(&self, ri: &Vector3<f64>, rj: &Vector3<f64>) -> Vector3<f64> {
-        let l = self.length;
+        let (l, inv) = (self.length, self.inverse_length);
         let mut d = ri - rj;
-        let ny = image_index(d.y, l);
+        let ny = image_index(d.y * inv);
         d.y -= ny * l;
         d.x -= ny * self.offset;
-        d.x -= image_index(d.x, l) * l;
-        d.z -= image_index(d.z, l) * l;
+        d.x -= image_index(d.x * inv) * l;
+        d.z -= image_index(d.z * inv) * l;
         d
     }
 

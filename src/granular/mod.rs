@@ -29,7 +29,7 @@ use options::{Dashpot, Shear, SpringLaw};
 use serde::{Deserialize, Serialize};
 
 /// Positions, peculiar momenta and the accumulated Lees-Edwards strain.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Configuration {
     /// Positions r_i (wrapped into the primary cell after each step).
     pub r: Vec<Vector3<f64>>,

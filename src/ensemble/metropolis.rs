@@ -1,0 +1,259 @@
+//! Metropolis Monte Carlo of the granular positions at fixed strain and stiffness k(0):
+//! single-particle trial moves accepted with min(1, exp(-beta dU)), with the pair
+//! energies u_ij = k (d - r_ij)^2 / 2 (r_ij < d) of the current configuration cached.
+//!
+//! A trial move of particle i changes only the N - 1 terms u_ij of row i, so
+//! dU = sum_j u_ij(trial) - sum_j u_ij (cached): one pass over the partners instead of two,
+//! and the row is written back on acceptance. The cached u_ij is bitwise the value a fresh
+//! evaluation would give (the minimum-image separation is exactly antisymmetric,
+//! [`LeesEdwards::displacement`]), and the sums run in partner order with exact zeros for
+//! the non-touching pairs, so the chain is bitwise the chain of the uncached sweep that
+//! evaluated both energies against all partners (tests/ensemble_canonical.rs).
+
+use crate::granular::lees_edwards::LeesEdwards;
+use crate::granular::options::{Dashpot, Shear, SpringLaw};
+use crate::granular::{Configuration, Granular};
+use nalgebra::Vector3;
+use rand::Rng;
+
+/// Acceptance rate the Metropolis step size is tuned to during the anneal.
+pub const METROPOLIS_TARGET_ACCEPTANCE: f64 = 0.4;
+
+/// Pair energy k (d - r)^2 / 2 at minimum-image separation `rij` if r < d, else exactly 0;
+/// written as a select so the partner loop has no branch.
+#[inline(always)]
+fn pair_energy_or_zero(rij: &Vector3<f64>, d: f64, k: f64) -> f64 {
+    let r2 = rij.norm_squared();
+    let overlap = d - r2.sqrt();
+    let e = 0.5 * k * overlap * overlap;
+    if r2 < d * d {
+        e
+    } else {
+        0.0
+    }
+}
+
+/// A configuration under Metropolis moves with its pair energies u_ij cached (row-major
+/// N x N, zero diagonal). Build it from a configuration, sweep, and take the
+/// configuration back with [`MetropolisChain::into_config`] or read it with
+/// [`MetropolisChain::config`].
+#[derive(Debug, Clone)]
+pub struct MetropolisChain {
+    config: Configuration,
+    le: LeesEdwards,
+    diameter: f64,
+    stiffness: f64,
+    pair: Vec<f64>,
+    trial_row: Vec<f64>,
+}
+
+impl MetropolisChain {
+    /// The chain of `sys` (diameter, k(0), cell at `config.strain`) from `config`.
+    pub fn new<D: Dashpot, S: Shear, K: SpringLaw>(
+        sys: &Granular<D, S, K>,
+        config: Configuration,
+    ) -> Self {
+        let n = config.r.len();
+        let le = sys.cell(config.strain);
+        let (d, k) = (sys.diameter(), sys.stiffness(0.0));
+        let mut pair = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                if i != j {
+                    pair[i * n + j] =
+                        pair_energy_or_zero(&le.displacement(&config.r[i], &config.r[j]), d, k);
+                }
+            }
+        }
+        MetropolisChain {
+            config,
+            le,
+            diameter: d,
+            stiffness: k,
+            pair,
+            trial_row: vec![0.0; n],
+        }
+    }
+
+    /// The current configuration.
+    pub fn config(&self) -> &Configuration {
+        &self.config
+    }
+
+    /// The current configuration, by value.
+    pub fn into_config(self) -> Configuration {
+        self.config
+    }
+
+    /// Replace the momenta (positions, hence the cache, unchanged).
+    pub fn set_momenta(&mut self, p: Vec<Vector3<f64>>) {
+        self.config.p = p;
+    }
+
+    /// U = sum_{i<j} u_ij from the cache.
+    pub fn potential(&self) -> f64 {
+        let n = self.config.r.len();
+        (0..n)
+            .map(|i| self.pair[i * n + i + 1..(i + 1) * n].iter().sum::<f64>())
+            .sum()
+    }
+
+    /// u_ij(trial) for all j (0 at j = i) into the scratch row.
+    #[inline]
+    fn trial_energies(&mut self, i: usize, trial: &Vector3<f64>) {
+        let (d, k, le) = (self.diameter, self.stiffness, &self.le);
+        for (j, (e, rj)) in self.trial_row.iter_mut().zip(&self.config.r).enumerate() {
+            let u = pair_energy_or_zero(&le.displacement(trial, rj), d, k);
+            *e = if j == i { 0.0 } else { u };
+        }
+    }
+
+    /// One sweep: N trial moves of a uniformly chosen particle, uniform in the cube of
+    /// half-edge `step`, accepted with min(1, exp(-beta dU)). Random draws per move, in
+    /// order: the particle, the three displacement components, and (only if dU > 0) the
+    /// acceptance uniform. Returns the number of accepted moves.
+    pub fn sweep<R: Rng + ?Sized>(&mut self, beta: f64, step: f64, rng: &mut R) -> u64 {
+        let n = self.config.r.len();
+        let mut accepted = 0;
+        for _ in 0..n {
+            let i = rng.random_range(0..n);
+            let mut trial = self.config.r[i]
+                + Vector3::new(
+                    step * (2.0 * rng.random::<f64>() - 1.0),
+                    step * (2.0 * rng.random::<f64>() - 1.0),
+                    step * (2.0 * rng.random::<f64>() - 1.0),
+                );
+            self.le.shift(&mut trial);
+            self.trial_energies(i, &trial);
+            let row = &mut self.pair[i * n..(i + 1) * n];
+            let e_old: f64 = row.iter().sum();
+            let e_new: f64 = self.trial_row.iter().sum();
+            let du = e_new - e_old;
+            if du <= 0.0 || rng.random::<f64>() < (-beta * du).exp() {
+                self.config.r[i] = trial;
+                row.copy_from_slice(&self.trial_row);
+                for (j, &u) in self.trial_row.iter().enumerate() {
+                    self.pair[j * n + i] = u;
+                }
+                accepted += 1;
+            }
+        }
+        accepted
+    }
+
+    /// `sweeps` sweeps: a geometric anneal from `anneal_from_beta` to `beta` during the
+    /// first half, the step size (starting at d/10) multiplied by 1.05 after a sweep
+    /// accepting more than [`METROPOLIS_TARGET_ACCEPTANCE`] and by 0.95 otherwise (clamped
+    /// to [1e-4 d, L/2]); then the second half at `beta` with the step frozen, where detailed
+    /// balance holds.
+    pub fn anneal<R: Rng + ?Sized>(
+        &mut self,
+        beta: f64,
+        sweeps: u64,
+        anneal_from_beta: f64,
+        rng: &mut R,
+    ) -> MetropolisStats {
+        let n = self.config.r.len();
+        let length = self.le.length;
+        let mut step = 0.1 * self.diameter;
+        let anneal = sweeps / 2;
+        let (mut accepted, mut tried) = (0u64, 0u64);
+        for sweep in 0..sweeps {
+            let annealing = sweep < anneal;
+            let b = if annealing {
+                let f = sweep as f64 / anneal.max(1) as f64;
+                anneal_from_beta * (beta / anneal_from_beta).powf(f)
+            } else {
+                beta
+            };
+            let acc_sweep = self.sweep(b, step, rng);
+            if annealing {
+                let rate = acc_sweep as f64 / n as f64;
+                step *= if rate > METROPOLIS_TARGET_ACCEPTANCE {
+                    1.05
+                } else {
+                    0.95
+                };
+                step = step.clamp(1e-4 * self.diameter, 0.5 * length);
+            } else {
+                accepted += acc_sweep;
+                tried += n as u64;
+            }
+        }
+        MetropolisStats {
+            acceptance: accepted as f64 / tried.max(1) as f64,
+            step_size: step,
+        }
+    }
+}
+
+/// Statistics of a Metropolis run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MetropolisStats {
+    /// Accepted fraction during the fixed-step (production) half.
+    pub acceptance: f64,
+    /// Final trial step size.
+    pub step_size: f64,
+}
+
+/// One Metropolis sweep ([`MetropolisChain::sweep`]) of the positions of `c` at inverse
+/// temperature `beta`, fixed strain and the stiffness k(0) of the model's spring law (for
+/// sampling at another stiffness k pass [`Granular::frozen`] or a model with
+/// `material.stiffness = k`); returns the number of accepted moves. Builds the pair-energy
+/// cache each call: a loop of sweeps is cheaper on one [`MetropolisChain`].
+pub fn metropolis_sweep<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
+    sys: &Granular<D, S, K>,
+    c: &mut Configuration,
+    beta: f64,
+    step: f64,
+    rng: &mut R,
+) -> u64 {
+    let mut chain = MetropolisChain::new(sys, std::mem::take(c));
+    let accepted = chain.sweep(beta, step, rng);
+    *c = chain.into_config();
+    accepted
+}
+
+/// Metropolis Monte Carlo of the positions at inverse temperature `beta`, fixed strain and
+/// stiffness k(0), from the configuration `c` (its positions are replaced in place): the
+/// anneal of [`MetropolisChain::anneal`].
+pub fn metropolis<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
+    sys: &Granular<D, S, K>,
+    c: &mut Configuration,
+    beta: f64,
+    sweeps: u64,
+    anneal_from_beta: f64,
+    rng: &mut R,
+) -> MetropolisStats {
+    let mut chain = MetropolisChain::new(sys, std::mem::take(c));
+    let stats = chain.anneal(beta, sweeps, anneal_from_beta, rng);
+    *c = chain.into_config();
+    stats
+}
+
+/// Canonical average of a configurational observable at fixed stiffness, for
+/// thermodynamic integration over a protocol parameter (e.g. d ln Z/dk = -beta <U_el>_k / k):
+/// continue the Metropolis chain from `c` (already equilibrated at `beta`, e.g. by
+/// [`metropolis`]) for `sweeps` sweeps at the frozen trial step `step` (detailed balance
+/// holds), evaluating `f` after each sweep. Sampled at stiffness k(0) of the model, so pass
+/// [`Granular::frozen`] for another k. Returns the mean of `f` over the sweeps (a correlated
+/// series: its error needs the integrated autocorrelation time or independent chains) and
+/// leaves `c` at the last state.
+pub fn metropolis_average<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
+    sys: &Granular<D, S, K>,
+    c: &mut Configuration,
+    beta: f64,
+    step: f64,
+    sweeps: u64,
+    rng: &mut R,
+    f: impl Fn(&Configuration) -> f64,
+) -> f64 {
+    let mut chain = MetropolisChain::new(sys, std::mem::take(c));
+    let mut sum = 0.0;
+    for _ in 0..sweeps {
+        chain.sweep(beta, step, rng);
+        sum += f(chain.config());
+    }
+    *c = chain.into_config();
+    sum / sweeps.max(1) as f64
+}
