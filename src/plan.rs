@@ -250,10 +250,7 @@ fn system_plan(scene: &Scene) -> Result<(SystemPlan, SystemKind, ShearSchedule),
             g.validate()?;
             let start = match prep {
                 PreparationSpec::Metropolis(m) => {
-                    positive(
-                        "start.preparation.metropolis.anneal_from_beta",
-                        m.anneal_from_beta,
-                    )?;
+                    m.validate("start.preparation.metropolis")?;
                     Preparation::Metropolis(m)
                 }
                 PreparationSpec::VelocityRescaling(r) => {

@@ -22,20 +22,27 @@
 //!     the anneal), the integrated autocorrelation times (Sokal window) of U and sigma_xy
 //!     are finite and converged, and the production stretch of every start (half of its
 //!     sweeps) is many of them long.
+//! (e) the pair-energy cache of the sweep changes no bit of the chain.
+//!
+//! (a)-(c) run twice: on independent starts (one anneal each) and on starts from shared
+//! chains (`MetropolisParams::chain`: one anneal per 50 starts, thinned by 5 tau_int);
+//! (f) checks that shared-chain starts are uncorrelated at that thinning, (g) that they are
+//! a function of (seed, index) alone.
 
 use nalgebra::Vector3;
 use noneq::ensemble::granular::{
-    metropolis, metropolis_sweep, prepare, uniform_positions, MetropolisChain, MetropolisParams,
-    Preparation, RescalingParams,
+    metropolis, metropolis_sweep, prepare_sample, uniform_positions, MetropolisChain,
+    MetropolisParams, Preparation, RescalingParams, SharedChain,
 };
 use noneq::ensemble::sample_rng;
 use noneq::granular::options::{Elastic, NoShear};
 use noneq::granular::{paper, Configuration, Granular};
 use noneq::stats::gate::Gate;
 use noneq::stats::histogram::ft_binomial_fit;
-use noneq::stats::summary::{autocorr_time_default, Moments};
+use noneq::stats::summary::{autocorr_time_default, variance, Estimate, Moments};
 use noneq::stats::tolerances::{DEFAULT_ALPHA, FT_MIN_BIN_COUNT};
 use rayon::prelude::*;
+use rstest::rstest;
 use statrs::distribution::{ContinuousCDF, Gamma};
 use std::sync::OnceLock;
 
@@ -69,40 +76,66 @@ fn system() -> Granular<Elastic, NoShear> {
     paper::system(Elastic, NoShear)
 }
 
-fn metropolis_start() -> Preparation {
+/// Starts per chain of the shared-chain sampler: STARTS = 400 starts from 8 chains.
+const SHARED_STARTS: u64 = 50;
+/// Sweeps between two starts of a shared chain: 5 tau_int(U) (tau_int(U) = 20 sweeps by
+/// (d)), so consecutive starts correlate by ~ e^-5 for an exponential decay; (f) checks
+/// that the correlation and the chain-mean variance are those of independent starts.
+const SHARED_THINNING: u64 = 100;
+
+/// How the starts of a test set are drawn.
+#[derive(Debug, Clone, Copy)]
+enum Sampler {
+    /// One anneal of SWEEPS sweeps per start.
+    Independent,
+    /// Shared chains: one anneal of SWEEPS sweeps per SHARED_STARTS starts, thinned by
+    /// SHARED_THINNING sweeps.
+    Shared,
+}
+
+fn metropolis_start(sampler: Sampler) -> Preparation {
     Preparation::Metropolis(MetropolisParams {
         sweeps: SWEEPS,
         anneal_from_beta: 10.0,
+        chain: match sampler {
+            Sampler::Independent => None,
+            Sampler::Shared => Some(SharedChain {
+                starts: SHARED_STARTS,
+                thinning: SHARED_THINNING,
+            }),
+        },
     })
 }
 
 /// The Metropolis starts at `beta` shared by the tests (computed once per process): STARTS
-/// independent starts with seed `seed` (sample i uses the stream (seed, i)).
-fn canonical(beta: f64) -> &'static [Configuration] {
-    static SETS: [OnceLock<Vec<Configuration>>; 3] = [const { OnceLock::new() }; 3];
-    let (set, seed) = match beta {
-        BETA => (&SETS[0], 101),
-        BETA2 => (&SETS[1], 102),
-        BETA_HOT => (&SETS[2], 103),
+/// starts with seed `seed` (sample i is `prepare_sample(seed, i)`).
+fn canonical(sampler: Sampler, beta: f64) -> &'static [Configuration] {
+    static SETS: [OnceLock<Vec<Configuration>>; 6] = [const { OnceLock::new() }; 6];
+    let (k, seed) = match beta {
+        BETA => (0, 101),
+        BETA2 => (1, 102),
+        BETA_HOT => (2, 103),
         other => panic!("no start set at beta = {other}"),
     };
-    set.get_or_init(|| {
+    let k = k + 3 * usize::from(matches!(sampler, Sampler::Shared));
+    SETS[k].get_or_init(|| {
         let t = std::time::Instant::now();
-        let c = starts(&metropolis_start(), beta, STARTS, seed);
+        let c = starts(&metropolis_start(sampler), beta, STARTS, seed);
         eprintln!(
-            "{STARTS} starts of {SWEEPS} sweeps at beta = {beta}: {:.2} s",
+            "{STARTS} {sampler:?} starts at beta = {beta}: {:.2} s",
             t.elapsed().as_secs_f64()
         );
         c
     })
 }
 
-/// `count` independent starts (sample i uses the stream (seed, i)).
+/// `count` starts (sample i is `prepare_sample(seed, i)`, for independent starts the
+/// stream (seed, i) alone).
 fn starts(prep: &Preparation, beta: f64, count: u64, seed: u64) -> Vec<Configuration> {
     let sys = system();
     (0..count)
         .into_par_iter()
-        .map(|i| prepare(&sys, prep, beta, 0.0, &mut sample_rng(seed, i)).config)
+        .map(|i| prepare_sample(&sys, prep, beta, 0.0, seed, i).config)
         .collect()
 }
 
@@ -151,9 +184,11 @@ fn gamma_ks(configs: &[Configuration]) -> (f64, f64) {
     ks_test(&k, |v| law.cdf(v))
 }
 
-#[test]
-fn kinetic_energy_of_metropolis_starts_is_gamma() {
-    let (d, p) = gamma_ks(canonical(BETA));
+#[rstest]
+#[case::independent(Sampler::Independent)]
+#[case::shared_chain(Sampler::Shared)]
+fn kinetic_energy_of_metropolis_starts_is_gamma(#[case] sampler: Sampler) {
+    let (d, p) = gamma_ks(canonical(sampler, BETA));
     eprintln!("KS of K vs Gamma(3N/2, 1/beta): D = {d:.4}, p = {p:.4}");
     assert!(p > KS_ALPHA, "KS rejects: D = {d}, p = {p}");
 }
@@ -182,26 +217,32 @@ fn equipartition(configs: &[Configuration]) -> [Moments; 3] {
     m
 }
 
-#[test]
-fn equipartition_per_component() {
+#[rstest]
+#[case::independent(Sampler::Independent)]
+#[case::shared_chain(Sampler::Shared)]
+fn equipartition_per_component(#[case] sampler: Sampler) {
     let gate = Gate::new("equipartition <p_a^2/m> = 1/beta", DEFAULT_ALPHA);
-    let right = equipartition(canonical(BETA));
+    let right = equipartition(canonical(sampler, BETA));
     for (a, m) in right.iter().enumerate() {
         let v = gate.check_equal(&m.estimate(), 1.0 / BETA);
         eprintln!("component {a}: {v}");
         v.assert_pass();
     }
-    let hot = equipartition(canonical(BETA2));
+    let hot = equipartition(canonical(sampler, BETA2));
     let v = gate.check_equal(&hot[0].estimate(), 1.0 / BETA);
     eprintln!("negative control (beta = {BETA2} vs 1/{BETA}): {v}");
     v.assert_fail();
 }
 
-#[test]
-fn potential_energy_histograms_at_two_temperatures_have_the_boltzmann_ratio() {
+#[rstest]
+#[case::independent(Sampler::Independent)]
+#[case::shared_chain(Sampler::Shared)]
+fn potential_energy_histograms_at_two_temperatures_have_the_boltzmann_ratio(
+    #[case] sampler: Sampler,
+) {
     // ft_binomial_fit compares P_f(A) with P_r(-A): the second sample goes in negated.
     let u = |beta: f64, sign: f64| -> Vec<f64> {
-        canonical(beta)
+        canonical(sampler, beta)
             .iter()
             .map(|c| sign * potential(c))
             .collect()
@@ -333,4 +374,137 @@ fn cached_metropolis_chain_is_bitwise_the_uncached_chain() {
         "cached U {} vs {u}",
         cached.potential()
     );
+}
+
+/// Chains and starts per chain of (f): 64 chains give the chain-mean variance ratio a
+/// relative error sqrt(2/63) = 0.18, so a statistical inefficiency of 1.6 or more (starts
+/// that are effectively 1.6 times fewer) fails at alpha = 1e-3; 1216 consecutive pairs give
+/// the lag-1 correlation an error 0.029 (a correlation of 0.095 fails).
+const CORRELATION_CHAINS: u64 = 64;
+const CORRELATION_STARTS: u64 = 20;
+
+/// The potential energy and the shear stress of the starts of `chains` shared chains with
+/// `thinning`, chain by chain.
+fn chain_series(thinning: u64, seed: u64) -> Vec<Vec<(f64, f64)>> {
+    let sys = system();
+    let prep = Preparation::Metropolis(MetropolisParams {
+        sweeps: SWEEPS,
+        anneal_from_beta: 10.0,
+        chain: Some(SharedChain {
+            starts: CORRELATION_STARTS,
+            thinning,
+        }),
+    });
+    (0..CORRELATION_CHAINS)
+        .into_par_iter()
+        .map(|c| {
+            (0..CORRELATION_STARTS)
+                .map(|k| {
+                    let i = c * CORRELATION_STARTS + k;
+                    let f = sys
+                        .phase_functions(&prepare_sample(&sys, &prep, BETA, 0.0, seed, i).config);
+                    (f.potential, f.stress_xy)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Pooled lag-1 autocorrelation of consecutive starts within chains, rho = sum (x_k - xbar)
+/// (x_{k+1} - xbar) / sum (x - xbar)^2 (xbar over all starts), error 1/sqrt(pairs) under
+/// independence.
+fn lag1(chains: &[Vec<f64>]) -> Estimate {
+    let all: Vec<f64> = chains.iter().flatten().copied().collect();
+    let m = all.iter().sum::<f64>() / all.len() as f64;
+    let c0: f64 = all.iter().map(|x| (x - m) * (x - m)).sum();
+    let (mut c1, mut pairs) = (0.0, 0usize);
+    for ch in chains {
+        for w in ch.windows(2) {
+            c1 += (w[0] - m) * (w[1] - m);
+            pairs += 1;
+        }
+    }
+    Estimate::new(
+        c1 / c0 * all.len() as f64 / pairs as f64,
+        1.0 / (pairs as f64).sqrt(),
+        pairs as f64,
+    )
+}
+
+/// Statistical inefficiency of a chain of B starts: g = B var(chain means) / var(starts),
+/// 1 for independent starts; error g sqrt(2 / (C - 1)) (chi-square of C - 1 dof).
+fn chain_inefficiency(chains: &[Vec<f64>]) -> Estimate {
+    let means: Vec<f64> = chains
+        .iter()
+        .map(|c| c.iter().sum::<f64>() / c.len() as f64)
+        .collect();
+    let all: Vec<f64> = chains.iter().flatten().copied().collect();
+    let b = chains[0].len() as f64;
+    let g = b * variance(&means) / variance(&all);
+    let c = chains.len() as f64;
+    Estimate::new(g, g * (2.0 / (c - 1.0)).sqrt(), c)
+}
+
+/// (f) Starts of one shared chain, SHARED_THINNING sweeps apart, are independent to the
+/// gates' resolution: the lag-1 correlation of U and of sigma_xy between consecutive starts
+/// is 0 and the variance of chain means is var(U) / B (inefficiency 1), z-gates at
+/// DEFAULT_ALPHA (their power in the constants above). So the ordinary error s / sqrt(n)
+/// of any run is honest for shared-chain starts. Negative control: thinning by 2 sweeps
+/// (0.1 tau_int) fails both.
+#[test]
+fn shared_chain_starts_are_uncorrelated_at_the_thinning() {
+    let split = |s: &[Vec<(f64, f64)>]| -> [Vec<Vec<f64>>; 2] {
+        [
+            s.iter().map(|c| c.iter().map(|x| x.0).collect()).collect(),
+            s.iter().map(|c| c.iter().map(|x| x.1).collect()).collect(),
+        ]
+    };
+    let lag_gate = Gate::new("lag-1 correlation of consecutive starts = 0", DEFAULT_ALPHA);
+    let g_gate = Gate::new("chain statistical inefficiency = 1", DEFAULT_ALPHA);
+    let [u, sxy] = split(&chain_series(SHARED_THINNING, 404));
+    for (name, x) in [("U", &u), ("sigma_xy", &sxy)] {
+        let v = lag_gate.check_equal(&lag1(x), 0.0);
+        eprintln!("{name}, thinning {SHARED_THINNING}: {v}");
+        v.assert_pass();
+    }
+    let v = g_gate.check_equal(&chain_inefficiency(&u), 1.0);
+    eprintln!("U, thinning {SHARED_THINNING}: {v}");
+    v.assert_pass();
+    let [u, _] = split(&chain_series(2, 405));
+    let v = lag_gate.check_equal(&lag1(&u), 0.0);
+    eprintln!("negative control, thinning 2: {v}");
+    v.assert_fail();
+    let v = g_gate.check_equal(&chain_inefficiency(&u), 1.0);
+    eprintln!("negative control, thinning 2: {v}");
+    v.assert_fail();
+}
+
+/// (g) A shared-chain start is a function of (seed, index) alone, bitwise: prepared in
+/// order, in reverse order (every start recomputes its chain from the anneal) and each on a
+/// fresh thread (empty chain cache) the starts agree; consecutive starts of a chain differ
+/// (the chain moved) and so do the first starts of two chains.
+#[test]
+fn shared_chain_starts_depend_on_seed_and_index_only() {
+    let sys = system();
+    let prep = Preparation::Metropolis(MetropolisParams {
+        sweeps: 40,
+        anneal_from_beta: 10.0,
+        chain: Some(SharedChain {
+            starts: 5,
+            thinning: 3,
+        }),
+    });
+    let one = |i: u64| prepare_sample(&sys, &prep, BETA, 0.1, 7, i).config;
+    let in_order: Vec<Configuration> = (0..12).map(one).collect();
+    let reversed: Vec<Configuration> = (0..12).rev().map(one).collect();
+    let fresh: Vec<Configuration> = (0..12)
+        .map(|i| std::thread::scope(|s| s.spawn(|| one(i)).join().expect("thread")))
+        .collect();
+    for i in 0..12 {
+        assert_eq!(in_order[i], reversed[11 - i], "start {i}, reversed order");
+        assert_eq!(in_order[i], fresh[i], "start {i}, fresh thread");
+    }
+    assert_ne!(in_order[0].r, in_order[1].r);
+    assert_ne!(in_order[0].r, in_order[5].r);
+    assert_ne!(in_order[0].p, in_order[1].p);
 }

@@ -57,6 +57,7 @@ fn canonical_starts(seed: u64, strain: f64) -> Vec<Configuration> {
     let prep = Preparation::Metropolis(MetropolisParams {
         sweeps: 2000,
         anneal_from_beta: 10.0,
+        chain: None,
     });
     (0..SAMPLES)
         .into_par_iter()
@@ -385,6 +386,7 @@ fn chain() -> ChainParams {
         metropolis: MetropolisParams {
             sweeps: 2000,
             anneal_from_beta: 10.0,
+            chain: None,
         },
         measurements: 26,
         spacing: 40,

@@ -113,6 +113,7 @@ fn metropolis_start() -> Preparation {
     Preparation::Metropolis(MetropolisParams {
         sweeps: SWEEPS,
         anneal_from_beta: 10.0,
+        chain: None,
     })
 }
 

@@ -101,6 +101,7 @@ fn chain(sweeps: u64) -> ChainParams {
         metropolis: MetropolisParams {
             sweeps,
             anneal_from_beta: 10.0,
+            chain: None,
         },
         measurements: CHAIN,
         spacing: SPACING,
@@ -224,6 +225,7 @@ fn tilt_derivatives_match_finite_differences() {
                 &Preparation::Metropolis(MetropolisParams {
                     sweeps: 400,
                     anneal_from_beta: 10.0,
+                    chain: None,
                 }),
                 BETA,
                 s,

@@ -4,6 +4,8 @@ pub use super::metropolis::{
     metropolis, metropolis_average, metropolis_sweep, MetropolisChain, MetropolisStats,
     METROPOLIS_TARGET_ACCEPTANCE,
 };
+pub use super::shared_chain::SharedChain;
+use super::shared_chain::{shared_chain_positions, ChainSpec};
 use crate::dynamics::Model;
 use crate::engine::path::run_steps;
 use crate::granular::options::{Dashpot, LinearDashpot, Shear, SpringLaw};
@@ -17,7 +19,9 @@ use serde::{Deserialize, Serialize};
 /// Metropolis Monte Carlo parameters of a canonical start: a geometric anneal from
 /// `anneal_from_beta` to beta during the first half of `sweeps` (step size tuned to
 /// ~40% acceptance), then the second half at beta with the step size frozen, where
-/// detailed balance holds. Momenta are fresh Maxwell-Boltzmann draws.
+/// detailed balance holds. Momenta are fresh Maxwell-Boltzmann draws. Without `chain`
+/// every sample runs its own anneal; with it consecutive samples are thinned states of a
+/// shared chain ([`super::shared_chain`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MetropolisParams {
@@ -25,6 +29,24 @@ pub struct MetropolisParams {
     pub sweeps: u64,
     /// Inverse temperature the anneal starts from.
     pub anneal_from_beta: f64,
+    /// Share one anneal among consecutive samples (absent: one chain per sample).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chain: Option<SharedChain>,
+}
+
+impl MetropolisParams {
+    /// Checks the values a scene can get wrong, naming the field under `field` (e.g.
+    /// `start.preparation.metropolis`).
+    ///
+    /// # Errors
+    /// `anneal_from_beta` not finite and positive, or a shared chain with a zero count.
+    pub fn validate(&self, field: &str) -> Result<(), crate::error::SceneError> {
+        crate::scene::positive(&format!("{field}.anneal_from_beta"), self.anneal_from_beta)?;
+        match &self.chain {
+            Some(chain) => chain.validate(&format!("{field}.chain")),
+            None => Ok(()),
+        }
+    }
 }
 
 /// The paper's preparation (Sec. IV A): random positions relaxed by damped dynamics whose
@@ -121,9 +143,11 @@ pub struct Prepared {
 /// A start prepared by `prep` at inverse temperature `beta`, strain `strain` and the
 /// stiffness k(0) of the model's spring law: for a protocol model, the canonical start
 /// e^{-beta H(Gamma, k(0))} of the Jarzynski equality. Draws, in this order: uniform
-/// positions, Maxwell-Boltzmann momenta, then the preparation's own draws. The one start
-/// preparation of the crate: the scene runner, the identity tests and the strain free
-/// energy all call it.
+/// positions, Maxwell-Boltzmann momenta, then the preparation's own draws. With one stream
+/// and no place in a run, a Metropolis start with a shared `chain` is the first start of its
+/// own chain (the anneal's end); [`prepare_sample`] shares the chain among samples. The
+/// start preparation of the crate: [`prepare_sample`], the identity tests and the strain
+/// free energy call it.
 pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
     sys: &Granular<D, S, K>,
     prep: &Preparation,
@@ -141,6 +165,7 @@ pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
         Preparation::Metropolis(MetropolisParams {
             sweeps,
             anneal_from_beta,
+            ..
         }) => Some(metropolis(sys, &mut c, beta, sweeps, anneal_from_beta, rng)),
         Preparation::VelocityRescaling(RescalingParams {
             steps,
@@ -171,5 +196,44 @@ pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
     Prepared {
         config: c,
         metropolis: metropolis_stats,
+    }
+}
+
+/// Start `index` of the run with `seed`: the start of [`prepare`] on the sample's stream
+/// `sample_rng(seed, index)`, except that a Metropolis start with a shared `chain` takes
+/// its positions from the shared chain ([`super::shared_chain`]: chain `index / starts`,
+/// state `index mod starts`) and draws only its momenta from the sample's stream. A
+/// function of (seed, index) alone, bitwise. The scene runner prepares every start here.
+pub fn prepare_sample<D: Dashpot, S: Shear, K: SpringLaw>(
+    sys: &Granular<D, S, K>,
+    prep: &Preparation,
+    beta: f64,
+    strain: f64,
+    seed: u64,
+    index: u64,
+) -> Prepared {
+    let mut rng = super::sample_rng(seed, index);
+    match *prep {
+        Preparation::Metropolis(MetropolisParams {
+            sweeps,
+            anneal_from_beta,
+            chain: Some(chain),
+        }) => {
+            let spec = ChainSpec {
+                sweeps,
+                anneal_from_beta,
+                chain,
+            };
+            let (r, stats) = shared_chain_positions(sys, spec, beta, strain, seed, index);
+            Prepared {
+                config: Configuration {
+                    r,
+                    p: maxwell_boltzmann(&mut rng, sys.n, sys.mass(), beta),
+                    strain,
+                },
+                metropolis: Some(stats),
+            }
+        }
+        _ => prepare(sys, prep, beta, strain, &mut rng),
     }
 }

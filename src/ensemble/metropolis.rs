@@ -126,8 +126,11 @@ impl MetropolisChain {
             self.le.shift(&mut trial);
             self.trial_energies(i, &trial);
             let row = &mut self.pair[i * n..(i + 1) * n];
-            let e_old: f64 = row.iter().sum();
-            let e_new: f64 = self.trial_row.iter().sum();
+            // Both sums in partner order, interleaved so their latency chains overlap.
+            let (e_old, e_new) = row
+                .iter()
+                .zip(&self.trial_row)
+                .fold((0.0, 0.0), |(a, b), (u, v)| (a + u, b + v));
             let du = e_new - e_old;
             if du <= 0.0 || rng.random::<f64>() < (-beta * du).exp() {
                 self.config.r[i] = trial;

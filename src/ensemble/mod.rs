@@ -11,6 +11,7 @@
 
 pub mod granular;
 pub mod metropolis;
+pub mod shared_chain;
 pub mod toy;
 
 use rand::SeedableRng;

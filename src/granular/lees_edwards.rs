@@ -27,17 +27,14 @@ const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 
 /// Image index of a separation component x in units of the edge, `x_over_l` = x / L: the
 /// nearest integer, ties to even, without a branch or a libm call (x86-64 without SSE4.1
-/// has no rounding instruction). Exactly odd (index(-y) = -index(y)), so the minimum-image
-/// separation is exactly antisymmetric. A tie (|x| = L/2) picks either image at distance
-/// L/2 from the other, which is never a contact for L >= 2d. |y| >= 2^51 (positions
-/// unwrapped by ~ 10^15 cells) falls back to `round`.
+/// has no rounding instruction; a `round` call would also stop the partner loops from
+/// vectorising). Exactly odd (index(-y) = -index(y)), so the minimum-image separation is
+/// exactly antisymmetric. A tie (|x| = L/2) picks either image at distance L/2 from the
+/// other, which is never a contact for L >= 2d. Exact for |y| < 2^51, i.e. for positions
+/// unwrapped by fewer than ~10^15 cells; NaN stays NaN.
 #[inline(always)]
 fn image_index(x_over_l: f64) -> f64 {
-    if x_over_l.abs() < 2_251_799_813_685_248.0 {
-        (x_over_l + ROUND_MAGIC) - ROUND_MAGIC
-    } else {
-        x_over_l.round()
-    }
+    (x_over_l + ROUND_MAGIC) - ROUND_MAGIC
 }
 
 impl LeesEdwards {
