@@ -7,7 +7,7 @@ use super::path::{run_path, FixedSteps, PathPoint, Recorder};
 use super::reducer::{reduce_shard, Node, ShardSpec};
 use super::series::{SampleRecord, Series, SeriesAccumulator, SeriesContext, SeriesRecorder};
 use crate::dynamics::{Model, Split};
-use crate::ensemble::granular::prepare;
+use crate::ensemble::granular::prepare_sample;
 use crate::ensemble::sample_rng;
 use crate::ensemble::toy::GaussianStart;
 use crate::error::{RunError, SimError};
@@ -25,7 +25,6 @@ use crate::toy::{
     ConstantStiffness, CubicFriction, Friction, LinearFriction, NoFriction, Oscillator,
     StiffnessRamp, Well,
 };
-use rand_pcg::Pcg64;
 
 /// Salt of the seed of the conjugate companion run: reverse path i draws from
 /// `sample_rng(seed ^ REVERSE_SEED_SALT, i)`, a stream disjoint from every forward one.
@@ -87,7 +86,7 @@ struct Job<'a> {
 /// The reverse run of the conjugate companion: its dynamics per segment and its start.
 struct Reverse<'a, M: Model> {
     dynamics: &'a (dyn Fn(f64) -> M + Sync),
-    start: &'a (dyn Fn(&mut Pcg64) -> M::State + Sync),
+    start: &'a (dyn Fn(u64, u64) -> M::State + Sync),
 }
 
 fn granular_spring<K>(
@@ -123,7 +122,7 @@ where
     let plan = job.plan;
     let beta = plan.beta;
     let first = dynamics(plan.segments[0].gdot);
-    let start = |rng: &mut Pcg64| prepare(&first, &g.start, beta, 0.0, rng).config;
+    let start = |seed, i| prepare_sample(&first, &g.start, beta, 0.0, seed, i).config;
     // The conjugate: zeta -> -zeta, gdot -> -gdot, the spring law reversed, canonical at the
     // final strain and the final stiffness (k(0) of the reversed law).
     let reverse_dynamics = |gdot: f64| {
@@ -133,7 +132,7 @@ where
     let final_strain = final_strain(&plan.segments);
     let reverse_first = reverse_dynamics(-plan.segments[0].gdot);
     let reverse_start =
-        |rng: &mut Pcg64| prepare(&reverse_first, &g.start, beta, final_strain, rng).config;
+        |seed, i| prepare_sample(&reverse_first, &g.start, beta, final_strain, seed, i).config;
     let reverse = plan.conjugate.then_some(Reverse {
         dynamics: &reverse_dynamics,
         start: &reverse_start,
@@ -193,7 +192,7 @@ fn oscillator_model<F: Friction, K: Well + Reversible>(
     let canonical =
         |m: &Oscillator<F, K>| GaussianStart::canonical(beta, m.mass, m.well.stiffness(0.0));
     let (forward_start, reverse_start) = (canonical(&model), canonical(&reverse_model));
-    let reverse_sample = move |rng: &mut Pcg64| reverse_start.sample(rng);
+    let reverse_sample = move |seed, i| reverse_start.sample(&mut sample_rng(seed, i));
     let reverse = job.plan.conjugate.then_some(Reverse {
         dynamics: &reverse_dynamics,
         start: &reverse_sample,
@@ -202,14 +201,14 @@ fn oscillator_model<F: Friction, K: Well + Reversible>(
         OscillatorStart::Canonical => with_integrator(
             job,
             &dynamics,
-            &move |rng: &mut Pcg64| forward_start.sample(rng),
+            &move |seed, i| forward_start.sample(&mut sample_rng(seed, i)),
             reverse,
             &BetaH(beta),
         ),
         OscillatorStart::Gaussian(g) => with_integrator(
             job,
             &dynamics,
-            &move |rng: &mut Pcg64| g.sample(rng),
+            &move |seed, i| g.sample(&mut sample_rng(seed, i)),
             reverse,
             &g,
         ),
@@ -231,7 +230,7 @@ fn final_strain(segments: &[Segment]) -> f64 {
 fn with_integrator<M, I>(
     job: &Job,
     dynamics: &(dyn Fn(f64) -> M + Sync),
-    start: &(dyn Fn(&mut Pcg64) -> M::State + Sync),
+    start: &(dyn Fn(u64, u64) -> M::State + Sync),
     reverse: Option<Reverse<M>>,
     info: &I,
 ) -> Result<Vec<Node<SeriesAccumulator>>, RunError>
@@ -253,7 +252,7 @@ fn with_information<M, G, I>(
     job: &Job,
     dynamics: &(dyn Fn(f64) -> M + Sync),
     new_integrator: &(dyn Fn() -> G + Sync),
-    start: &(dyn Fn(&mut Pcg64) -> M::State + Sync),
+    start: &(dyn Fn(u64, u64) -> M::State + Sync),
     reverse: Option<Reverse<M>>,
     info: &I,
 ) -> Result<Vec<Node<SeriesAccumulator>>, RunError>
@@ -285,14 +284,15 @@ impl<M: Model> Recorder<M> for FinalIntegral {
     }
 }
 
-/// Every sample of the job's shard: start i from `sample_rng(seed, i)`, one forward path
-/// (and with the companion run one reverse path from `sample_rng(seed ^ REVERSE_SEED_SALT, i)`),
+/// Every sample of the job's shard: start i is `start(seed, i)` (the stream `sample_rng(seed, i)`,
+/// or a shared Metropolis chain), one forward path (and with the companion run one reverse path
+/// from `start(seed ^ REVERSE_SEED_SALT, i)`),
 /// accumulated along the reducer's fixed tree.
 fn ensemble<M, G, I>(
     job: &Job,
     dynamics: &(dyn Fn(f64) -> M + Sync),
     new_integrator: &(dyn Fn() -> G + Sync),
-    start: &(dyn Fn(&mut Pcg64) -> M::State + Sync),
+    start: &(dyn Fn(u64, u64) -> M::State + Sync),
     reverse: Option<Reverse<M>>,
     info: &I,
 ) -> Result<Vec<Node<SeriesAccumulator>>, RunError>
@@ -320,7 +320,7 @@ where
         job.shard,
         &ctx,
         |i| {
-            let mut state = start(&mut sample_rng(plan.seed, i));
+            let mut state = start(plan.seed, i);
             let mut rec = SeriesRecorder::new(&plan.observables, plan.beta, info, I::TRACKED);
             run_path(
                 dynamics,
@@ -335,7 +335,7 @@ where
             let reverse_work = match &reverse {
                 None => None,
                 Some(r) => {
-                    let mut state = (r.start)(&mut sample_rng(plan.seed ^ REVERSE_SEED_SALT, i));
+                    let mut state = (r.start)(plan.seed ^ REVERSE_SEED_SALT, i);
                     let mut last = FinalIntegral(f64::NAN);
                     run_path(
                         r.dynamics,
