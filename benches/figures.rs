@@ -123,7 +123,7 @@ impl<'a> Case<'a> {
 }
 
 /// `STEPS` leapfrog steps of `sys` from a copy of `start`, plus Lambda after every step if
-/// `contraction` (what the path loop adds when it tracks I).
+/// `contraction` (what the path loop adds when it tracks I, through the integrator).
 fn leapfrog_block<'a, D: Dashpot, S: Shear>(
     sys: &'a Granular<D, S>,
     start: &Configuration,
@@ -139,7 +139,7 @@ fn leapfrog_block<'a, D: Dashpot, S: Shear>(
             lf.step(sys, black_box(&mut c), t, paper::DT)
                 .expect("stable");
             if contraction {
-                lambda += sys.contraction(&c, t);
+                lambda += Integrator::<Granular<D, S>>::contraction(&lf, sys, &c, t);
             }
         }
         black_box((c, lambda));
@@ -310,15 +310,14 @@ fn main() {
     ];
     time_all(&mut cases);
     let yardstick = cases[0].median();
-    let sweep = cases[6].median();
     print(&cases, yardstick);
+    // A sweep inside the shared-chain start (thinning sweeps plus the anneal's share), and
+    // the cost of one effectively independent start: 2 tau_int(U) such sweeps.
+    let sweep = cases[7].median() / (SHARED_THINNING as f64 + 4000.0 / 1000.0);
     let per_start = 2.0 * tau * sweep;
     println!(
         "{:<52} {:>9.3} us {:>10} {:>12.2}",
-        format!(
-            "start from a shared chain, 2 tau_int = {:.1} sweeps",
-            2.0 * tau
-        ),
+        format!("2 tau_int(U) = {:.1} shared-chain sweeps", 2.0 * tau),
         per_start * 1e6,
         "100.000 us",
         per_start / yardstick

@@ -103,6 +103,12 @@ pub trait Split: Model {
     /// The momentum rate dp/dt at (r, p, t).
     fn momentum_rate(&self, state: &Self::State, t: f64, out: &mut Self::MomentumRate);
 
+    /// Lambda(Gamma, t) from a rate buffer computed at Gamma (e.g. from its contact list),
+    /// bitwise [`Model::contraction`] at that point; `None` if the rate does not carry it.
+    fn rate_contraction(&self, _rate: &Self::MomentumRate, _t: f64) -> Option<f64> {
+        None
+    }
+
     /// Explicit kick p <- p + h * rate.
     fn kick(&self, state: &mut Self::State, rate: &Self::MomentumRate, h: f64);
 

@@ -193,7 +193,7 @@ where
                 taken += 1;
                 t_now = after;
                 if I::TRACKED {
-                    let lambda = model.contraction(state, after);
+                    let lambda = integrator.contraction(&model, state, after);
                     int_lambda += 0.5 * h * (lambda_prev + lambda);
                     lambda_prev = lambda;
                 }

@@ -30,7 +30,12 @@ pub fn contact_geometry(rij: &Vector3<f64>, diameter: f64) -> Option<ContactGeom
         return None;
     }
     let r = r2.sqrt();
-    let normal = if r > 0.0 { rij / r } else { Vector3::zeros() };
+    // One division instead of three.
+    let normal = if r > 0.0 {
+        rij * (1.0 / r)
+    } else {
+        Vector3::zeros()
+    };
     Some(ContactGeometry {
         normal,
         overlap: diameter - r,

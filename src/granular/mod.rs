@@ -231,7 +231,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// Relative velocity g_ij = (p_i - p_j)/m + gdot y_ij xhat (Eq. (32)), y_ij minimum image.
     #[inline]
     pub fn relative_velocity(&self, c: &Contact, p: &[Vector3<f64>]) -> Vector3<f64> {
-        let mut g = (p[c.i] - p[c.j]) / self.mass();
+        // Times 1/m (hoisted out of the contact loops): no division per contact.
+        let mut g = (p[c.i] - p[c.j]) * (1.0 / self.mass());
         g.x += self.shear.gdot() * c.rij.y;
         g
     }
@@ -482,6 +483,16 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         for (f, p) in out.pdot.iter_mut().zip(&s.p) {
             f.x -= gdot * p.y;
         }
+    }
+
+    /// Lambda = -(2 zeta / m) n_c with the contacts the rate was computed from: after a
+    /// leapfrog step those of the state it reached, so no second pair search.
+    fn rate_contraction(&self, rate: &GranularRate, _t: f64) -> Option<f64> {
+        Some(if D::ACTIVE {
+            self.phase_contraction(rate.contacts.len())
+        } else {
+            0.0
+        })
     }
 
     fn kick(&self, s: &mut Configuration, rate: &GranularRate, h: f64) {

@@ -48,9 +48,20 @@ impl<M: Split> Integrator<M> for Leapfrog<M::MomentumRate> {
         });
         model.kick(state, rate, h);
         model.drift(state, t, dt);
-        model.implicit_kick(state, t + dt, h, rate)?;
+        // Wrapped before the implicit kick, so the rate it leaves (and its contacts) belong
+        // to the state the step returns.
         model.wrap(state);
+        model.implicit_kick(state, t + dt, h, rate)?;
         Ok(())
+    }
+
+    /// From the rate the step left at `state` ([`Split::rate_contraction`]) if the model
+    /// provides it, else [`crate::dynamics::Model::contraction`].
+    fn contraction(&self, model: &M, state: &M::State, t: f64) -> f64 {
+        self.cached
+            .as_ref()
+            .and_then(|r| model.rate_contraction(r, t))
+            .unwrap_or_else(|| model.contraction(state, t))
     }
 
     fn reset(&mut self) {

@@ -20,6 +20,13 @@ pub trait Integrator<M: Model> {
     /// Advance `state` from `t` to `t + dt`.
     fn step(&mut self, model: &M, state: &mut M::State, t: f64, dt: f64) -> Result<(), SimError>;
 
+    /// Lambda(Gamma, t) at the state the last [`Integrator::step`] left (`state`, at its
+    /// end time `t`): [`Model::contraction`], or the same value from what the step already
+    /// computed there.
+    fn contraction(&self, model: &M, state: &M::State, t: f64) -> f64 {
+        model.contraction(state, t)
+    }
+
     /// Forget anything cached from the previous step (call after the state or the
     /// dynamics was changed from outside, e.g. at a shear-rate switch).
     fn reset(&mut self) {}
