@@ -13,7 +13,9 @@ use noneq::ensemble::granular::{
     MetropolisParams, Preparation, SharedChain,
 };
 use noneq::ensemble::{sample_rng, seeded};
-use noneq::granular::options::{Dashpot, Elastic, LinearDashpot, NoShear, Shear, Sheared};
+use noneq::granular::options::{
+    Dashpot, Elastic, LinearDashpot, NoShear, Shear, Sheared, SpringLaw, SpringRamp,
+};
 use noneq::granular::{paper, Configuration, Granular};
 use noneq::integrators::{Integrator, Leapfrog};
 use noneq::stats::summary::autocorr_time_default;
@@ -124,8 +126,8 @@ impl<'a> Case<'a> {
 
 /// `STEPS` leapfrog steps of `sys` from a copy of `start`, plus Lambda after every step if
 /// `contraction` (what the path loop adds when it tracks I, through the integrator).
-fn leapfrog_block<'a, D: Dashpot, S: Shear>(
-    sys: &'a Granular<D, S>,
+fn leapfrog_block<'a, D: Dashpot, S: Shear, K: SpringLaw>(
+    sys: &'a Granular<D, S, K>,
     start: &Configuration,
     contraction: bool,
 ) -> impl FnMut() + 'a {
@@ -139,7 +141,7 @@ fn leapfrog_block<'a, D: Dashpot, S: Shear>(
             lf.step(sys, black_box(&mut c), t, paper::DT)
                 .expect("stable");
             if contraction {
-                lambda += Integrator::<Granular<D, S>>::contraction(&lf, sys, &c, t);
+                lambda += Integrator::<Granular<D, S, K>>::contraction(&lf, sys, &c, t);
             }
         }
         black_box((c, lambda));
@@ -190,6 +192,9 @@ fn main() {
     let no_shear = full.with_shear(NoShear);
     let no_dashpot = full.with_dashpot(Elastic);
     let bare = full.with_dashpot(Elastic).with_shear(NoShear);
+    // A stiffness ramp k: 1 -> 1.01 over a time far beyond the benchmark (the work rate and
+    // k(t) are evaluated; the trajectory stays that of the paper's system).
+    let ramped = full.with_spring(SpringRamp::new(paper::MATERIAL, 1.01, 1e6));
 
     // tau_int of U along the production chain at beta (what one effectively independent
     // start from a shared chain costs: 2 tau_int sweeps).
@@ -255,6 +260,12 @@ fn main() {
             leapfrog_block(&full, &start, true),
         ),
         Case::new(
+            "with a stiffness ramp k(t) (SpringRamp)",
+            STEPS as f64,
+            None,
+            leapfrog_block(&ramped, &start, false),
+        ),
+        Case::new(
             "skip: step without shear",
             STEPS as f64,
             None,
@@ -313,7 +324,7 @@ fn main() {
     print(&cases, yardstick);
     // A sweep inside the shared-chain start (thinning sweeps plus the anneal's share), and
     // the cost of one effectively independent start: 2 tau_int(U) such sweeps.
-    let sweep = cases[7].median() / (SHARED_THINNING as f64 + 4000.0 / 1000.0);
+    let sweep = cases[8].median() / (SHARED_THINNING as f64 + 4000.0 / 1000.0);
     let per_start = 2.0 * tau * sweep;
     println!(
         "{:<52} {:>9.3} us {:>10} {:>12.2}",
@@ -324,7 +335,7 @@ fn main() {
     );
     let f = cases[1].median();
     println!("skip-cost ratios to the full step (same run):");
-    for c in &cases[2..6] {
+    for c in &cases[2..7] {
         println!("  {:<50} {:.3}", c.name, c.median() / f);
     }
 }

@@ -302,16 +302,34 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         }
     }
 
-    /// Elastic forces over the given contacts at time `t` (stiffness k(t)).
-    fn elastic_forces(&self, contacts: &[Contact], t: f64, out: &mut Vec<Vector3<f64>>) {
-        out.clear();
-        out.resize(self.n, Vector3::zeros());
-        let k = self.stiffness(t);
-        for c in contacts {
-            let f = elastic_force(&c.geometry, k);
-            out[c.i] += f;
-            out[c.j] -= f;
-        }
+    /// All touching pairs into `contacts` (cleared first) and their elastic forces at time
+    /// `t` (stiffness k(t)) into `elastic`, in one pass over the pairs; each force is summed
+    /// in contact order.
+    fn contacts_and_elastic(
+        &self,
+        s: &Configuration,
+        t: f64,
+        contacts: &mut Vec<Contact>,
+        elastic: &mut Vec<Vector3<f64>>,
+    ) {
+        contacts.clear();
+        elastic.clear();
+        elastic.resize(self.n, Vector3::zeros());
+        let (d, k) = (self.diameter(), self.stiffness(t));
+        self.search
+            .for_each_pair(&self.cell(s.strain), &s.r, d, |i, j, rij| {
+                if let Some(geometry) = contact_geometry(&rij, d) {
+                    let f = elastic_force(&geometry, k);
+                    elastic[i] += f;
+                    elastic[j] -= f;
+                    contacts.push(Contact {
+                        i,
+                        j,
+                        rij,
+                        geometry,
+                    });
+                }
+            });
     }
 
     /// Lipschitz constant q (max norm) of the implicit-kick map p -> p_start + h F(p):
@@ -371,9 +389,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
 
     fn velocity(&self, s: &Configuration, t: f64, out: &mut Configuration) {
         let gdot = self.shear.gdot();
-        let contacts = self.contacts(s);
-        let mut elastic = Vec::new();
-        self.elastic_forces(&contacts, t, &mut elastic);
+        let (mut contacts, mut elastic) = (Vec::new(), Vec::new());
+        self.contacts_and_elastic(s, t, &mut contacts, &mut elastic);
         self.total_forces(&contacts, &elastic, &s.p, &mut out.p);
         for i in 0..self.n {
             out.r[i] = s.p[i] / self.mass();
@@ -476,8 +493,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
     }
 
     fn momentum_rate(&self, s: &Configuration, t: f64, out: &mut GranularRate) {
-        self.contacts_into(s, &mut out.contacts);
-        self.elastic_forces(&out.contacts, t, &mut out.elastic);
+        self.contacts_and_elastic(s, t, &mut out.contacts, &mut out.elastic);
         self.total_forces(&out.contacts, &out.elastic, &s.p, &mut out.pdot);
         let gdot = self.shear.gdot();
         for (f, p) in out.pdot.iter_mut().zip(&s.p) {
@@ -510,8 +526,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         h: f64,
         rate: &mut GranularRate,
     ) -> Result<(), SimError> {
-        self.contacts_into(s, &mut rate.contacts);
-        self.elastic_forces(&rate.contacts, t, &mut rate.elastic);
+        self.contacts_and_elastic(s, t, &mut rate.contacts, &mut rate.elastic);
         rate.start.clone_from(&s.p);
         let mut forces = std::mem::take(&mut rate.pdot);
         let q = self.implicit_contraction(&rate.contacts, h, &mut rate.coordination);

@@ -44,7 +44,7 @@ impl PairSearch {
         le: &LeesEdwards,
         r: &[Vector3<f64>],
         cutoff: f64,
-        mut visit: impl FnMut(usize, usize, Vector3<f64>),
+        visit: impl FnMut(usize, usize, Vector3<f64>),
     ) {
         let c2 = cutoff * cutoff;
         let enough_cells = (le.length / cutoff).floor() as usize >= CELL_LIST_MIN_CELLS;
@@ -54,16 +54,48 @@ impl PairSearch {
             PairSearch::CellList if enough_cells => {
                 CellList::build(le, r, cutoff).for_each_pair(le, r, c2, visit)
             }
-            _ => {
-                for i in 0..r.len() {
-                    for j in i + 1..r.len() {
-                        let rij = le.displacement(&r[i], &r[j]);
-                        if rij.norm_squared() < c2 {
-                            visit(i, j, rij);
-                        }
-                    }
-                }
+            _ => all_pairs(le, r, c2, visit),
+        }
+    }
+}
+
+/// Partners per block of the all-pairs search.
+const PAIR_BLOCK: usize = 32;
+
+/// Every pair i < j with |r_ij|^2 < `c2`, in the order (i, then j) ascending. The
+/// separations of i from a block of partners are computed without a branch (the loop
+/// vectorises), the touching ones collected by a branch-free compaction and then visited:
+/// no mispredicted branch per pair, although about a third of the pairs of a dense packing
+/// touch.
+fn all_pairs(
+    le: &LeesEdwards,
+    r: &[Vector3<f64>],
+    c2: f64,
+    mut visit: impl FnMut(usize, usize, Vector3<f64>),
+) {
+    let n = r.len();
+    let mut sep = [[0.0; PAIR_BLOCK]; 4];
+    let mut hit = [0usize; PAIR_BLOCK];
+    for (i, ri) in r.iter().enumerate() {
+        let mut first = i + 1;
+        while first < n {
+            let m = (n - first).min(PAIR_BLOCK);
+            for (k, rj) in r[first..first + m].iter().enumerate() {
+                let d = le.displacement(ri, rj);
+                sep[0][k] = d.x;
+                sep[1][k] = d.y;
+                sep[2][k] = d.z;
+                sep[3][k] = d.norm_squared();
             }
+            let mut hits = 0;
+            for (k, &r2) in sep[3][..m].iter().enumerate() {
+                hit[hits] = k;
+                hits += usize::from(r2 < c2);
+            }
+            for &k in &hit[..hits] {
+                visit(i, first + k, Vector3::new(sep[0][k], sep[1][k], sep[2][k]));
+            }
+            first += m;
         }
     }
 }
