@@ -106,6 +106,18 @@ fn every_builtin_scene_is_valid() {
     "\"interval\": 0.01, \"per_sample\": { \"observables\": [\"rayleigh\"] },",
     "output.per_sample.observables"
 )]
+#[case::shared_chain_zero_thinning(
+    PAPER,
+    "\"anneal_from_beta\": 10.0",
+    "\"anneal_from_beta\": 10.0, \"chain\": { \"starts\": 100, \"thinning\": 0 }",
+    "start.preparation.metropolis.chain.thinning"
+)]
+#[case::shared_chain_zero_starts(
+    PAPER,
+    "\"anneal_from_beta\": 10.0",
+    "\"anneal_from_beta\": 10.0, \"chain\": { \"starts\": 0, \"thinning\": 100 }",
+    "start.preparation.metropolis.chain.starts"
+)]
 #[case::zero_duration(OSC, "\"duration\": 5.0", "\"duration\": 0.0", "duration")]
 #[case::zero_samples(OSC, "\"samples\": 1000", "\"samples\": 0", "samples")]
 fn bad_scene_is_refused_naming_the_field(

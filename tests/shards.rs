@@ -1,6 +1,7 @@
 //! Claim: an ensemble run is a deterministic function of (scene, seed, samples) alone:
 //! (a) bitwise the same in rayon pools of 1 and 2 threads; (b) three shards, serialized to
-//! JSON text and read back, merge to the single run bitwise. Both compare the serialized
+//! JSON text and read back, merge to the single run bitwise; also with starts from shared
+//! Metropolis chains that cross chunk and shard boundaries. Both compare the serialized
 //! results.json text, so every mean, standard error and kept series must agree to the bit.
 //! Negative controls: a different seed gives different results (the comparison can see a
 //! difference); shards of different scenes, a missing shard and a duplicated shard are
@@ -8,7 +9,8 @@
 
 use noneq::engine::dispatch::Observers;
 use noneq::engine::reducer::{ShardError, ShardSpec};
-use noneq::scene::Scene;
+use noneq::ensemble::granular::SharedChain;
+use noneq::scene::{PreparationSpec, Scene};
 use noneq::shards::{merge_shards, run_scene, run_shard, ShardResult};
 use rstest::rstest;
 
@@ -20,12 +22,26 @@ const SHARDS: u64 = 3;
 /// dropped) and the paper's granular scene (8 samples, 0.3 time units, series kept; its
 /// Metropolis start is the bulk of the cost).
 fn small(name: &str) -> Scene {
-    let mut s = noneq::scenes::load(name).expect("built-in scene");
+    let mut s =
+        noneq::scenes::load(name.trim_end_matches("-shared-chain")).expect("built-in scene");
     match name {
         "damped-oscillator" => s.samples = 200,
         "paper-fig1" => {
             s.samples = 8;
             s.duration = 0.3;
+        }
+        // 24 samples (3 chunks, one per shard) from chains of 5 starts: chains cross chunk
+        // and shard boundaries, and every shard begins inside a chain.
+        "paper-fig1-shared-chain" => {
+            let mut s = small("paper-fig1");
+            s.samples = 24;
+            if let PreparationSpec::Metropolis(m) = &mut s.start.preparation {
+                m.chain = Some(SharedChain {
+                    starts: 5,
+                    thinning: 20,
+                });
+            }
+            return s;
         }
         other => panic!("no small version of {other}"),
     }
@@ -62,6 +78,7 @@ fn shards(scene: &Scene) -> Vec<ShardResult> {
 #[rstest]
 #[case::damped_oscillator("damped-oscillator")]
 #[case::paper_fig1("paper-fig1")]
+#[case::paper_fig1_shared_chain("paper-fig1-shared-chain")]
 fn bitwise_identical_for_one_and_two_threads(#[case] name: &str) {
     let scene = small(name);
     let one = in_pool(1, || {
@@ -76,6 +93,7 @@ fn bitwise_identical_for_one_and_two_threads(#[case] name: &str) {
 #[rstest]
 #[case::damped_oscillator("damped-oscillator")]
 #[case::paper_fig1("paper-fig1")]
+#[case::paper_fig1_shared_chain("paper-fig1-shared-chain")]
 fn three_shards_merge_to_the_single_run_bitwise(#[case] name: &str) {
     let scene = small(name);
     let single = json(&run_scene(&scene, &Observers::NONE).expect("runs"));
