@@ -45,6 +45,8 @@ pub struct MetropolisChain {
     stiffness: f64,
     pair: Vec<f64>,
     trial_row: Vec<f64>,
+    /// The positions structure-of-arrays (x, y, z), so the partner loop vectorises.
+    columns: [Vec<f64>; 3],
 }
 
 impl MetropolisChain {
@@ -65,6 +67,7 @@ impl MetropolisChain {
                 }
             }
         }
+        let columns = [0, 1, 2].map(|a| config.r.iter().map(|r| r[a]).collect());
         MetropolisChain {
             config,
             le,
@@ -72,6 +75,7 @@ impl MetropolisChain {
             stiffness: k,
             pair,
             trial_row: vec![0.0; n],
+            columns,
         }
     }
 
@@ -102,8 +106,10 @@ impl MetropolisChain {
     #[inline]
     fn trial_energies(&mut self, i: usize, trial: &Vector3<f64>) {
         let (d, k, le) = (self.diameter, self.stiffness, &self.le);
-        for (j, (e, rj)) in self.trial_row.iter_mut().zip(&self.config.r).enumerate() {
-            let u = pair_energy_or_zero(&le.displacement(trial, rj), d, k);
+        let [x, y, z] = &self.columns;
+        let partners = x.iter().zip(y).zip(z);
+        for (j, (e, ((&xj, &yj), &zj))) in self.trial_row.iter_mut().zip(partners).enumerate() {
+            let u = pair_energy_or_zero(&le.displacement(trial, &Vector3::new(xj, yj, zj)), d, k);
             *e = if j == i { 0.0 } else { u };
         }
     }
@@ -134,6 +140,9 @@ impl MetropolisChain {
             let du = e_new - e_old;
             if du <= 0.0 || rng.random::<f64>() < (-beta * du).exp() {
                 self.config.r[i] = trial;
+                for (column, &t) in self.columns.iter_mut().zip(trial.iter()) {
+                    column[i] = t;
+                }
                 row.copy_from_slice(&self.trial_row);
                 for (j, &u) in self.trial_row.iter().enumerate() {
                     self.pair[j * n + i] = u;
