@@ -49,6 +49,7 @@ fn canonical(seed: u64, i: u64) -> Configuration {
     let prep = Preparation::Metropolis(MetropolisParams {
         sweeps: 1000,
         anneal_from_beta: 10.0,
+        chain: None,
     });
     prepare(
         &dynamics(0.1),

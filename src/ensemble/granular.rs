@@ -1,9 +1,13 @@
 //! Starts for the granular system.
 
+pub use super::metropolis::{
+    metropolis, metropolis_average, metropolis_sweep, MetropolisChain, MetropolisStats,
+    METROPOLIS_TARGET_ACCEPTANCE,
+};
+pub use super::shared_chain::SharedChain;
+use super::shared_chain::{shared_chain_positions, ChainSpec};
 use crate::dynamics::Model;
 use crate::engine::path::run_steps;
-use crate::granular::contact::{contact_geometry, pair_energy};
-use crate::granular::lees_edwards::LeesEdwards;
 use crate::granular::options::{Dashpot, LinearDashpot, Shear, SpringLaw};
 use crate::granular::{Configuration, Granular};
 use crate::integrators::{Integrator, Leapfrog};
@@ -15,7 +19,9 @@ use serde::{Deserialize, Serialize};
 /// Metropolis Monte Carlo parameters of a canonical start: a geometric anneal from
 /// `anneal_from_beta` to beta during the first half of `sweeps` (step size tuned to
 /// ~40% acceptance), then the second half at beta with the step size frozen, where
-/// detailed balance holds. Momenta are fresh Maxwell-Boltzmann draws.
+/// detailed balance holds. Momenta are fresh Maxwell-Boltzmann draws. Without `chain`
+/// every sample runs its own anneal; with it consecutive samples are thinned states of a
+/// shared chain ([`super::shared_chain`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MetropolisParams {
@@ -23,6 +29,24 @@ pub struct MetropolisParams {
     pub sweeps: u64,
     /// Inverse temperature the anneal starts from.
     pub anneal_from_beta: f64,
+    /// Share one anneal among consecutive samples (absent: one chain per sample).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chain: Option<SharedChain>,
+}
+
+impl MetropolisParams {
+    /// Checks the values a scene can get wrong, naming the field under `field` (e.g.
+    /// `start.preparation.metropolis`).
+    ///
+    /// # Errors
+    /// `anneal_from_beta` not finite and positive, or a shared chain with a zero count.
+    pub fn validate(&self, field: &str) -> Result<(), crate::error::SceneError> {
+        crate::scene::positive(&format!("{field}.anneal_from_beta"), self.anneal_from_beta)?;
+        match &self.chain {
+            Some(chain) => chain.validate(&format!("{field}.chain")),
+            None => Ok(()),
+        }
+    }
 }
 
 /// The paper's preparation (Sec. IV A): random positions relaxed by damped dynamics whose
@@ -52,9 +76,6 @@ pub enum Preparation {
     VelocityRescaling(RescalingParams),
 }
 
-/// Acceptance rate the Metropolis step size is tuned to during the anneal.
-pub const METROPOLIS_TARGET_ACCEPTANCE: f64 = 0.4;
-
 /// Maxwell-Boltzmann momenta: each component N(0, m/beta).
 pub fn maxwell_boltzmann<R: Rng + ?Sized>(
     rng: &mut R,
@@ -79,141 +100,6 @@ pub fn uniform_positions<R: Rng + ?Sized>(rng: &mut R, n: usize, length: f64) ->
             )
         })
         .collect()
-}
-
-/// Elastic energies of particle `i` with all others, at `old` and at `trial` (fixed
-/// strain, stiffness k(0)), in one pass over the partners; each sum runs in partner order,
-/// as two separate sums would.
-fn move_energies<D: Dashpot, S: Shear, K: SpringLaw>(
-    sys: &Granular<D, S, K>,
-    le: &LeesEdwards,
-    c: &Configuration,
-    i: usize,
-    trial: &Vector3<f64>,
-) -> (f64, f64) {
-    let (d, k) = (sys.diameter(), sys.stiffness(0.0));
-    let old = &c.r[i];
-    let (mut e_old, mut e_new) = (0.0, 0.0);
-    for (j, rj) in c.r.iter().enumerate() {
-        if j == i {
-            continue;
-        }
-        if let Some(g) = contact_geometry(&le.displacement(old, rj), d) {
-            e_old += pair_energy(&g, k);
-        }
-        if let Some(g) = contact_geometry(&le.displacement(trial, rj), d) {
-            e_new += pair_energy(&g, k);
-        }
-    }
-    (e_old, e_new)
-}
-
-/// Statistics of a Metropolis run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MetropolisStats {
-    /// Accepted fraction during the fixed-step (production) half.
-    pub acceptance: f64,
-    /// Final trial step size.
-    pub step_size: f64,
-}
-
-/// One Metropolis sweep (N single-particle trial moves, uniform in a cube of half-edge
-/// `step`) of the positions at inverse temperature `beta`, fixed strain and the stiffness
-/// k(0) of the model's spring law (for sampling at another stiffness k pass
-/// [`Granular::frozen`] or a model with `material.stiffness = k`); returns the number of
-/// accepted moves.
-pub fn metropolis_sweep<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
-    sys: &Granular<D, S, K>,
-    c: &mut Configuration,
-    beta: f64,
-    step: f64,
-    rng: &mut R,
-) -> u64 {
-    let le = sys.cell(c.strain);
-    let mut accepted = 0;
-    for _ in 0..sys.n {
-        let i = rng.random_range(0..sys.n);
-        let mut trial = c.r[i]
-            + Vector3::new(
-                step * (2.0 * rng.random::<f64>() - 1.0),
-                step * (2.0 * rng.random::<f64>() - 1.0),
-                step * (2.0 * rng.random::<f64>() - 1.0),
-            );
-        le.shift(&mut trial);
-        let (e_old, e_new) = move_energies(sys, &le, c, i, &trial);
-        let du = e_new - e_old;
-        if du <= 0.0 || rng.random::<f64>() < (-beta * du).exp() {
-            c.r[i] = trial;
-            accepted += 1;
-        }
-    }
-    accepted
-}
-
-/// Metropolis Monte Carlo of the positions at inverse temperature `beta`, fixed strain and
-/// stiffness k(0), from the configuration `c` (its positions are replaced in place).
-pub fn metropolis<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
-    sys: &Granular<D, S, K>,
-    c: &mut Configuration,
-    beta: f64,
-    sweeps: u64,
-    anneal_from_beta: f64,
-    rng: &mut R,
-) -> MetropolisStats {
-    let mut step = 0.1 * sys.diameter();
-    let anneal = sweeps / 2;
-    let (mut accepted, mut tried) = (0u64, 0u64);
-    for sweep in 0..sweeps {
-        let annealing = sweep < anneal;
-        let b = if annealing {
-            let f = sweep as f64 / anneal.max(1) as f64;
-            anneal_from_beta * (beta / anneal_from_beta).powf(f)
-        } else {
-            beta
-        };
-        let acc_sweep = metropolis_sweep(sys, c, b, step, rng);
-        if annealing {
-            let rate = acc_sweep as f64 / sys.n as f64;
-            step *= if rate > METROPOLIS_TARGET_ACCEPTANCE {
-                1.05
-            } else {
-                0.95
-            };
-            step = step.clamp(1e-4 * sys.diameter(), 0.5 * sys.length);
-        } else {
-            accepted += acc_sweep;
-            tried += sys.n as u64;
-        }
-    }
-    MetropolisStats {
-        acceptance: accepted as f64 / tried.max(1) as f64,
-        step_size: step,
-    }
-}
-
-/// Canonical average of a configurational observable at fixed stiffness, for
-/// thermodynamic integration over a protocol parameter (e.g. d ln Z/dk = -beta <U_el>_k / k):
-/// continue the Metropolis chain from `c` (already equilibrated at `beta`, e.g. by
-/// [`metropolis`]) for `sweeps` sweeps at the frozen trial step `step` (detailed balance
-/// holds), evaluating `f` after each sweep. Sampled at stiffness k(0) of the model, so pass
-/// [`Granular::frozen`] for another k. Returns the mean of `f` over the sweeps (a correlated
-/// series: its error needs the integrated autocorrelation time or independent chains) and
-/// leaves `c` at the last state.
-pub fn metropolis_average<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
-    sys: &Granular<D, S, K>,
-    c: &mut Configuration,
-    beta: f64,
-    step: f64,
-    sweeps: u64,
-    rng: &mut R,
-    f: impl Fn(&Configuration) -> f64,
-) -> f64 {
-    let mut sum = 0.0;
-    for _ in 0..sweeps {
-        metropolis_sweep(sys, c, beta, step, rng);
-        sum += f(c);
-    }
-    sum / sweeps.max(1) as f64
 }
 
 /// The paper's relaxation step: a leapfrog step of the damped dynamics, then every momentum
@@ -257,9 +143,11 @@ pub struct Prepared {
 /// A start prepared by `prep` at inverse temperature `beta`, strain `strain` and the
 /// stiffness k(0) of the model's spring law: for a protocol model, the canonical start
 /// e^{-beta H(Gamma, k(0))} of the Jarzynski equality. Draws, in this order: uniform
-/// positions, Maxwell-Boltzmann momenta, then the preparation's own draws. The one start
-/// preparation of the crate: the scene runner, the identity tests and the strain free
-/// energy all call it.
+/// positions, Maxwell-Boltzmann momenta, then the preparation's own draws. With one stream
+/// and no place in a run, a Metropolis start with a shared `chain` is the first start of its
+/// own chain (the anneal's end); [`prepare_sample`] shares the chain among samples. The
+/// start preparation of the crate: [`prepare_sample`], the identity tests and the strain
+/// free energy call it.
 pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
     sys: &Granular<D, S, K>,
     prep: &Preparation,
@@ -277,6 +165,7 @@ pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
         Preparation::Metropolis(MetropolisParams {
             sweeps,
             anneal_from_beta,
+            ..
         }) => Some(metropolis(sys, &mut c, beta, sweeps, anneal_from_beta, rng)),
         Preparation::VelocityRescaling(RescalingParams {
             steps,
@@ -307,5 +196,44 @@ pub fn prepare<D: Dashpot, S: Shear, K: SpringLaw, R: Rng + ?Sized>(
     Prepared {
         config: c,
         metropolis: metropolis_stats,
+    }
+}
+
+/// Start `index` of the run with `seed`: the start of [`prepare`] on the sample's stream
+/// `sample_rng(seed, index)`, except that a Metropolis start with a shared `chain` takes
+/// its positions from the shared chain ([`super::shared_chain`]: chain `index / starts`,
+/// state `index mod starts`) and draws only its momenta from the sample's stream. A
+/// function of (seed, index) alone, bitwise. The scene runner prepares every start here.
+pub fn prepare_sample<D: Dashpot, S: Shear, K: SpringLaw>(
+    sys: &Granular<D, S, K>,
+    prep: &Preparation,
+    beta: f64,
+    strain: f64,
+    seed: u64,
+    index: u64,
+) -> Prepared {
+    let mut rng = super::sample_rng(seed, index);
+    match *prep {
+        Preparation::Metropolis(MetropolisParams {
+            sweeps,
+            anneal_from_beta,
+            chain: Some(chain),
+        }) => {
+            let spec = ChainSpec {
+                sweeps,
+                anneal_from_beta,
+                chain,
+            };
+            let (r, stats) = shared_chain_positions(sys, spec, beta, strain, seed, index);
+            Prepared {
+                config: Configuration {
+                    r,
+                    p: maxwell_boltzmann(&mut rng, sys.n, sys.mass(), beta),
+                    strain,
+                },
+                metropolis: Some(stats),
+            }
+        }
+        _ => prepare(sys, prep, beta, strain, &mut rng),
     }
 }

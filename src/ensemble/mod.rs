@@ -10,6 +10,8 @@
 //!   Gaussian with chosen widths).
 
 pub mod granular;
+pub mod metropolis;
+pub mod shared_chain;
 pub mod toy;
 
 use rand::SeedableRng;
