@@ -150,6 +150,45 @@ fn run_into(
     })
 }
 
+/// `noneq reproduce`: every built-in scene into OUT/SCENE/results.json, its figures
+/// (cli::figures) beside it, and OUT/report.md.
+fn reproduce(out: &Path, quiet: bool) -> Result<(), CliError> {
+    ensure_dir(out)?;
+    let mut runs = Vec::new();
+    for scene in scenes::builtin() {
+        let started = std::time::Instant::now();
+        let dir = out.join(&scene.name);
+        let (_, r) = run_into(&scene, None, &dir, quiet)?;
+        let secs = started.elapsed().as_secs_f64();
+        let r = r.expect("a whole run has results");
+        let mut links = Vec::new();
+        for f in cli::figures::figures(&r) {
+            cli::figures::draw(&dir, &f)?;
+            links.push(report::FigureLink {
+                png: format!("{}/{}.png", scene.name, f.stem),
+                svg: format!("{}/{}.svg", scene.name, f.stem),
+                caption: f.caption,
+            });
+        }
+        if !quiet {
+            eprintln!("{}: {secs:.2} s, {} figures", scene.name, links.len());
+        }
+        runs.push((r, secs, links));
+    }
+    let reported: Vec<report::ReportedRun> = runs
+        .iter()
+        .map(|(r, seconds, figures)| report::ReportedRun {
+            result: r,
+            seconds: *seconds,
+            figures: figures.clone(),
+        })
+        .collect();
+    let path = out.join("report.md");
+    write_text(&path, &report::render(&reported))?;
+    eprintln!("report: {}", path.display());
+    Ok(())
+}
+
 fn execute(command: Command) -> Result<(), CliError> {
     match command {
         Command::Scenes => {
@@ -198,22 +237,7 @@ fn execute(command: Command) -> Result<(), CliError> {
                 path.display()
             );
         }
-        Command::Reproduce { out, quiet } => {
-            ensure_dir(&out)?;
-            let mut runs = Vec::new();
-            for scene in scenes::builtin() {
-                let started = std::time::Instant::now();
-                let (_, r) = run_into(&scene, None, &out.join(&scene.name), quiet)?;
-                let secs = started.elapsed().as_secs_f64();
-                if !quiet {
-                    eprintln!("{}: {secs:.2} s", scene.name);
-                }
-                runs.push((r.expect("a whole run has results"), secs));
-            }
-            let path = out.join("report.md");
-            write_text(&path, &report::render(&runs))?;
-            eprintln!("report: {}", path.display());
-        }
+        Command::Reproduce { out, quiet } => reproduce(&out, quiet)?,
         Command::StrainFreeEnergy(args) => cli::strain::run(&args)?,
     }
     Ok(())

@@ -33,33 +33,107 @@ fn verdicts(v: &[VerdictRecord]) -> String {
         .join(", ")
 }
 
-/// One scene's summary row: samples, steps, wall time and every observable at the last
-/// output time.
+/// A figure drawn beside a run's results: paths relative to report.md.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FigureLink {
+    /// The PNG (shown in the report).
+    pub png: String,
+    /// The SVG of the same figure.
+    pub svg: String,
+    /// What it shows.
+    pub caption: String,
+}
+
+/// One run as the report shows it.
+#[derive(Debug, Clone)]
+pub struct ReportedRun<'a> {
+    /// The results.
+    pub result: &'a RunResult,
+    /// Wall time of the run (s).
+    pub seconds: f64,
+    /// Its figures.
+    pub figures: Vec<FigureLink>,
+}
+
+/// One scene's summary row: samples, steps, wall time and the tally of its verdicts.
 fn summary_row(r: &RunResult, seconds: f64) -> String {
-    let last = r.times.len() - 1;
-    let cells: Vec<String> = r
-        .observables
+    let all: Vec<&VerdictRecord> = r
+        .identities
         .iter()
-        .map(|(name, s)| {
+        .flat_map(|row| &row.verdicts)
+        .chain(r.crooks.iter().flat_map(|c| &c.verdicts))
+        .collect();
+    let count = |v: &str| all.iter().filter(|x| x.verdict == v).count();
+    let tally = if all.is_empty() {
+        "no identity judged".to_string()
+    } else {
+        format!(
+            "{} pass, {} fail, {} inconclusive",
+            count("pass"),
+            count("fail"),
+            count("inconclusive")
+        )
+    };
+    format!(
+        "| [{0}](#{0}) | {1} | {2} | {seconds:.2} | {tally} |\n",
+        r.scene.name, r.samples, r.steps_per_sample
+    )
+}
+
+/// The output indices nearest at or after each of [`crate::plan::VERDICT_TIMES`] and the
+/// last one.
+fn chosen_times(times: &[f64]) -> Vec<usize> {
+    let mut out: Vec<usize> = crate::plan::VERDICT_TIMES
+        .iter()
+        .filter_map(|&t| times.iter().position(|&x| x >= t - 1e-9))
+        .chain(times.len().checked_sub(1))
+        .collect();
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+/// Every observable of a run at a few chosen times.
+fn observable_table(r: &RunResult) -> String {
+    let names: Vec<&String> = r.observables.keys().collect();
+    let mut t = format!(
+        "\nObservables at chosen times (mean ± standard error):\n\n| t | {} |\n|---|{}\n",
+        names
+            .iter()
+            .map(|n| format!("`{n}`"))
+            .collect::<Vec<_>>()
+            .join(" | "),
+        "---|".repeat(names.len())
+    );
+    for k in chosen_times(&r.times) {
+        let cells: Vec<String> = r
+            .observables
+            .values()
+            .map(|s| format_estimate(s.mean[k], s.std_error[k]))
+            .collect();
+        let _ = writeln!(t, "| {:.3} | {} |", r.times[k], cells.join(" | "));
+    }
+    t
+}
+
+fn figure_block(figures: &[FigureLink]) -> String {
+    figures
+        .iter()
+        .map(|f| {
             format!(
-                "{name} = {}",
-                format_estimate(s.mean[last], s.std_error[last])
+                "\n![{0}]({1})\n\n*{0}* ([SVG]({2}))\n",
+                f.caption, f.png, f.svg
             )
         })
-        .collect();
-    format!(
-        "| {} | {} | {} | {seconds:.2} | t = {:.2}: {} |\n",
-        r.scene.name,
-        r.samples,
-        r.steps_per_sample,
-        r.times[last],
-        cells.join("; ")
-    )
+        .collect()
 }
 
 /// The judged identities of one run, a row per judged time.
 fn identity_table(r: &RunResult) -> String {
-    let mut t = format!("\n### {}\n\n", r.scene.name);
+    if r.identities.is_empty() {
+        return String::new();
+    }
+    let mut t = String::from("\nIdentities judged:\n\n");
     t.push_str("| t | <Omega> | S = <int Omega> | Delta F = -ln <e^{-int Omega}> | exact Delta F | tail index | omega(t) | verdicts |\n|---|---|---|---|---|---|---|---|\n");
     for row in &r.identities {
         let _ = writeln!(
@@ -88,7 +162,7 @@ fn identity_table(r: &RunResult) -> String {
     t
 }
 
-const IDENTITY_HEADER: &str = "\n## Identities, judged\n\n\
+const IDENTITY_HEADER: &str = "\n## The scenes, their figures and their verdicts\n\n\
 Each row is decided by the same gate the tests use (alpha per gate = 0.01 / number of judged \
 times). `*.paper` judges the paper's formula as printed, `*.exact` the exact statement: under \
 Lees-Edwards <e^{-int Omega}> = Z(beta, gdot t)/Z(beta, 0) and omega(t) = -d/dt Z_t/Z_0 \
@@ -96,20 +170,23 @@ Lees-Edwards <e^{-int Omega}> = Z(beta, gdot t)/Z(beta, 0) and omega(t) = -d/dt 
 index of its weights exceeds 2; beyond that the gate is inconclusive and the value a lower \
 bound on Delta F.\n";
 
-/// report.md for the runs `(result, wall seconds)`.
-pub fn render(runs: &[(RunResult, f64)]) -> String {
-    let mut md = String::from("# noneq reproduce\n\nProduced by `noneq reproduce`; every number below is in the results.json beside it.\n\n");
-    md.push_str("| scene | samples | steps/sample | wall time (s) | observable at the last output time: mean ± standard error |\n|---|---|---|---|---|\n");
-    let mut identities = String::new();
-    for (r, secs) in runs {
-        md.push_str(&summary_row(r, *secs));
-        if !r.identities.is_empty() {
-            identities.push_str(&identity_table(r));
-        }
+/// report.md for `runs`: a summary table, then each scene with its figures, its judged
+/// identities and its observables at chosen times.
+pub fn render(runs: &[ReportedRun]) -> String {
+    let mut md = String::from("# noneq reproduce\n\nProduced by `noneq reproduce`; every number below is in the results.json beside it, every figure is drawn from it (PNG shown, SVG linked).\n\n");
+    md.push_str(
+        "| scene | samples | steps/sample | wall time (s) | verdicts |\n|---|---|---|---|---|\n",
+    );
+    for run in runs {
+        md.push_str(&summary_row(run.result, run.seconds));
     }
-    if !identities.is_empty() {
-        md.push_str(IDENTITY_HEADER);
-        md.push_str(&identities);
+    md.push_str(IDENTITY_HEADER);
+    for run in runs {
+        let r = run.result;
+        let _ = write!(md, "\n### {}\n\n{}\n", r.scene.name, r.scene.description);
+        md.push_str(&figure_block(&run.figures));
+        md.push_str(&identity_table(r));
+        md.push_str(&observable_table(r));
     }
     md
 }

@@ -52,6 +52,57 @@ pub struct RunResult {
     /// Crooks/BAR (runs with the conjugate companion run).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub crooks: Option<CrooksRecord>,
+    /// The paired work histograms behind `crooks` (for the Crooks figure).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crooks_histogram: Option<WorkHistogram>,
+}
+
+/// The histograms of the forward works A = int_0^T Omega and of the negated conjugate works
+/// -A_r on one grid (the bins of the Crooks fit, [`analysis::CROOKS_BINS_PER_SD`] per pooled
+/// standard deviation): Crooks' relation reads ln P_F(A)/P_R(-A) = A - Delta F
+/// (docs/physics.md 3.4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorkHistogram {
+    /// Bin width h (bins are [k h, (k + 1) h)).
+    pub bin_width: f64,
+    /// Forward works in all.
+    pub forward_total: u64,
+    /// Conjugate works in all.
+    pub reverse_total: u64,
+    /// (bin centre, forward count, reverse count) of every non-empty bin, in order.
+    pub bins: Vec<(f64, u64, u64)>,
+}
+
+impl WorkHistogram {
+    /// The histograms of `works`, or `None` without a spread (or with a non-finite work).
+    pub fn new(works: &crate::engine::series::Works) -> Option<Self> {
+        let all = || works.forward.iter().chain(&works.reverse);
+        if works.forward.len() < 2 || works.reverse.is_empty() || all().any(|x| !x.is_finite()) {
+            return None;
+        }
+        let pooled: Vec<f64> = works
+            .forward
+            .iter()
+            .copied()
+            .chain(works.reverse.iter().map(|x| -x))
+            .collect();
+        let sd = crate::stats::summary::variance(&pooled).sqrt();
+        if sd <= 0.0 {
+            return None;
+        }
+        let bin_width = sd / analysis::CROOKS_BINS_PER_SD;
+        let bins =
+            crate::stats::histogram::ft_log_ratio(&works.forward, &works.reverse, bin_width, 0)
+                .into_iter()
+                .map(|b| (b.centre, b.n_forward, b.n_reverse))
+                .collect();
+        Some(WorkHistogram {
+            bin_width,
+            forward_total: works.forward.len() as u64,
+            reverse_total: works.reverse.len() as u64,
+            bins,
+        })
+    }
 }
 
 /// One value with an optional error and the reason it may be missing.
@@ -128,5 +179,6 @@ pub fn summarize(scene: &Scene, plan: &Plan, acc: &SeriesAccumulator) -> RunResu
         observables,
         identities: analysis::identity_rows(plan, acc),
         crooks: analysis::crooks(plan, acc),
+        crooks_histogram: acc.works.as_ref().and_then(WorkHistogram::new),
     }
 }

@@ -1,6 +1,7 @@
 //! The command line's pieces beside the engine: files, per-sample output, the strain free
 //! energy command.
 
+pub mod figures;
 pub mod io;
 pub mod samples;
 pub mod strain;

@@ -1,0 +1,583 @@
+//! The figures of `noneq reproduce`: each judged claim of a run drawn as the measured curve
+//! with its error band, the paper's printed claim and the exact statement the harness
+//! tests, on one plot, with the times where the estimator refuses an error bar shaded (the
+//! gates are Inconclusive there). SVG and PNG through `plotters`; text is set in the
+//! bundled DejaVu Sans (assets/fonts), so no system font library is needed.
+//!
+//! A figure is data first ([`Figure`]: panels of [`Curve`]s) built from a run's results by
+//! one function per kind in [`FIGURES`]; [`draw`] renders any figure. A new figure (e.g.
+//! the TTCF response of Fig. 5) is one builder `fn(&RunResult) -> Option<Figure>` and one
+//! line in [`FIGURES`].
+
+use noneq::analysis;
+use noneq::plan::Plan;
+use noneq::results::{ObservableSeries, RunResult};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+/// One point of a curve: `err` is `None` where the estimator gives no error bar.
+#[derive(Debug, Clone, Copy)]
+pub struct Point {
+    /// Abscissa.
+    pub x: f64,
+    /// Value.
+    pub y: f64,
+    /// Standard error, if the estimator gives one.
+    pub err: Option<f64>,
+}
+
+/// What a curve is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Role {
+    /// Measured by the run: line with a one-standard-error band; the abscissae without an
+    /// error bar are shaded grey.
+    Measured,
+    /// The exact statement the harness tests (black, with the band of its own error).
+    Exact,
+    /// The paper's formula as printed (red, dashed).
+    Paper,
+    /// Further measured data without a band (a second histogram).
+    Companion,
+}
+
+/// A labelled curve.
+#[derive(Debug, Clone)]
+pub struct Curve {
+    /// Legend text.
+    pub label: String,
+    /// How it is drawn.
+    pub role: Role,
+    /// The points, in increasing x.
+    pub points: Vec<Point>,
+}
+
+/// One plot.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    /// Title above the plot.
+    pub title: String,
+    /// Axis labels.
+    pub x_label: String,
+    /// Axis labels.
+    pub y_label: String,
+    /// The curves.
+    pub curves: Vec<Curve>,
+    /// Draw only x <= x_max (a zoom on the times where the estimator has error bars).
+    pub x_max: Option<f64>,
+}
+
+/// A figure: panels side by side, written as STEM.svg and STEM.png.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// File stem.
+    pub stem: &'static str,
+    /// One-line caption for report.md (what is plotted against which claim).
+    pub caption: String,
+    /// The panels.
+    pub panels: Vec<Panel>,
+}
+
+/// Every figure kind, in report order. Each returns `None` for a run without its data.
+pub const FIGURES: &[fn(&RunResult) -> Option<Figure>] =
+    &[mean_omega, entropy, free_energy, omega_t, crooks];
+
+/// The paper's figure a scene's curve reproduces, for the caption.
+fn paper_figure(scene: &str, stem: &str) -> &'static str {
+    match (scene, stem) {
+        ("paper-fig1", "mean_omega") => " (paper Fig. 1)",
+        ("paper-fig1", "omega_t") => " (paper Fig. 3)",
+        ("paper-fig2", "mean_omega") => " (paper Fig. 2)",
+        ("paper-fig2", "omega_t") => " (paper Fig. 4)",
+        _ => "",
+    }
+}
+
+/// Every figure of `run`.
+pub fn figures(run: &RunResult) -> Vec<Figure> {
+    FIGURES.iter().filter_map(|f| f(run)).collect()
+}
+
+fn observable<'a>(run: &'a RunResult, names: &[&str]) -> Option<&'a ObservableSeries> {
+    names.iter().find_map(|n| run.observables.get(*n))
+}
+
+fn measured(run: &RunResult, s: &ObservableSeries, label: &str) -> Curve {
+    Curve {
+        label: label.into(),
+        role: Role::Measured,
+        points: run
+            .times
+            .iter()
+            .zip(&s.mean)
+            .zip(&s.std_error)
+            .map(|((&x, &y), &err)| Point { x, y, err })
+            .collect(),
+    }
+}
+
+fn level(run: &RunResult, label: &str, role: Role, y: f64) -> Curve {
+    let (a, b) = (run.times[0], *run.times.last().expect("times"));
+    Curve {
+        label: label.into(),
+        role,
+        points: [a, b].map(|x| Point { x, y, err: None }).to_vec(),
+    }
+}
+
+/// The exact reference at every output time where it is known: Delta F(t) (`which = 0`) or
+/// -d/dt Z_t/Z_0 (`which = 1`), from [`analysis::exact`].
+fn exact_curve(run: &RunResult, label: &str, rate: bool) -> Option<Curve> {
+    let plan = Plan::from_scene(&run.scene).ok()?;
+    let points: Vec<Point> = run
+        .times
+        .iter()
+        .map_while(|&t| {
+            let (df, dz) = analysis::exact(&plan.reference, t)?;
+            let (y, e) = if rate {
+                (-dz.value, dz.std_error)
+            } else {
+                (df.value, df.std_error)
+            };
+            Some(Point {
+                x: t,
+                y,
+                err: (e > 0.0).then_some(e),
+            })
+        })
+        .collect();
+    (!points.is_empty()).then(|| Curve {
+        label: label.into(),
+        role: Role::Exact,
+        points,
+    })
+}
+
+fn panel(run: &RunResult, title: &str, y_label: &str, curves: Vec<Curve>) -> Panel {
+    Panel {
+        title: format!("{}: {title}", run.scene.name),
+        x_label: "t (units of sqrt(m/k))".into(),
+        y_label: y_label.into(),
+        curves,
+        x_max: None,
+    }
+}
+
+/// The panel and, if the measured curve loses its error bar well before the end, a zoom on
+/// the times before that.
+fn with_zoom(p: Panel) -> Vec<Panel> {
+    let m = p.curves.iter().find(|c| c.role == Role::Measured);
+    let last = m.and_then(|c| c.points.last()).map(|q| q.x);
+    let first_gap = m.and_then(|c| c.points.iter().skip(1).find(|q| q.err.is_none()));
+    match (first_gap, last) {
+        (Some(g), Some(end)) if 2.0 * g.x < 0.5 * end => {
+            let mut zoom = p.clone();
+            zoom.title = format!("{} (t <= {:.2})", p.title, 2.0 * g.x);
+            zoom.x_max = Some(2.0 * g.x);
+            vec![p, zoom]
+        }
+        _ => vec![p],
+    }
+}
+
+/// Fig. 1: <Omega(t)> against (17) as printed, <Omega(t)> >= 0 (not a theorem).
+fn mean_omega(run: &RunResult) -> Option<Figure> {
+    let s = observable(run, &["omega", "omega_eq"])?;
+    let curves = vec![
+        measured(run, s, "<Omega(t)> measured ± 1 se"),
+        level(run, "(17) as printed: <Omega(t)> >= 0", Role::Paper, 0.0),
+    ];
+    Some(Figure {
+        stem: "mean_omega",
+        caption: format!(
+            "<Omega(t)>{}; the printed bound (17) <Omega> >= 0 is not a theorem (docs/physics.md 3.3)",
+            paper_figure(&run.scene.name, "mean_omega")
+        ),
+        panels: vec![panel(
+            run,
+            &format!("<Omega(t)>{}", paper_figure(&run.scene.name, "mean_omega")),
+            "<Omega(t)>",
+            curves,
+        )],
+    })
+}
+
+/// (18): S(t) = <int_0^t Omega> >= 0; exact: S(t) >= Delta F(t) (Jensen with Z_t != Z_0).
+fn entropy(run: &RunResult) -> Option<Figure> {
+    let s = observable(run, &["int_omega"])?;
+    let mut curves = vec![
+        measured(run, s, "S(t) = <int Omega> measured ± 1 se"),
+        level(run, "(18) as printed: S(t) >= 0", Role::Paper, 0.0),
+    ];
+    curves.extend(exact_curve(
+        run,
+        "exact: S(t) >= Delta F(t) = -ln Z_t/Z_0",
+        false,
+    ));
+    Some(Figure {
+        stem: "entropy",
+        caption: "S(t) = <int_0^t Omega>: (18) S >= 0 and the exact bound S >= Delta F".into(),
+        panels: vec![panel(run, "S(t)", "S(t)", curves)],
+    })
+}
+
+/// (15): Delta F(t) = -ln <e^{-int Omega}> against 0 (printed) and -ln Z_t/Z_0 (exact).
+fn free_energy(run: &RunResult) -> Option<Figure> {
+    let s = observable(run, &["ift_weight"])?;
+    let points = run
+        .times
+        .iter()
+        .zip(&s.mean)
+        .zip(&s.std_error)
+        .filter(|((_, &m), _)| m > 0.0 && m.is_finite())
+        .map(|((&x, &m), &e)| Point {
+            x,
+            y: -m.ln(),
+            err: e.map(|e| e / m),
+        })
+        .collect();
+    let mut curves = vec![
+        Curve {
+            label: "Delta F = -ln <e^{-int Omega}> measured ± 1 se".into(),
+            role: Role::Measured,
+            points,
+        },
+        level(run, "(15) as printed: Delta F = 0", Role::Paper, 0.0),
+    ];
+    curves.extend(exact_curve(run, "exact: Delta F = -ln Z_t/Z_0", false));
+    Some(Figure {
+        stem: "free_energy",
+        caption: "IFT (15): Delta F(t) = -ln <e^{-int_0^t Omega}>; grey: no error bar (Hill tail index <= 2), a lower bound only".into(),
+        panels: with_zoom(panel(run, "IFT (15)", "Delta F(t)", curves)),
+    })
+}
+
+/// (19) with the corrected sign: omega(t) = <Omega(t) e^{-int Omega}> against 0 (printed)
+/// and -d/dt Z_t/Z_0 (exact).
+fn omega_t(run: &RunResult) -> Option<Figure> {
+    let s = observable(run, &["omega_weighted"])?;
+    let mut curves = vec![
+        measured(run, s, "omega(t) = <Omega e^{-int Omega}> measured ± 1 se"),
+        level(run, "(19) as printed: omega(t) = 0", Role::Paper, 0.0),
+    ];
+    curves.extend(exact_curve(run, "exact: omega(t) = -d/dt Z_t/Z_0", true));
+    Some(Figure {
+        stem: "omega_t",
+        caption: format!(
+            "omega(t){}; grey: no error bar (heavy-tailed weights)",
+            paper_figure(&run.scene.name, "omega_t")
+        ),
+        panels: with_zoom(panel(
+            run,
+            &format!("omega(t), (19){}", paper_figure(&run.scene.name, "omega_t")),
+            "omega(t)",
+            curves,
+        )),
+    })
+}
+
+/// Crooks: the histograms of A and -A_r, and ln P_F(A)/P_R(-A) against A - Delta F.
+fn crooks(run: &RunResult) -> Option<Figure> {
+    let h = run.crooks_histogram.as_ref()?;
+    let c = run.crooks.as_ref()?;
+    let (nf, nr) = (h.forward_total as f64, h.reverse_total as f64);
+    let density = |n: u64, total: f64| n as f64 / (total * h.bin_width);
+    let hist = |label: &str, role: Role, total: f64, pick: fn(&(f64, u64, u64)) -> u64| Curve {
+        label: label.into(),
+        role,
+        points: h
+            .bins
+            .iter()
+            .map(|b| Point {
+                x: b.0,
+                y: density(pick(b), total),
+                err: (role == Role::Measured)
+                    .then(|| (pick(b) as f64).sqrt() / (total * h.bin_width)),
+            })
+            .collect(),
+    };
+    let ratio: Vec<Point> = h
+        .bins
+        .iter()
+        .filter(|b| b.1 > 0 && b.2 > 0)
+        .map(|&(a, f, r)| Point {
+            x: a,
+            y: (f as f64 / nf).ln() - (r as f64 / nr).ln(),
+            err: Some((1.0 / f as f64 + 1.0 / r as f64).sqrt()),
+        })
+        .collect();
+    let (lo, hi) = (ratio.first()?.x, ratio.last()?.x);
+    let line = |label: String, role: Role, df: f64| Curve {
+        label,
+        role,
+        points: [lo, hi]
+            .map(|a| Point {
+                x: a,
+                y: a - df,
+                err: None,
+            })
+            .to_vec(),
+    };
+    let mut right = vec![
+        Curve {
+            label: "ln P_F(A)/P_R(-A) measured ± 1 se".into(),
+            role: Role::Measured,
+            points: ratio,
+        },
+        line("as printed (Delta F = 0): A".into(), Role::Paper, 0.0),
+    ];
+    let plan = Plan::from_scene(&run.scene).ok();
+    if let Some((df, _)) = plan.and_then(|p| analysis::exact(&p.reference, c.t)) {
+        right.push(line(
+            format!("exact: A - Delta F, Delta F = {:.4}", df.value),
+            Role::Exact,
+            df.value,
+        ));
+    }
+    let title = |what: &str| format!("{}: {what} at T = {:.2}", run.scene.name, c.t);
+    Some(Figure {
+        stem: "crooks",
+        caption: "Crooks with the conjugate companion run: the work histograms and their log ratio against A - Delta F".into(),
+        panels: vec![
+            Panel {
+                title: title("work histograms"),
+                x_label: "A = int_0^T Omega".into(),
+                y_label: "probability density".into(),
+                curves: vec![
+                    hist("P_F(A) forward ± 1 se", Role::Measured, nf, |b| b.1),
+                    hist("P_R(-A) conjugate", Role::Companion, nr, |b| b.2),
+                ],
+                x_max: None,
+            },
+            Panel {
+                title: title("Crooks' relation"),
+                x_label: "A".into(),
+                y_label: "ln P_F(A)/P_R(-A)".into(),
+                curves: right,
+                x_max: None,
+            },
+        ],
+    })
+}
+
+static FONT: Once = Once::new();
+
+/// The bundled font under the name plotters asks for.
+fn register_font() {
+    FONT.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_err() {
+            panic!("the bundled font is a valid TrueType file");
+        }
+    });
+}
+
+type DrawResult<T> = Result<T, Box<dyn std::error::Error>>;
+
+const PANEL_SIZE: (u32, u32) = (760, 500);
+const GAP: RGBAColor = RGBAColor(150, 150, 150, 0.25);
+
+fn style(role: Role) -> (RGBColor, u32) {
+    match role {
+        Role::Measured => (RGBColor(31, 94, 180), 2),
+        Role::Exact => (BLACK, 2),
+        Role::Paper => (RGBColor(200, 30, 30), 2),
+        Role::Companion => (RGBColor(230, 130, 20), 2),
+    }
+}
+
+/// The x and y ranges holding every visible point and band.
+fn ranges(p: &Panel) -> (f64, f64, f64, f64) {
+    let xs = p.curves.iter().flat_map(|c| c.points.iter().map(|q| q.x));
+    let (x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    if let Some(m) = p.x_max {
+        x1 = x1.min(m);
+    }
+    let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
+    for q in p.curves.iter().flat_map(|c| &c.points) {
+        if q.x < x0 || q.x > x1 || !q.y.is_finite() {
+            continue;
+        }
+        let e = q.err.filter(|e| e.is_finite()).unwrap_or(0.0);
+        y0 = y0.min(q.y - e);
+        y1 = y1.max(q.y + e);
+    }
+    if !(y1 > y0) {
+        (y0, y1) = (y0.min(0.0) - 1.0, y1.max(0.0) + 1.0);
+    }
+    let pad = 0.06 * (y1 - y0);
+    let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
+    (x0, x1, y0 - pad, y1 + pad)
+}
+
+/// The x intervals (midpoint to midpoint) of the measured points without an error bar.
+fn gaps(points: &[Point]) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for (k, q) in points.iter().enumerate() {
+        if q.err.is_some() {
+            continue;
+        }
+        let left = k.checked_sub(1).map_or(q.x, |j| 0.5 * (points[j].x + q.x));
+        let right = points.get(k + 1).map_or(q.x, |n| 0.5 * (n.x + q.x));
+        match out.last_mut() {
+            Some(last) if last.1 >= left => last.1 = right,
+            _ => out.push((left, right)),
+        }
+    }
+    out
+}
+
+/// The upper corner over the lower data: compares the highest visible value in the first
+/// and the last 40 % of the x range.
+fn legend_corner(p: &Panel, x0: f64, x1: f64) -> SeriesLabelPosition {
+    let top = |from: f64, to: f64| {
+        p.curves
+            .iter()
+            .flat_map(|c| &c.points)
+            .filter(|q| q.x >= from && q.x <= to && q.y.is_finite())
+            .map(|q| q.y + q.err.unwrap_or(0.0))
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let w = x1 - x0;
+    if top(x0, x0 + 0.4 * w) <= top(x1 - 0.4 * w, x1) {
+        SeriesLabelPosition::UpperLeft
+    } else {
+        SeriesLabelPosition::UpperRight
+    }
+}
+
+/// The finite points with x <= x1, and the point where the segment crossing x1 meets it.
+fn clip(points: &[Point], x1: f64) -> Vec<Point> {
+    let finite: Vec<Point> = points.iter().filter(|q| q.y.is_finite()).copied().collect();
+    let mut out: Vec<Point> = finite.iter().take_while(|q| q.x <= x1).copied().collect();
+    if let (Some(a), Some(b)) = (out.last(), finite.get(out.len())) {
+        let f = (x1 - a.x) / (b.x - a.x);
+        let err = a.err.zip(b.err).map(|(ea, eb)| ea + f * (eb - ea));
+        out.push(Point {
+            x: x1,
+            y: a.y + f * (b.y - a.y),
+            err,
+        });
+    }
+    out
+}
+
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> DrawResult<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (x0, x1, y0, y1) = ranges(p);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&p.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc(p.x_label.as_str())
+        .y_desc(p.y_label.as_str())
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    // Paper claims last, so that their dashes stay visible over an exact curve.
+    let mut ordered: Vec<&Curve> = p.curves.iter().collect();
+    ordered.sort_by_key(|c| c.role == Role::Paper);
+    for c in ordered {
+        let (color, width) = style(c.role);
+        let visible = clip(&c.points, x1);
+        if c.role == Role::Measured {
+            let shaded = gaps(&visible);
+            let label = "no error bar: Inconclusive";
+            let s = chart.draw_series(
+                shaded
+                    .iter()
+                    .map(|&(a, b)| Rectangle::new([(a, y0), (b, y1)], GAP.filled())),
+            )?;
+            if !shaded.is_empty() {
+                s.label(label)
+                    .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], GAP.filled()));
+            }
+        }
+        if matches!(c.role, Role::Measured | Role::Exact) {
+            // The band: upper edge forward, lower edge back, over each run of points
+            // with an error bar.
+            for run in visible.split(|q| q.err.is_none()) {
+                if run.len() < 2 {
+                    continue;
+                }
+                let band: Vec<(f64, f64)> = run
+                    .iter()
+                    .map(|q| (q.x, q.y + q.err.unwrap_or(0.0)))
+                    .chain(run.iter().rev().map(|q| (q.x, q.y - q.err.unwrap_or(0.0))))
+                    .collect();
+                chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.22))))?;
+            }
+            for q in visible.iter().filter(|q| q.err.is_some()) {
+                if c.role == Role::Measured && visible.len() < 40 {
+                    let e = q.err.unwrap_or(0.0);
+                    chart.draw_series(std::iter::once(PathElement::new(
+                        vec![(q.x, q.y - e), (q.x, q.y + e)],
+                        color.stroke_width(1),
+                    )))?;
+                }
+            }
+        }
+        let xy: Vec<(f64, f64)> = visible.iter().map(|q| (q.x, q.y)).collect();
+        let line = color.stroke_width(width);
+        let s = if c.role == Role::Paper {
+            chart.draw_series(DashedLineSeries::new(xy, 9, 6, line))?
+        } else {
+            chart.draw_series(LineSeries::new(xy, line))?
+        };
+        s.label(c.label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], line));
+    }
+    chart
+        .configure_series_labels()
+        .position(legend_corner(p, x0, x1))
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .draw()?;
+    Ok(())
+}
+
+fn draw_on<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> DrawResult<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    for (area, p) in root.split_evenly((1, f.panels.len())).iter().zip(&f.panels) {
+        draw_panel(area, p)?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Write `figure` as DIR/STEM.svg and DIR/STEM.png.
+///
+/// # Errors
+/// A file that cannot be written, named.
+pub fn draw(dir: &Path, figure: &Figure) -> DrawResult<()> {
+    register_font();
+    let size = (PANEL_SIZE.0 * figure.panels.len() as u32, PANEL_SIZE.1);
+    let named = |e: Box<dyn std::error::Error>, ext: &str| -> Box<dyn std::error::Error> {
+        format!(
+            "{}: {e}",
+            dir.join(format!("{}.{ext}", figure.stem)).display()
+        )
+        .into()
+    };
+    let svg = dir.join(format!("{}.svg", figure.stem));
+    draw_on(SVGBackend::new(&svg, size).into_drawing_area(), figure)
+        .map_err(|e| named(e, "svg"))?;
+    let png = dir.join(format!("{}.png", figure.stem));
+    draw_on(BitMapBackend::new(&png, size).into_drawing_area(), figure)
+        .map_err(|e| named(e, "png"))?;
+    Ok(())
+}
