@@ -191,6 +191,68 @@ pub fn render(runs: &[ReportedRun]) -> String {
     md
 }
 
+/// One claim of one scene over its judged times: `(t, verdict record)`.
+type ClaimHistory<'a> = Vec<(f64, &'a VerdictRecord)>;
+
+/// Every verdict of `r`, grouped by claim id in the order first judged.
+fn claims(r: &RunResult) -> Vec<(&str, ClaimHistory<'_>)> {
+    let mut out: Vec<(&str, ClaimHistory)> = Vec::new();
+    let judged = r
+        .identities
+        .iter()
+        .flat_map(|row| row.verdicts.iter().map(move |v| (row.t, v)))
+        .chain(
+            r.crooks
+                .iter()
+                .flat_map(|c| c.verdicts.iter().map(move |v| (c.t, v))),
+        );
+    for (t, v) in judged {
+        match out.iter_mut().find(|(id, _)| *id == v.id) {
+            Some((_, h)) => h.push((t, v)),
+            None => out.push((&v.id, vec![(t, v)])),
+        }
+    }
+    out
+}
+
+/// The generated table of VERIFICATION.md (section "Scene verdicts"): for every scene and
+/// claim id, the verdict at each judged time (P pass, F fail, I inconclusive) and the
+/// largest |z| among the decided gates, exactly as the gates recorded them.
+pub fn verification_table(runs: &[RunResult]) -> String {
+    let mut t = String::from(
+        "| scene | samples | claim id | verdict at the judged times t: P pass, F fail, I inconclusive | max \\|z\\| decided |\n|---|---|---|---|---|\n",
+    );
+    for r in runs {
+        for (id, history) in claims(r) {
+            let seq: Vec<String> = history
+                .iter()
+                .map(|(t, v)| {
+                    let mark = match v.verdict.as_str() {
+                        "pass" => "P",
+                        "fail" => "F",
+                        _ => "I",
+                    };
+                    format!("{t:.2} {mark}")
+                })
+                .collect();
+            let zmax = history
+                .iter()
+                .filter(|(_, v)| v.verdict != "inconclusive" && v.z.is_finite())
+                .map(|(_, v)| v.z.abs())
+                .fold(None, |m: Option<f64>, z| Some(m.map_or(z, |m| m.max(z))));
+            let _ = writeln!(
+                t,
+                "| {} | {} | `{id}` | {} | {} |",
+                r.scene.name,
+                r.samples,
+                seq.join(", "),
+                zmax.map_or("—".into(), |z| format!("{z:.2}"))
+            );
+        }
+    }
+    t
+}
+
 #[cfg(test)]
 mod tests {
     use super::format_estimate;
