@@ -11,6 +11,19 @@
 //! `git diff golden/`.
 //! Negative control: the same run with the shear rate's sign flipped produces a different
 //! snapshot (asserted below, so the snapshot is sensitive to the physics).
+//!
+//! `scene_run` snapshots whole short scene runs through the engine the CLI runs
+//! (`shards::run_scene`: Metropolis or toy start, path loop, reducer): every sample's series
+//! of every observable the scene records, at 5 significant digits, and the contact counts as
+//! integers. Cases: the paper's N = 18 sheared with dashpot, sheared without dashpot, without
+//! shear with dashpot (zeta = 0.05), without both; N = 100 sheared with dashpot; one toy per
+//! model (linear friction, cubic friction, stiffness ramp). Runs are 0.6 time units (200
+//! granular steps) so that chaotic growth of a last-digit change (Lyapunov time ~0.1 for the
+//! spheres: 1e-16 -> ~1e-13 over 0.6) stays eight digits below the rounding: a snapshot
+//! value flips with probability ~1e-8, so a faster step that reorders sums does not touch
+//! the files, while a physics change of 1e-5 relative does. Accept an intended change with
+//! `INSTA_UPDATE=always cargo test --test golden`, review `git diff golden/`, and commit it
+//! with a message that says why it changed.
 
 use noneq::dynamics::Model;
 use noneq::engine::path::run_steps;
@@ -87,4 +100,80 @@ fn short_sheared_granular_run() {
         flipped,
         "negative control: the snapshot must see the shear"
     );
+}
+
+/// The scene `name` shortened to a golden run: `duration`, output every `interval`, two
+/// samples, and the JSON `edits` (pointer, value) applied.
+fn golden_scene(
+    name: &str,
+    duration: f64,
+    interval: f64,
+    edits: &[(&str, serde_json::Value)],
+) -> noneq::scene::Scene {
+    let scene = noneq::scenes::load(name).expect("built-in");
+    let mut v = serde_json::to_value(&scene).expect("json");
+    v["duration"] = duration.into();
+    v["output"]["interval"] = interval.into();
+    v["samples"] = 2.into();
+    for (pointer, value) in edits {
+        *v.pointer_mut(pointer)
+            .unwrap_or_else(|| panic!("{name} has {pointer}")) = value.clone();
+    }
+    noneq::scene::Scene::from_json(&v.to_string()).expect("valid golden scene")
+}
+
+/// A series as the snapshot holds it: counters as integers, floats at SNAPSHOT_DIGITS.
+fn snapshot_series(name: &str, values: &[f64]) -> serde_json::Value {
+    if name == "contacts" {
+        values.iter().map(|&x| x as u64).collect::<Vec<_>>().into()
+    } else {
+        values.iter().map(|&x| round(x)).collect::<Vec<_>>().into()
+    }
+}
+
+#[rstest::rstest]
+#[case::n18_sheared_dashpot("paper-fig1", 0.6, 0.06, &[])]
+#[case::n18_sheared_elastic("paper-fig1", 0.6, 0.06, &[("/system/granular/zeta", 0.0.into())])]
+#[case::n18_dashpot_no_shear("dissipative-spheres", 0.6, 0.06, &[])]
+#[case::n18_elastic_no_shear("elastic-spheres", 0.6, 0.06, &[])]
+#[case::n100_sheared_dashpot("paper-fig1", 0.3, 0.06, &[
+    ("/system/granular/n", 100.into()),
+    ("/start/preparation/metropolis/sweeps", 300.into()),
+])]
+#[case::toy_linear_friction("damped-oscillator", 3.0, 0.5, &[])]
+#[case::toy_cubic_friction("cubic-friction", 3.0, 0.5, &[])]
+#[case::toy_stiffness_ramp("stiffness-ramp", 3.0, 0.5, &[])]
+fn scene_run(
+    #[case] name: &str,
+    #[case] duration: f64,
+    #[case] interval: f64,
+    #[case] edits: &[(&str, serde_json::Value)],
+) {
+    let scene = golden_scene(name, duration, interval, edits);
+    let r =
+        noneq::shards::run_scene(&scene, &noneq::engine::dispatch::Observers::NONE).expect("runs");
+    let mut observables = serde_json::Map::new();
+    for (obs, s) in &r.observables {
+        let per_sample = s
+            .per_sample
+            .as_ref()
+            .expect("two samples keep their series");
+        let samples: Vec<serde_json::Value> =
+            per_sample.iter().map(|v| snapshot_series(obs, v)).collect();
+        observables.insert(obs.clone(), samples.into());
+    }
+    let snapshot = serde_json::json!({
+        "scene": name,
+        "steps_per_sample": r.steps_per_sample,
+        "times": r.times.iter().map(|&t| round(t)).collect::<Vec<_>>(),
+        "per_sample": observables,
+    });
+    let case = std::thread::current()
+        .name()
+        .and_then(|n| n.rsplit("::").next().map(str::to_string))
+        .expect("named test thread");
+    let mut settings = insta::Settings::clone_current();
+    settings.set_snapshot_path("../golden");
+    settings.set_prepend_module_to_snapshot(false);
+    settings.bind(|| insta::assert_json_snapshot!(format!("scene_run__{case}"), snapshot));
 }
