@@ -110,6 +110,56 @@ fn progress(len: u64, name: &str, quiet: bool) -> ProgressBar {
     b
 }
 
+/// UTC date and time of `t` (ISO 8601), by the civil-from-days algorithm.
+fn iso_date(t: std::time::SystemTime) -> String {
+    let secs = t
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+/// User + system CPU seconds of this process (Linux /proc; `None` elsewhere).
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+/// The record of this run, written as DIR/provenance.json.
+fn provenance(started: std::time::SystemTime, wall: f64) -> noneq::results::Provenance {
+    let git = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    noneq::results::Provenance {
+        noneq_version: env!("CARGO_PKG_VERSION").to_string(),
+        git_commit: git,
+        command_line: std::env::args().collect(),
+        date_utc: iso_date(started),
+        threads: rayon::current_num_threads(),
+        wall_seconds: wall,
+        cpu_seconds: cpu_seconds(),
+    }
+}
+
 /// Run `scene` (its `shard`) into `out`: results.json (or the shard file) and the
 /// per-sample file if the scene asks for one. Returns the file written and the results.
 fn run_into(
@@ -136,8 +186,14 @@ fn run_into(
         chunk_done: &|k| bar.inc(k),
         sample: &sample,
     };
+    let (date, clock) = (std::time::SystemTime::now(), std::time::Instant::now());
     let r = run_shard(scene, spec, &observers)?;
     bar.finish_and_clear();
+    let record = provenance(date, clock.elapsed().as_secs_f64());
+    write_text(
+        &out.join("provenance.json"),
+        &serde_json::to_string_pretty(&record)?,
+    )?;
     if let Some(w) = writer {
         eprintln!("per-sample values: {}", w.finish()?.display());
     }

@@ -182,3 +182,24 @@ pub fn summarize(scene: &Scene, plan: &Plan, acc: &SeriesAccumulator) -> RunResu
         crooks_histogram: acc.works.as_ref().and_then(WorkHistogram::new),
     }
 }
+
+/// Who ran what, when and how fast: written by the command line beside results.json as
+/// provenance.json (results.json itself stays a deterministic function of the scene and
+/// the seed, compared byte for byte across thread counts and shards).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// Version of noneq.
+    pub noneq_version: String,
+    /// `git rev-parse HEAD` of the working directory, when it is a git checkout.
+    pub git_commit: Option<String>,
+    /// The command line.
+    pub command_line: Vec<String>,
+    /// Start of the run, UTC (ISO 8601).
+    pub date_utc: String,
+    /// Worker threads (rayon).
+    pub threads: usize,
+    /// Wall-clock time of the run (s).
+    pub wall_seconds: f64,
+    /// CPU time of the process (user + system, s), where the platform reports it.
+    pub cpu_seconds: Option<f64>,
+}

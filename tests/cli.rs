@@ -245,7 +245,8 @@ fn strain_free_energy_command() {
 
 /// `noneq reproduce` writes report.md with the gates' verdicts: the stiffness ramp's exact
 /// Jarzynski statement passes and the printed "= 1" fails, as tests/scene_verdicts.rs gates;
-/// no exponential average is printed with an error bar the estimator refuses.
+/// no exponential average is printed with an error bar the estimator refuses; the figures
+/// are drawn and shown.
 #[test]
 fn reproduce_reports_the_verdicts() {
     let dir = temp("reproduce");
@@ -269,6 +270,29 @@ fn reproduce_reports_the_verdicts() {
     );
     for (name, _) in noneq::scenes::BUILTIN {
         assert!(dir.join(name).join("results.json").exists(), "{name}");
+    }
+    // The figures: Figs 1 and 3, S(t), the IFT and the Crooks histograms, as PNG and SVG,
+    // shown in report.md.
+    let figures = [
+        ("paper-fig1", "mean_omega"),
+        ("paper-fig1", "omega_t"),
+        ("paper-fig1", "free_energy"),
+        ("paper-fig1", "entropy"),
+        ("stiffness-ramp-crooks", "crooks"),
+    ];
+    for (scene, fig) in figures {
+        let png = std::fs::read(dir.join(scene).join(format!("{fig}.png"))).expect("png");
+        assert_eq!(
+            &png[..8],
+            b"\x89PNG\r\n\x1a\n",
+            "{scene}/{fig}.png is a PNG"
+        );
+        let svg = std::fs::read_to_string(dir.join(scene).join(format!("{fig}.svg"))).expect("svg");
+        assert!(svg.contains("<svg"), "{scene}/{fig}.svg");
+        assert!(
+            md.contains(&format!("({scene}/{fig}.png)")),
+            "report shows {scene}/{fig}"
+        );
     }
     std::fs::remove_dir_all(&dir).ok();
 }
