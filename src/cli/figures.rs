@@ -361,6 +361,58 @@ fn crooks(run: &RunResult) -> Option<Figure> {
     })
 }
 
+/// The strain free energy ln Z(beta, s)/Z(beta, 0) of `scene` (docs/physics.md 3.1):
+/// thermodynamic integration `(s, value, se)` against the curvature route c s^2/2 and the
+/// paper's Z_t = Z_0.
+pub fn strain_free_energy(scene: &str, profile: &[(f64, f64, f64)], c: (f64, f64)) -> Figure {
+    let ti = Curve {
+        label: "thermodynamic integration of beta <W>_s ± 1 se".into(),
+        role: Role::Measured,
+        points: profile
+            .iter()
+            .map(|&(x, y, e)| Point { x, y, err: Some(e) })
+            .collect(),
+    };
+    let s_max = profile.last().map_or(0.0, |p| p.0);
+    let quadratic = Curve {
+        label: format!("curvature route c s^2/2, c = {:.1} ± {:.1}", c.0, c.1),
+        role: Role::Exact,
+        points: (0..=40)
+            .map(|k| {
+                let x = s_max * k as f64 / 40.0;
+                Point {
+                    x,
+                    y: 0.5 * c.0 * x * x,
+                    err: Some(0.5 * c.1 * x * x).filter(|e| *e > 0.0),
+                }
+            })
+            .collect(),
+    };
+    let paper = Curve {
+        label: "the paper's Z_t = Z_0: ln Z(s)/Z(0) = 0".into(),
+        role: Role::Paper,
+        points: [0.0, s_max]
+            .map(|x| Point {
+                x,
+                y: 0.0,
+                err: None,
+            })
+            .to_vec(),
+    };
+    Figure {
+        stem: "strain_free_energy",
+        caption: "ln Z(beta, s)/Z(beta, 0): the right side of the exact IFT under Lees-Edwards"
+            .into(),
+        panels: vec![Panel {
+            title: format!("{scene}: strain free energy"),
+            x_label: "strain s".into(),
+            y_label: "ln Z(s)/Z(0)".into(),
+            curves: vec![ti, quadratic, paper],
+            x_max: None,
+        }],
+    }
+}
+
 static FONT: Once = Once::new();
 
 /// The bundled font under the name plotters asks for.
@@ -375,7 +427,9 @@ fn register_font() {
 
 type DrawResult<T> = Result<T, Box<dyn std::error::Error>>;
 
-const PANEL_SIZE: (u32, u32) = (760, 500);
+const PANEL_SIZE: (u32, u32) = (760, 520);
+/// Fraction of a panel's height the data use (the legend takes the rest, above them).
+const LEGEND_FREE: f64 = 0.68;
 const GAP: RGBAColor = RGBAColor(150, 150, 150, 0.25);
 
 fn style(role: Role) -> (RGBColor, u32) {
@@ -387,7 +441,7 @@ fn style(role: Role) -> (RGBColor, u32) {
     }
 }
 
-/// The x and y ranges holding every visible point and band.
+/// The x and y ranges holding every visible point and band, with room for the legend.
 fn ranges(p: &Panel) -> (f64, f64, f64, f64) {
     let xs = p.curves.iter().flat_map(|c| c.points.iter().map(|q| q.x));
     let (x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
@@ -408,9 +462,10 @@ fn ranges(p: &Panel) -> (f64, f64, f64, f64) {
     if !(y1 > y0) {
         (y0, y1) = (y0.min(0.0) - 1.0, y1.max(0.0) + 1.0);
     }
-    let pad = 0.06 * (y1 - y0);
+    // The data fill the lower LEGEND_FREE of the height; the legend sits above them.
+    let pad = 0.04 * (y1 - y0);
     let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
-    (x0, x1, y0 - pad, y1 + pad)
+    (x0, x1, y0 - pad, y0 + (y1 - y0) / LEGEND_FREE + pad)
 }
 
 /// The x intervals (midpoint to midpoint) of the measured points without an error bar.
@@ -428,25 +483,6 @@ fn gaps(points: &[Point]) -> Vec<(f64, f64)> {
         }
     }
     out
-}
-
-/// The upper corner over the lower data: compares the highest visible value in the first
-/// and the last 40 % of the x range.
-fn legend_corner(p: &Panel, x0: f64, x1: f64) -> SeriesLabelPosition {
-    let top = |from: f64, to: f64| {
-        p.curves
-            .iter()
-            .flat_map(|c| &c.points)
-            .filter(|q| q.x >= from && q.x <= to && q.y.is_finite())
-            .map(|q| q.y + q.err.unwrap_or(0.0))
-            .fold(f64::NEG_INFINITY, f64::max)
-    };
-    let w = x1 - x0;
-    if top(x0, x0 + 0.4 * w) <= top(x1 - 0.4 * w, x1) {
-        SeriesLabelPosition::UpperLeft
-    } else {
-        SeriesLabelPosition::UpperRight
-    }
 }
 
 /// The finite points with x <= x1, and the point where the segment crossing x1 meets it.
@@ -539,7 +575,7 @@ where
     }
     chart
         .configure_series_labels()
-        .position(legend_corner(p, x0, x1))
+        .position(SeriesLabelPosition::UpperLeft)
         .label_font(("sans-serif", 16))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.4))

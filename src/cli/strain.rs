@@ -155,6 +155,15 @@ pub fn run(a: &StrainArgs) -> Result<(), CliError> {
     ensure_dir(&a.out)?;
     let path = a.out.join("strain_free_energy.json");
     write_text(&path, &serde_json::to_string_pretty(&out)?)?;
+    let profile: Vec<(f64, f64, f64)> = out
+        .profile
+        .iter()
+        .map(|n| (n.strain, n.ln_z.0, n.ln_z.1))
+        .collect();
+    super::figures::draw(
+        &a.out,
+        &super::figures::strain_free_energy(&out.scene, &profile, out.curvature),
+    )?;
     eprintln!(
         "{:.1} s -> {}",
         started.elapsed().as_secs_f64(),
