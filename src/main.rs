@@ -141,7 +141,8 @@ fn cpu_seconds() -> Option<f64> {
     Some(ticks / 100.0)
 }
 
-/// The record of this run, written as DIR/provenance.json.
+/// The record of this run, written as DIR/provenance.json (a shard's as
+/// DIR/provenance-I-of-N.json).
 fn provenance(started: std::time::SystemTime, wall: f64) -> noneq::results::Provenance {
     let git = std::process::Command::new("git")
         .args(["rev-parse", "HEAD"])
@@ -191,7 +192,10 @@ fn run_into(
     bar.finish_and_clear();
     let record = provenance(date, clock.elapsed().as_secs_f64());
     write_text(
-        &out.join("provenance.json"),
+        &out.join(match shard {
+            Some(s) => format!("provenance-{}-of-{}.json", s.index(), s.count()),
+            None => "provenance.json".into(),
+        }),
         &serde_json::to_string_pretty(&record)?,
     )?;
     if let Some(w) = writer {
