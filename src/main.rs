@@ -302,3 +302,17 @@ fn execute(command: Command) -> Result<(), CliError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use std::time::{Duration, UNIX_EPOCH};
+
+    /// The civil-from-days date: the epoch, a leap day, the end of a century year.
+    #[test]
+    fn iso_dates() {
+        let at = |s: u64| super::iso_date(UNIX_EPOCH + Duration::from_secs(s));
+        assert_eq!(at(0), "1970-01-01T00:00:00Z");
+        assert_eq!(at(951_782_400 + 3_723), "2000-02-29T01:02:03Z");
+        assert_eq!(at(4_102_444_799), "2099-12-31T23:59:59Z");
+    }
+}

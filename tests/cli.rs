@@ -53,6 +53,16 @@ fn run_writes_results_json() {
             .len(),
         8
     );
+    // The run's record beside it: version, command line, date, threads, times.
+    let p: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("provenance.json")).expect("provenance.json"),
+    )
+    .expect("json");
+    assert_eq!(p["noneq_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(p["command_line"][1], "run");
+    assert!(p["date_utc"].as_str().expect("date").ends_with('Z'));
+    assert!(p["threads"].as_u64().expect("threads") >= 1);
+    assert!(p["wall_seconds"].as_f64().expect("wall") >= 0.0);
     std::fs::remove_dir_all(&dir).ok();
 }
 

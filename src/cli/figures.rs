@@ -459,7 +459,7 @@ fn ranges(p: &Panel) -> (f64, f64, f64, f64) {
         y0 = y0.min(q.y - e);
         y1 = y1.max(q.y + e);
     }
-    if !(y1 > y0) {
+    if y1 <= y0 {
         (y0, y1) = (y0.min(0.0) - 1.0, y1.max(0.0) + 1.0);
     }
     // The data fill the lower LEGEND_FREE of the height; the legend sits above them.
@@ -616,4 +616,92 @@ pub fn draw(dir: &Path, figure: &Figure) -> DrawResult<()> {
     draw_on(BitMapBackend::new(&png, size).into_drawing_area(), figure)
         .map_err(|e| named(e, "png"))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pt(x: f64, y: f64, err: Option<f64>) -> Point {
+        Point { x, y, err }
+    }
+
+    /// Points without an error bar are shaded midpoint to midpoint, neighbours merged.
+    #[test]
+    fn gaps_cover_the_points_without_error_bars() {
+        let p = [
+            pt(0.0, 0.0, Some(1.0)),
+            pt(1.0, 0.0, None),
+            pt(2.0, 0.0, None),
+            pt(3.0, 0.0, Some(1.0)),
+            pt(4.0, 0.0, None),
+        ];
+        assert_eq!(gaps(&p), vec![(0.5, 2.5), (3.5, 4.0)]);
+        assert!(gaps(&p[..1]).is_empty());
+    }
+
+    /// A curve is cut at x1 with the crossing point interpolated (value and error).
+    #[test]
+    fn clip_interpolates_at_the_edge() {
+        let p = [
+            pt(0.0, 0.0, Some(0.0)),
+            pt(1.0, 2.0, Some(2.0)),
+            pt(2.0, f64::NAN, None),
+        ];
+        let c = clip(&p, 0.25);
+        assert_eq!(c.len(), 2);
+        assert_eq!((c[1].x, c[1].y, c[1].err), (0.25, 0.5, Some(0.5)));
+        assert_eq!(clip(&p, 5.0).len(), 2, "non-finite values are dropped");
+    }
+
+    /// The y range holds every band and leaves the top for the legend.
+    #[test]
+    fn ranges_hold_the_bands_and_the_legend() {
+        let panel = Panel {
+            title: String::new(),
+            x_label: String::new(),
+            y_label: String::new(),
+            curves: vec![Curve {
+                label: String::new(),
+                role: Role::Measured,
+                points: vec![pt(0.0, 0.0, Some(1.0)), pt(1.0, 2.0, None)],
+            }],
+            x_max: None,
+        };
+        let (x0, x1, y0, y1) = ranges(&panel);
+        assert_eq!((x0, x1), (0.0, 1.0));
+        assert!(y0 < -1.0, "the band below 0 is inside: {y0}");
+        assert!(y1 > 2.0 + (2.0 - y0) * 0.4, "room above the data: {y1}");
+    }
+
+    /// A toy scene with the path integrals gets the four identity figures, each with its
+    /// measured curve and the paper's claim; only a conjugate run gets Crooks.
+    #[test]
+    fn a_toy_run_gets_its_figures() {
+        let mut scene = noneq::scenes::load("damped-oscillator").expect("built-in");
+        scene.samples = 16;
+        let r = noneq::shards::run_scene(&scene, &noneq::engine::dispatch::Observers::NONE)
+            .expect("runs");
+        let figs = figures(&r);
+        let stems: Vec<&str> = figs.iter().map(|f| f.stem).collect();
+        assert_eq!(stems, ["mean_omega", "entropy", "free_energy", "omega_t"]);
+        for f in &figs {
+            let roles: Vec<Role> = f.panels[0].curves.iter().map(|c| c.role).collect();
+            assert!(
+                roles.contains(&Role::Measured) && roles.contains(&Role::Paper),
+                "{}",
+                f.stem
+            );
+        }
+        let exact = |stem: &str| {
+            figs.iter().find(|f| f.stem == stem).expect("drawn").panels[0]
+                .curves
+                .iter()
+                .any(|c| c.role == Role::Exact)
+        };
+        assert!(
+            exact("free_energy") && exact("omega_t"),
+            "Z_t = Z_0 is drawn"
+        );
+    }
 }
