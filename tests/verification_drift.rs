@@ -8,8 +8,9 @@
 //! 4. a generated block is out of date: the gate-test index (every test function of every
 //!    test file, from the sources) or the scene-verdict table (the verdict records the scene
 //!    gates write, regenerated here from the same fixed-seed runs);
-//! 5. the document names a scene claim id (`ift.exact`, `crooks.exact`, ...) that no gate
-//!    emits, or a gate emits an id the document does not name.
+//! 5. the document names a scene claim id (`ift.exact`, `crooks.exact`, any `x.paper` or
+//!    `x.exact`, any backticked `family.kind` of a family the gates use) that no gate emits,
+//!    or a gate emits an id the document does not name.
 //!
 //! Generated blocks sit between `<!-- generated: NAME -->` and `<!-- end: NAME -->`.
 //! Regenerate them with `NONEQ_REGENERATE=1 cargo test --test verification_drift` (then
@@ -237,6 +238,23 @@ fn drift(
                 (Some(a), Some("paper" | "exact"), None) if !a.is_empty() && a.chars().all(|c| c.is_ascii_lowercase()))
         })
         .map(str::to_string)
+        .collect();
+    // A backticked `family.kind` of a claim family the gates use (`ift.approx`) is a claim id too.
+    let families: BTreeSet<&str> = emitted
+        .iter()
+        .filter_map(|id| id.split('.').next())
+        .collect();
+    let named: BTreeSet<String> = text
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .filter(|q| {
+            q.split_once('.').is_some_and(|(a, b)| {
+                families.contains(a) && !b.is_empty() && b.chars().all(|c| c.is_ascii_lowercase())
+            })
+        })
+        .map(str::to_string)
+        .chain(named)
         .collect();
     for id in named.difference(emitted) {
         problems.push(format!(

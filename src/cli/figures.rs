@@ -704,4 +704,51 @@ mod tests {
             "Z_t = Z_0 is drawn"
         );
     }
+
+    /// The drawn curves are the physics: for the stiffness ramp 1 -> 4 (Delta F = ln 2 at
+    /// the end) the measured Delta F(t) and omega(t) curves lie within 4.5 standard errors
+    /// of the drawn exact curves at every judged time, and the exact Delta F ends at ln 2.
+    /// The curves and bands are the values and errors of the verdict table. (Planted: a
+    /// flipped sign of -ln or of -d/dt Z_t/Z_0, se * m for se / m: each fails.)
+    #[test]
+    fn drawn_curves_agree_with_the_exact_statement() {
+        let scene = noneq::scenes::load("stiffness-ramp").expect("built-in");
+        let r = noneq::shards::run_scene(&scene, &noneq::engine::dispatch::Observers::NONE)
+            .expect("runs");
+        let figs = figures(&r);
+        let curve = |stem: &str, role: Role| -> Vec<Point> {
+            let f = figs.iter().find(|f| f.stem == stem).expect("drawn");
+            let c = f.panels[0].curves.iter().find(|c| c.role == role);
+            c.expect("curve").points.clone()
+        };
+        for stem in ["free_energy", "omega_t"] {
+            let (m, e) = (curve(stem, Role::Measured), curve(stem, Role::Exact));
+            for row in &r.identities {
+                let at = |c: &[Point]| *c.iter().find(|q| q.x == row.t).expect("judged time");
+                let (m, e) = (at(&m), at(&e));
+                let se = m.err.expect("error bar for the ramp");
+                assert!(
+                    (m.y - e.y).abs() < 4.5 * se,
+                    "{stem} at {}: {m:?} vs {e:?}",
+                    row.t
+                );
+                // The band is the error the verdict table prints.
+                let (value, table) = match stem {
+                    "free_energy" => (row.delta_f.value, row.delta_f.std_error),
+                    _ => (row.omega.value, row.omega.std_error),
+                };
+                let table = table.expect("table error");
+                assert!(
+                    (m.y - value).abs() <= 1e-9 * (1.0 + value.abs()),
+                    "{stem} value"
+                );
+                assert!(
+                    (se - table).abs() <= 1e-9 * table,
+                    "{stem} band {se} vs {table}"
+                );
+            }
+        }
+        let end = curve("free_energy", Role::Exact).last().expect("points").y;
+        assert!((end - std::f64::consts::LN_2).abs() < 1e-12, "{end}");
+    }
 }
