@@ -183,23 +183,35 @@ fn with_zoom(p: Panel) -> Vec<Panel> {
 
 /// Fig. 1: <Omega(t)> against (17) as printed, <Omega(t)> >= 0 (not a theorem).
 fn mean_omega(run: &RunResult) -> Option<Figure> {
-    let s = observable(run, &["omega", "omega_eq"])?;
+    // Omega = dI/dt - Lambda where recorded; otherwise Omega_eq = beta dH/dt - Lambda, which
+    // is Omega only for a canonical start at t = 0 (t0 = 0): for t0 > 0 it is not the
+    // paper's Omega (docs/physics.md 3.7) and the figure does not claim the paper's.
+    let (s, what, tag) = match run.observables.get("omega") {
+        Some(s) => (s, "<Omega(t)>", paper_figure(&run.scene.name, "mean_omega")),
+        None => {
+            let s = run.observables.get("omega_eq")?;
+            let t0 = match &run.scene.system {
+                noneq::scene::SystemSpec::Granular(g) => g.shear.t0,
+                noneq::scene::SystemSpec::Oscillator(_) => 0.0,
+            };
+            let tag = if t0 == 0.0 {
+                paper_figure(&run.scene.name, "mean_omega")
+            } else {
+                ""
+            };
+            (s, "<Omega_eq(t)> = beta <dH/dt> - <Lambda>", tag)
+        }
+    };
     let curves = vec![
-        measured(run, s, "<Omega(t)> measured ± 1 se"),
+        measured(run, s, &format!("{what} measured ± 1 se")),
         level(run, "(17) as printed: <Omega(t)> >= 0", Role::Paper, 0.0),
     ];
     Some(Figure {
         stem: "mean_omega",
         caption: format!(
-            "<Omega(t)>{}; the printed bound (17) <Omega> >= 0 is not a theorem (docs/physics.md 3.3)",
-            paper_figure(&run.scene.name, "mean_omega")
+            "{what}{tag}; the printed bound (17) <Omega> >= 0 is not a theorem (docs/physics.md 3.3)"
         ),
-        panels: vec![panel(
-            run,
-            &format!("<Omega(t)>{}", paper_figure(&run.scene.name, "mean_omega")),
-            "<Omega(t)>",
-            curves,
-        )],
+        panels: vec![panel(run, &format!("{what}{tag}"), what, curves)],
     })
 }
 
