@@ -164,21 +164,41 @@ fn panel(run: &RunResult, title: &str, y_label: &str, curves: Vec<Curve>) -> Pan
     }
 }
 
-/// The panel and, if the measured curve loses its error bar well before the end, a zoom on
-/// the times before that.
+/// Output times a zoom must show with error bars before the first time without one.
+const ZOOM_MIN_POINTS: usize = 5;
+
+/// The panel and, if the measured curve loses its error bar well before the end (after at
+/// least [`ZOOM_MIN_POINTS`] points with one), a zoom on twice the time it keeps it.
 fn with_zoom(p: Panel) -> Vec<Panel> {
     let m = p.curves.iter().find(|c| c.role == Role::Measured);
     let last = m.and_then(|c| c.points.last()).map(|q| q.x);
-    let first_gap = m.and_then(|c| c.points.iter().skip(1).find(|q| q.err.is_none()));
+    let first_gap = m.and_then(|c| {
+        let k = c.points.iter().skip(1).position(|q| q.err.is_none())? + 1;
+        (k >= ZOOM_MIN_POINTS).then(|| c.points[k].x)
+    });
     match (first_gap, last) {
-        (Some(g), Some(end)) if 2.0 * g.x < 0.5 * end => {
+        (Some(g), Some(end)) if 2.0 * g < 0.5 * end => {
             let mut zoom = p.clone();
-            zoom.title = format!("{} (t <= {:.2})", p.title, 2.0 * g.x);
-            zoom.x_max = Some(2.0 * g.x);
+            zoom.title = format!("{} (t <= {:.2})", p.title, 2.0 * g);
+            zoom.x_max = Some(2.0 * g);
             vec![p, zoom]
         }
         _ => vec![p],
     }
+}
+
+/// A tick label on an axis spanning `span`: 0 for float noise (|v| < 1e-9 span), scientific
+/// notation on axes spanning less than 1e-3, else at most six decimals with trailing zeros
+/// dropped.
+fn tick(v: f64, span: f64) -> String {
+    if v.abs() < 1e-9 * span {
+        return "0".into();
+    }
+    if span < 1e-3 {
+        return format!("{v:.2e}");
+    }
+    let s = format!("{v:.6}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 /// Fig. 1: <Omega(t)> against (17) as printed, <Omega(t)> >= 0 (not a theorem).
@@ -526,6 +546,8 @@ where
         .build_cartesian_2d(x0..x1, y0..y1)?;
     chart
         .configure_mesh()
+        .x_label_formatter(&|v| tick(*v, x1 - x0))
+        .y_label_formatter(&|v| tick(*v, y1 - y0))
         .x_desc(p.x_label.as_str())
         .y_desc(p.y_label.as_str())
         .label_style(("sans-serif", 16))
@@ -636,6 +658,17 @@ mod tests {
 
     fn pt(x: f64, y: f64, err: Option<f64>) -> Point {
         Point { x, y, err }
+    }
+
+    /// Tick labels: no "-0", no trailing zeros, no float noise; tiny axes in scientific.
+    #[test]
+    fn ticks_read_cleanly() {
+        assert_eq!(tick(-0.0, 1.0), "0");
+        assert_eq!(tick(-1e-17, 1.0), "0");
+        assert_eq!(tick(0.30000000000000004, 1.0), "0.3");
+        assert_eq!(tick(2.0, 10.0), "2");
+        assert_eq!(tick(-0.05, 0.2), "-0.05");
+        assert_eq!(tick(1.5e-7, 4e-7), "1.50e-7");
     }
 
     /// Points without an error bar are shaded midpoint to midpoint, neighbours merged.
