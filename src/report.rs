@@ -255,7 +255,99 @@ pub fn verification_table(runs: &[RunResult]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::format_estimate;
+    use super::*;
+
+    /// A short stiffness-ramp run (its `ift.paper` fails, `ift.exact` passes).
+    fn ramp() -> RunResult {
+        let mut scene = crate::scenes::load("stiffness-ramp").expect("built-in");
+        scene.samples = 200;
+        crate::shards::run_scene(&scene, &crate::engine::dispatch::Observers::NONE).expect("runs")
+    }
+
+    /// The summary tallies the verdict records; each scene shows its figures, its verdicts
+    /// and its observables at the chosen times (t ~ 0.1, 0.2, 0.3, 0.5, 1, 2 and the end).
+    #[test]
+    fn report_tallies_and_shows_each_scene() {
+        let r = ramp();
+        let count = |v: &str| {
+            r.identities
+                .iter()
+                .flat_map(|row| &row.verdicts)
+                .filter(|x| x.verdict == v)
+                .count()
+        };
+        let figure = FigureLink {
+            png: "stiffness-ramp/free_energy.png".into(),
+            svg: "stiffness-ramp/free_energy.svg".into(),
+            caption: "IFT".into(),
+        };
+        let md = render(&[ReportedRun {
+            result: &r,
+            seconds: 1.0,
+            figures: vec![figure],
+        }]);
+        let tally = format!(
+            "{} pass, {} fail, {} inconclusive",
+            count("pass"),
+            count("fail"),
+            count("inconclusive")
+        );
+        assert!(count("fail") > 0 && md.contains(&tally), "{tally}\n{md}");
+        assert!(md.contains("![IFT](stiffness-ramp/free_energy.png)"));
+        assert!(md.contains("ift.paper: **fail**") && md.contains("ift.exact: **pass**"));
+        let observables = md
+            .split("Observables at chosen times")
+            .nth(1)
+            .expect("table");
+        let rows: Vec<&str> = observables
+            .lines()
+            .filter(|l| {
+                l.starts_with("| 0.")
+                    || l.starts_with("| 1.")
+                    || l.starts_with("| 2.")
+                    || l.starts_with("| 3.")
+            })
+            .collect();
+        let times: Vec<&str> = rows
+            .iter()
+            .map(|l| l.split(" | ").next().unwrap_or(""))
+            .collect();
+        assert_eq!(
+            times,
+            ["| 0.100", "| 0.200", "| 0.300", "| 0.500", "| 1.000", "| 2.000", "| 3.000"]
+        );
+    }
+
+    /// The generated VERIFICATION table: one row per claim id with the verdict at every
+    /// judged time, as the gates recorded it.
+    #[test]
+    fn verification_table_records_every_claim() {
+        let r = ramp();
+        let t = verification_table(std::slice::from_ref(&r));
+        let row = t
+            .lines()
+            .find(|l| l.contains("`ift.paper`"))
+            .expect("ift.paper row");
+        let marks: Vec<&str> = r
+            .identities
+            .iter()
+            .map(
+                |x| match x.verdict("ift.paper").expect("judged").verdict.as_str() {
+                    "pass" => "P",
+                    "fail" => "F",
+                    _ => "I",
+                },
+            )
+            .collect();
+        for (row_t, mark) in r.identities.iter().zip(&marks) {
+            assert!(row.contains(&format!("{:.2} {mark}", row_t.t)), "{row}");
+        }
+        assert!(
+            marks.contains(&"F"),
+            "the ramp's printed IFT fails somewhere"
+        );
+        assert_eq!(t.lines().count(), 2 + 6, "header + one row per claim id");
+    }
 
     /// Values fixed notation would print as 0 come out in scientific notation; an error the
     /// estimator refuses is said, never printed as a number.
