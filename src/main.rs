@@ -133,7 +133,8 @@ fn iso_date(t: std::time::SystemTime) -> String {
     )
 }
 
-/// User + system CPU seconds of this process (Linux /proc; `None` elsewhere).
+/// User + system CPU seconds of this process (Linux /proc/self/stat, in clock ticks of
+/// USER_HZ = 100, the value Linux exports on every common platform; `None` elsewhere).
 fn cpu_seconds() -> Option<f64> {
     let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
     let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
