@@ -205,16 +205,27 @@ fn drift(
             problems.push(format!("tests/{file}.rs is not named in the text"));
         }
     }
-    // 3. Case counts.
+    // 3. Case counts: "tests/NAME.rs (N rstest cases" counts the file, "tests/NAME.rs
+    // (`function`, N rstest cases" that function.
     for (file, fns) in files {
         let needle = format!("tests/{file}.rs (");
-        let total: usize = fns.iter().map(|f| f.cases).sum();
         for (k, _) in text.match_indices(&needle) {
-            let after = &text[k + needle.len()..];
+            let mut after = &text[k + needle.len()..];
+            let mut expected: usize = fns.iter().map(|f| f.cases).sum();
+            let mut what = format!("tests/{file}.rs");
+            if let Some((f, rest)) = after
+                .strip_prefix('`')
+                .and_then(|a| a.split_once('`'))
+                .and_then(|(f, rest)| rest.strip_prefix(", ").map(|r| (f, r)))
+            {
+                expected = fns.iter().find(|x| x.name == f).map_or(0, |x| x.cases);
+                what = format!("`{file}::{f}`");
+                after = rest;
+            }
             let n: String = after.chars().take_while(char::is_ascii_digit).collect();
-            if after[n.len()..].starts_with(" rstest cases") && n.parse() != Ok(total) {
+            if after[n.len()..].starts_with(" rstest cases") && n.parse() != Ok(expected) {
                 problems.push(format!(
-                    "says tests/{file}.rs has {n} rstest cases; it has {total}"
+                    "says {what} has {n} rstest cases; it has {expected}"
                 ));
             }
         }
@@ -269,6 +280,22 @@ fn drift(
     problems
 }
 
+/// `doc` with the first stated rstest case count raised by one.
+fn miscount(doc: &str) -> String {
+    let k = doc
+        .match_indices(" rstest cases")
+        .map(|(k, _)| k)
+        .find(|&k| doc[..k].ends_with(|c: char| c.is_ascii_digit()))
+        .expect("a stated case count");
+    let start = doc[..k]
+        .rfind(|c: char| !c.is_ascii_digit())
+        .map_or(0, |i| i + 1);
+    let n: usize = doc[start..k]
+        .parse()
+        .expect("a number before \" rstest cases\"");
+    format!("{}{}{}", &doc[..start], n + 1, &doc[k..])
+}
+
 #[test]
 fn verification_md_matches_the_tests_and_the_gates() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -319,14 +346,7 @@ fn verification_md_matches_the_tests_and_the_gates() {
             doc.replace("tests/golden.rs", "tests/gold.rs"),
             "tests/golden.rs is not named",
         ),
-        (
-            doc.replacen(
-                "tests/scene_validation.rs (",
-                "tests/scene_validation.rs (1",
-                1,
-            ),
-            "rstest cases; it has",
-        ),
+        (miscount(&doc), "rstest cases; it has"),
         (
             replace_block(
                 &doc,
@@ -338,6 +358,10 @@ fn verification_md_matches_the_tests_and_the_gates() {
         (
             format!("{doc}\nThe gate `drift.exact`.\n"),
             "names the claim id drift.exact",
+        ),
+        (
+            format!("{doc}\nThe gate `ift.approx`.\n"),
+            "names the claim id ift.approx",
         ),
         (
             doc.replace("crooks.exact", "crooks.exakt"),
