@@ -129,6 +129,58 @@ fn progress(len: u64, name: &str, quiet: bool) -> ProgressBar {
     b
 }
 
+/// UTC date and time of `t` (ISO 8601), by the civil-from-days algorithm.
+fn iso_date(t: std::time::SystemTime) -> String {
+    let secs = t
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+/// User + system CPU seconds of this process (Linux /proc/self/stat, in clock ticks of
+/// USER_HZ = 100, the value Linux exports on every common platform; `None` elsewhere).
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+/// The record of this run, written as DIR/provenance.json (a shard's as
+/// DIR/provenance-I-of-N.json).
+fn provenance(started: std::time::SystemTime, wall: f64) -> noneq::results::Provenance {
+    let git = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    noneq::results::Provenance {
+        noneq_version: env!("CARGO_PKG_VERSION").to_string(),
+        git_commit: git,
+        command_line: std::env::args().collect(),
+        date_utc: iso_date(started),
+        threads: rayon::current_num_threads(),
+        wall_seconds: wall,
+        cpu_seconds: cpu_seconds(),
+    }
+}
+
 /// Run `scene` (its `shard`) into `out`: results.json (or the shard file) and the
 /// per-sample file if the scene asks for one, with a checkpoint of the finished chunks
 /// while it runs (completed by `resume`). Returns the file written and the results. The
@@ -216,8 +268,17 @@ fn run_observed(
         sample: &sample,
         store: Some(checkpoint),
     };
+    let (date, clock) = (std::time::SystemTime::now(), std::time::Instant::now());
     let r = run_shard(scene, spec, &observers)?;
     bar.finish_and_clear();
+    let record = provenance(date, clock.elapsed().as_secs_f64());
+    write_text(
+        &out.join(match shard {
+            Some(s) => format!("provenance-{}-of-{}.json", s.index(), s.count()),
+            None => "provenance.json".into(),
+        }),
+        &serde_json::to_string_pretty(&record)?,
+    )?;
     if let Some(w) = writer {
         eprintln!("per-sample values: {}", w.finish()?.display());
     }
@@ -228,6 +289,46 @@ fn run_observed(
             (write_results(out, &result)?, Some(result))
         }
     })
+}
+
+/// `noneq reproduce`: every built-in scene into OUT/SCENE/results.json, its figures
+/// (cli::figures) beside it, and OUT/report.md.
+fn reproduce(out: &Path, quiet: bool, resume: bool) -> Result<(), CliError> {
+    ensure_dir(out)?;
+    let mut runs = Vec::new();
+    for scene in scenes::builtin() {
+        let started = std::time::Instant::now();
+        let dir = out.join(&scene.name);
+        let pending = resume && cli::checkpoint::path(&dir, None).exists();
+        let (_, r) = run_into(&scene, None, &dir, quiet, pending)?;
+        let secs = started.elapsed().as_secs_f64();
+        let r = r.expect("a whole run has results");
+        let mut links = Vec::new();
+        for f in cli::figures::figures(&r) {
+            cli::figures::draw(&dir, &f)?;
+            links.push(report::FigureLink {
+                png: format!("{}/{}.png", scene.name, f.stem),
+                svg: format!("{}/{}.svg", scene.name, f.stem),
+                caption: f.caption,
+            });
+        }
+        if !quiet {
+            eprintln!("{}: {secs:.2} s, {} figures", scene.name, links.len());
+        }
+        runs.push((r, secs, links));
+    }
+    let reported: Vec<report::ReportedRun> = runs
+        .iter()
+        .map(|(r, seconds, figures)| report::ReportedRun {
+            result: r,
+            seconds: *seconds,
+            figures: figures.clone(),
+        })
+        .collect();
+    let path = out.join("report.md");
+    write_text(&path, &report::render(&reported))?;
+    eprintln!("report: {}", path.display());
+    Ok(())
 }
 
 fn execute(command: Command) -> Result<(), CliError> {
@@ -279,25 +380,22 @@ fn execute(command: Command) -> Result<(), CliError> {
                 path.display()
             );
         }
-        Command::Reproduce { out, quiet, resume } => {
-            ensure_dir(&out)?;
-            let mut runs = Vec::new();
-            for scene in scenes::builtin() {
-                let started = std::time::Instant::now();
-                let dir = out.join(&scene.name);
-                let pending = resume && cli::checkpoint::path(&dir, None).exists();
-                let (_, r) = run_into(&scene, None, &dir, quiet, pending)?;
-                let secs = started.elapsed().as_secs_f64();
-                if !quiet {
-                    eprintln!("{}: {secs:.2} s", scene.name);
-                }
-                runs.push((r.expect("a whole run has results"), secs));
-            }
-            let path = out.join("report.md");
-            write_text(&path, &report::render(&runs))?;
-            eprintln!("report: {}", path.display());
-        }
+        Command::Reproduce { out, quiet, resume } => reproduce(&out, quiet, resume)?,
         Command::StrainFreeEnergy(args) => cli::strain::run(&args)?,
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::time::{Duration, UNIX_EPOCH};
+
+    /// The civil-from-days date: the epoch, a leap day, the end of a century year.
+    #[test]
+    fn iso_dates() {
+        let at = |s: u64| super::iso_date(UNIX_EPOCH + Duration::from_secs(s));
+        assert_eq!(at(0), "1970-01-01T00:00:00Z");
+        assert_eq!(at(951_782_400 + 3_723), "2000-02-29T01:02:03Z");
+        assert_eq!(at(4_102_444_799), "2099-12-31T23:59:59Z");
+    }
 }

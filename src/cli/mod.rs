@@ -2,6 +2,7 @@
 //! strain free energy command.
 
 pub mod checkpoint;
+pub mod figures;
 pub mod io;
 pub mod samples;
 pub mod strain;
