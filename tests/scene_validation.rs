@@ -167,6 +167,9 @@ fn every_builtin_scene_is_valid() {
     "\"samples\": 18446744073709551615",
     "samples"
 )]
+// 10^11 samples pass the sample limit, but the identities' order statistics (2 x 316,228
+// values at each of 501 times, 2.5 GB) do not fit one accumulator (limits::MAX_ACCUMULATOR_BYTES).
+#[case::accumulator_memory(OSC, "\"samples\": 1000", "\"samples\": 100000000000", "samples")]
 #[case::metropolis_1e12_sweeps(
     PAPER,
     "\"sweeps\": 4000",
