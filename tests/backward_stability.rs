@@ -16,10 +16,10 @@
 //!    (`PREPARED_START_T0_LIMIT`). Checked: the measured errors are below the
 //!    accuracy for t0 well under the limit, and the limit lies where the exponent says.
 
+mod common;
+
 use noneq::dynamics::{Model, PhasePoint};
 use noneq::engine::path::{run_path, FixedSteps, PathPoint, Recorder};
-use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
-use noneq::ensemble::sample_rng;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::prepared_start::{
@@ -45,19 +45,7 @@ fn dynamics(gdot: f64) -> Paper {
 }
 
 fn canonical(i: u64) -> Configuration {
-    let prep = Preparation::Metropolis(MetropolisParams {
-        sweeps: 1000,
-        anneal_from_beta: 10.0,
-        chain: None,
-    });
-    prepare(
-        &dynamics(0.1),
-        &prep,
-        paper::BETA,
-        0.0,
-        &mut sample_rng(91, i),
-    )
-    .config
+    common::paper_canonical(91, i)
 }
 
 /// Separation of b from a: minimum-image position differences and momentum differences.

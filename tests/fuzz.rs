@@ -12,10 +12,11 @@
 //! Cases that found bugs are kept as named cases in tests/scene_validation.rs and
 //! tests/robustness.rs.
 
+mod common;
+
 use noneq::engine::dispatch::Observers;
-use noneq::engine::reducer::ShardSpec;
 use noneq::scene::Scene;
-use noneq::shards::{merge_shards, run_scene, run_shard, ShardResult};
+use noneq::shards::{merge_shards, run_scene, ShardResult};
 use rand::seq::IndexedRandom;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -248,16 +249,7 @@ fn malformed_shard_files_never_panic_the_merge() {
     let mut scene = noneq::scenes::load("damped-oscillator").expect("built in");
     scene.samples = 24;
     scene.duration = 0.2;
-    let shards: Vec<ShardResult> = (0..2)
-        .map(|i| {
-            run_shard(
-                &scene,
-                ShardSpec::new(i, 2).expect("spec"),
-                &Observers::NONE,
-            )
-            .expect("runs")
-        })
-        .collect();
+    let shards = common::shards_of(&scene, 2);
     assert!(merge_shards(&shards).is_ok(), "control: the untouched pair");
     let base = serde_json::to_value(&shards[0]).expect("json");
     let base_text = serde_json::to_string(&shards[0]).expect("json");

@@ -19,12 +19,12 @@
 //! Measured also: the backward flow on a uniform lattice of step 0.004 instead of the
 //! preparation's (the inverse of another map) misses by the O(dt^2) error of the trajectory.
 
+mod common;
+
 use noneq::dynamics::Model;
 use noneq::engine::dispatch::Observers;
 use noneq::engine::path::{run_path, FixedSteps, PathPoint, Recorder};
 use noneq::engine::series::Series;
-use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
-use noneq::ensemble::sample_rng;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::prepared_start::PointwiseRate;
@@ -46,19 +46,7 @@ fn dynamics(gdot: f64) -> Paper {
 }
 
 fn canonical(seed: u64, i: u64) -> Configuration {
-    let prep = Preparation::Metropolis(MetropolisParams {
-        sweeps: 1000,
-        anneal_from_beta: 10.0,
-        chain: None,
-    });
-    prepare(
-        &dynamics(0.1),
-        &prep,
-        paper::BETA,
-        0.0,
-        &mut sample_rng(seed, i),
-    )
-    .config
+    common::paper_canonical(seed, i)
 }
 
 struct Last(Option<PathPoint>);

@@ -7,6 +7,8 @@
 //! Negative controls: the untouched shards merge; the uninterrupted run is the reference
 //! the resumed one is compared with; the unchanged scene file runs.
 
+mod common;
+
 use noneq::engine::dispatch::Observers;
 use noneq::engine::reducer::ShardSpec;
 use noneq::scene::Scene;
@@ -134,16 +136,7 @@ fn two_shards() -> (Scene, Vec<ShardResult>) {
     let mut scene = noneq::scenes::load("dissipative-spheres").expect("built in");
     scene.samples = 16;
     scene.duration = 0.3;
-    let shards = (0..2)
-        .map(|i| {
-            run_shard(
-                &scene,
-                ShardSpec::new(i, 2).expect("spec"),
-                &Observers::NONE,
-            )
-            .expect("runs")
-        })
-        .collect();
+    let shards = common::shards_of(&scene, 2);
     (scene, shards)
 }
 

@@ -227,3 +227,36 @@ pub fn sci(v: &[f64]) -> String {
     let parts: Vec<String> = v.iter().map(|x| format!("{x:.3e}")).collect();
     format!("[{}]", parts.join(", "))
 }
+
+/// The `n` shards of `scene`, each run through the library's `run_shard`.
+pub fn shards_of(scene: &noneq::scene::Scene, n: u64) -> Vec<noneq::shards::ShardResult> {
+    (0..n)
+        .map(|i| {
+            let spec = noneq::engine::reducer::ShardSpec::new(i, n).expect("spec");
+            noneq::shards::run_shard(scene, spec, &noneq::engine::dispatch::Observers::NONE)
+                .expect("runs")
+        })
+        .collect()
+}
+
+/// A canonical start of the paper's sheared system from the stream (seed, i): 1000
+/// Metropolis sweeps annealed from beta = 10 to the paper's beta, prepared with the first
+/// dynamics (gdot0 = 0.1) of the t0 > 0 schedule.
+pub fn paper_canonical(seed: u64, i: u64) -> Configuration {
+    use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
+    use noneq::granular::options::Sheared;
+    let prep = Preparation::Metropolis(MetropolisParams {
+        sweeps: 1000,
+        anneal_from_beta: 10.0,
+        chain: None,
+    });
+    let first = paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { gdot: 0.1 });
+    prepare(
+        &first,
+        &prep,
+        paper::BETA,
+        0.0,
+        &mut noneq::ensemble::sample_rng(seed, i),
+    )
+    .config
+}
