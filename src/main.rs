@@ -85,12 +85,33 @@ enum Command {
         /// Complete the scenes an interrupted reproduce left checkpoints for.
         #[arg(long)]
         resume: bool,
+        /// `default`: every scene at its file's sample count (seconds); `paper`: the paper's
+        /// scenes at the paper's sample counts (hours on two cores: the projected time is
+        /// printed first).
+        #[arg(long, value_enum, default_value_t = Scale::Default)]
+        scale: Scale,
+        /// Print the projected time of each scene at `--scale` (from a pilot of
+        /// PILOT_SAMPLES samples) and stop.
+        #[arg(long)]
+        project_only: bool,
     },
     /// The strain free energy ln Z(beta, s)/Z(beta, 0) of a granular scene's system by
     /// thermodynamic integration over fixed-tilt canonical ensembles, and the curvature at
     /// s = 0 by the Born + fluctuation route; writes DIR/strain_free_energy.json.
     StrainFreeEnergy(cli::strain::StrainArgs),
 }
+
+/// The sample counts `noneq reproduce` runs the built-in scenes at.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Scale {
+    /// The scene files' own counts.
+    Default,
+    /// The paper's counts ([`scenes::paper_samples`]) for the paper's scenes.
+    Paper,
+}
+
+/// Samples of the pilot run a projection is timed on: two reducer chunks, so both cores work.
+const PILOT_SAMPLES: u64 = 2 * noneq::engine::reducer::CHUNK_SAMPLES;
 
 fn main() -> ExitCode {
     match execute(Cli::parse().command) {
@@ -291,12 +312,78 @@ fn run_observed(
     })
 }
 
-/// `noneq reproduce`: every built-in scene into OUT/SCENE/results.json, its figures
-/// (cli::figures) beside it, and OUT/report.md.
-fn reproduce(out: &Path, quiet: bool, resume: bool) -> Result<(), CliError> {
+/// The built-in scenes at `scale`.
+fn scaled_scenes(scale: Scale) -> Vec<Scene> {
+    let mut all = scenes::builtin();
+    if scale == Scale::Paper {
+        for s in &mut all {
+            s.samples = scenes::paper_samples(&s.name).unwrap_or(s.samples);
+        }
+    }
+    all
+}
+
+/// The projected wall time of `scene`: the wall time per sample of a pilot of
+/// [`PILOT_SAMPLES`] samples (same seed, all threads) times its sample count. Assumes the
+/// cost per sample does not depend on the count (the reducer is O(samples)).
+fn projected_seconds(scene: &Scene) -> Result<f64, CliError> {
+    let mut pilot = scene.clone();
+    pilot.samples = PILOT_SAMPLES.min(scene.samples);
+    let clock = std::time::Instant::now();
+    noneq::shards::run_scene(&pilot, &Observers::NONE)
+        .map_err(|e| format!("scene `{}` (pilot): {e}", scene.name))?;
+    Ok(clock.elapsed().as_secs_f64() / pilot.samples as f64 * scene.samples as f64)
+}
+
+/// Print the projected time of every scene and of the whole reproduce; returns the scenes'.
+fn project(scenes: &[Scene]) -> Result<Vec<f64>, CliError> {
+    eprintln!(
+        "projected wall time on {} threads (pilot of {PILOT_SAMPLES} samples per scene):",
+        rayon::current_num_threads()
+    );
+    let mut each = Vec::with_capacity(scenes.len());
+    for s in scenes {
+        let secs = projected_seconds(s)?;
+        each.push(secs);
+        eprintln!("  {:34} {:>9} samples {:>12}", s.name, s.samples, duration(secs));
+    }
+    let total: f64 = each.iter().sum();
+    eprintln!("  {:34} {:>9}         {:>12}", "total", "", duration(total));
+    Ok(each)
+}
+
+/// `secs` as seconds, minutes or hours.
+fn duration(secs: f64) -> String {
+    match secs {
+        s if s < 120.0 => format!("{s:.1} s"),
+        s if s < 7200.0 => format!("{:.1} min", s / 60.0),
+        s => format!("{:.2} h", s / 3600.0),
+    }
+}
+
+/// `noneq reproduce`: every built-in scene (at `scale`) into OUT/SCENE/results.json, its
+/// figures (cli::figures) beside it, and OUT/report.md. At the paper's scale the projected
+/// time is printed before the runs and the measured time after.
+fn reproduce(
+    out: &Path,
+    quiet: bool,
+    resume: bool,
+    scale: Scale,
+    project_only: bool,
+) -> Result<(), CliError> {
+    let all = scaled_scenes(scale);
+    let projected = if scale == Scale::Paper || project_only {
+        Some(project(&all)?)
+    } else {
+        None
+    };
+    if project_only {
+        return Ok(());
+    }
     ensure_dir(out)?;
+    let whole = std::time::Instant::now();
     let mut runs = Vec::new();
-    for scene in scenes::builtin() {
+    for (k, scene) in all.into_iter().enumerate() {
         let started = std::time::Instant::now();
         let dir = out.join(&scene.name);
         let pending = resume && cli::checkpoint::path(&dir, None).exists();
@@ -313,7 +400,14 @@ fn reproduce(out: &Path, quiet: bool, resume: bool) -> Result<(), CliError> {
             });
         }
         if !quiet {
-            eprintln!("{}: {secs:.2} s, {} figures", scene.name, links.len());
+            let expected = projected.as_ref().map(|p| format!(" (projected {})", duration(p[k])));
+            eprintln!(
+                "{}: {}{}, {} figures",
+                scene.name,
+                duration(secs),
+                expected.unwrap_or_default(),
+                links.len()
+            );
         }
         runs.push((r, secs, links));
     }
@@ -328,6 +422,13 @@ fn reproduce(out: &Path, quiet: bool, resume: bool) -> Result<(), CliError> {
     let path = out.join("report.md");
     write_text(&path, &report::render(&reported))?;
     eprintln!("report: {}", path.display());
+    if let Some(p) = projected {
+        eprintln!(
+            "measured wall time {} (projected {})",
+            duration(whole.elapsed().as_secs_f64()),
+            duration(p.iter().sum())
+        );
+    }
     Ok(())
 }
 
@@ -380,7 +481,13 @@ fn execute(command: Command) -> Result<(), CliError> {
                 path.display()
             );
         }
-        Command::Reproduce { out, quiet, resume } => reproduce(&out, quiet, resume)?,
+        Command::Reproduce {
+            out,
+            quiet,
+            resume,
+            scale,
+            project_only,
+        } => reproduce(&out, quiet, resume, scale, project_only)?,
         Command::StrainFreeEnergy(args) => cli::strain::run(&args)?,
     }
     Ok(())

@@ -53,6 +53,18 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ),
 ];
 
+/// The sample count of the paper's ensemble a built-in scene reproduces (Sec. IV: 800,000
+/// paths from equilibrium for Figs 1, 3 and 5 at t0 = 0, 24,000 from the t0 = 1 start of
+/// Figs 2 and 4, 800,000 from the t0 = 5 start of Fig 5), or `None` for a scene that is not
+/// one of the paper's (`noneq reproduce --scale paper` keeps its default scale).
+pub fn paper_samples(name: &str) -> Option<u64> {
+    match name {
+        "paper-fig1" | "paper-fig5-t0" | "paper-fig5-t5" => Some(800_000),
+        "paper-fig2" => Some(24_000),
+        _ => None,
+    }
+}
+
 /// Every built-in scene, parsed.
 pub fn builtin() -> Vec<Scene> {
     BUILTIN

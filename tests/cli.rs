@@ -306,3 +306,37 @@ fn reproduce_reports_the_verdicts() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `noneq reproduce --scale paper --project-only` prints the projected wall time of every
+/// scene at the paper's sample counts (800,000 for Figs 1, 3, 5; 24,000 for Figs 2, 4) from a
+/// pilot run, and writes nothing. Negative control: an unknown scale is refused naming the
+/// values it accepts.
+#[test]
+fn reproduce_projects_the_papers_scale() {
+    let dir = temp("project");
+    let out = noneq()
+        .args(["reproduce", "--scale", "paper", "--project-only", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{text}");
+    for (scene, samples) in [
+        ("paper-fig1", "800000"),
+        ("paper-fig2", "24000"),
+        ("paper-fig5-t5", "800000"),
+    ] {
+        let line = text.lines().find(|l| l.trim_start().starts_with(scene));
+        let line = line.unwrap_or_else(|| panic!("{scene} missing:\n{text}"));
+        assert!(line.contains(samples), "{line}");
+        assert!(line.ends_with(" h") || line.ends_with(" min"), "{line}");
+    }
+    assert!(text.contains("total"), "{text}");
+    assert!(!dir.exists(), "a projection writes nothing");
+    let bad = noneq()
+        .args(["reproduce", "--scale", "huge", "--project-only"])
+        .output()
+        .expect("runs");
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("paper"));
+}

@@ -36,7 +36,8 @@ pub enum Role {
     Measured,
     /// The exact statement the harness tests (black, with the band of its own error).
     Exact,
-    /// The paper's formula as printed (red, dashed).
+    /// The paper's formula as printed (red, dashed; with a band where it is itself an estimate,
+    /// e.g. the Green-Kubo integral (28) measured from the same samples).
     Paper,
     /// Further measured data without a band (a second histogram).
     Companion,
@@ -81,7 +82,7 @@ pub struct Figure {
 
 /// Every figure kind, in report order. Each returns `None` for a run without its data.
 pub const FIGURES: &[fn(&RunResult) -> Option<Figure>] =
-    &[mean_omega, entropy, free_energy, omega_t, crooks];
+    &[mean_omega, entropy, free_energy, omega_t, crooks, response];
 
 /// The paper's figure a scene's curve reproduces, for the caption.
 fn paper_figure(scene: &str, stem: &str) -> &'static str {
@@ -90,6 +91,7 @@ fn paper_figure(scene: &str, stem: &str) -> &'static str {
         ("paper-fig1", "omega_t") => " (paper Fig. 3)",
         ("paper-fig2", "mean_omega") => " (paper Fig. 2)",
         ("paper-fig2", "omega_t") => " (paper Fig. 4)",
+        ("paper-fig5-t0" | "paper-fig5-t5", "response") => " (paper Fig. 5)",
         _ => "",
     }
 }
@@ -103,22 +105,35 @@ fn observable<'a>(run: &'a RunResult, names: &[&str]) -> Option<&'a ObservableSe
     names.iter().find_map(|n| run.observables.get(*n))
 }
 
-fn measured(run: &RunResult, s: &ObservableSeries, label: &str) -> Curve {
+/// The first output time a path-integral figure shows: the switch t = 0 for a prepared
+/// start (t0 > 0, whose output times begin at -t0: the path integrals and the identities
+/// refer to the switch), else the first output time.
+fn since_switch(run: &RunResult) -> f64 {
+    run.times[0].max(0.0)
+}
+
+/// `s` at the output times t >= `from`.
+fn measured(run: &RunResult, s: &ObservableSeries, label: &str, from: f64) -> Curve {
+    series_curve(run, s, label, Role::Measured, from)
+}
+
+fn series_curve(run: &RunResult, s: &ObservableSeries, label: &str, role: Role, from: f64) -> Curve {
     Curve {
         label: label.into(),
-        role: Role::Measured,
+        role,
         points: run
             .times
             .iter()
             .zip(&s.mean)
             .zip(&s.std_error)
+            .filter(|((&x, _), _)| x >= from)
             .map(|((&x, &y), &err)| Point { x, y, err })
             .collect(),
     }
 }
 
-fn level(run: &RunResult, label: &str, role: Role, y: f64) -> Curve {
-    let (a, b) = (run.times[0], *run.times.last().expect("times"));
+fn level(run: &RunResult, label: &str, role: Role, y: f64, from: f64) -> Curve {
+    let (a, b) = (from, *run.times.last().expect("times"));
     Curve {
         label: label.into(),
         role,
@@ -126,13 +141,14 @@ fn level(run: &RunResult, label: &str, role: Role, y: f64) -> Curve {
     }
 }
 
-/// The exact reference at every output time where it is known: Delta F(t) (`which = 0`) or
-/// -d/dt Z_t/Z_0 (`which = 1`), from [`analysis::exact`].
+/// The exact reference at every output time t >= 0 where it is known: Delta F(t) or (with
+/// `rate`) -d/dt Z_t/Z_0, from [`analysis::exact`].
 fn exact_curve(run: &RunResult, label: &str, rate: bool) -> Option<Curve> {
     let plan = Plan::from_scene(&run.scene).ok()?;
     let points: Vec<Point> = run
         .times
         .iter()
+        .filter(|&&t| t >= 0.0)
         .map_while(|&t| {
             let (df, dz) = analysis::exact(&plan.reference, t)?;
             let (y, e) = if rate {
@@ -223,8 +239,14 @@ fn mean_omega(run: &RunResult) -> Option<Figure> {
         }
     };
     let curves = vec![
-        measured(run, s, &format!("{what} measured ± 1 se")),
-        level(run, "(17) as printed: <Omega(t)> >= 0", Role::Paper, 0.0),
+        measured(run, s, &format!("{what} measured ± 1 se"), run.times[0]),
+        level(
+            run,
+            "(17) as printed: <Omega(t)> >= 0",
+            Role::Paper,
+            0.0,
+            run.times[0],
+        ),
     ];
     Some(Figure {
         stem: "mean_omega",
@@ -238,9 +260,10 @@ fn mean_omega(run: &RunResult) -> Option<Figure> {
 /// (18): S(t) = <int_0^t Omega> >= 0; exact: S(t) >= Delta F(t) (Jensen with Z_t != Z_0).
 fn entropy(run: &RunResult) -> Option<Figure> {
     let s = observable(run, &["int_omega"])?;
+    let from = since_switch(run);
     let mut curves = vec![
-        measured(run, s, "S(t) = <int Omega> measured ± 1 se"),
-        level(run, "(18) as printed: S(t) >= 0", Role::Paper, 0.0),
+        measured(run, s, "S(t) = <int Omega> measured ± 1 se", from),
+        level(run, "(18) as printed: S(t) >= 0", Role::Paper, 0.0, from),
     ];
     curves.extend(exact_curve(
         run,
@@ -257,12 +280,13 @@ fn entropy(run: &RunResult) -> Option<Figure> {
 /// (15): Delta F(t) = -ln <e^{-int Omega}> against 0 (printed) and -ln Z_t/Z_0 (exact).
 fn free_energy(run: &RunResult) -> Option<Figure> {
     let s = observable(run, &["ift_weight"])?;
+    let from = since_switch(run);
     let points = run
         .times
         .iter()
         .zip(&s.mean)
         .zip(&s.std_error)
-        .filter(|((_, &m), _)| m > 0.0 && m.is_finite())
+        .filter(|((&x, &m), _)| x >= from && m > 0.0 && m.is_finite())
         .map(|((&x, &m), &e)| Point {
             x,
             y: -m.ln(),
@@ -275,7 +299,7 @@ fn free_energy(run: &RunResult) -> Option<Figure> {
             role: Role::Measured,
             points,
         },
-        level(run, "(15) as printed: Delta F = 0", Role::Paper, 0.0),
+        level(run, "(15) as printed: Delta F = 0", Role::Paper, 0.0, from),
     ];
     curves.extend(exact_curve(run, "exact: Delta F = -ln Z_t/Z_0", false));
     Some(Figure {
@@ -289,9 +313,15 @@ fn free_energy(run: &RunResult) -> Option<Figure> {
 /// and -d/dt Z_t/Z_0 (exact).
 fn omega_t(run: &RunResult) -> Option<Figure> {
     let s = observable(run, &["omega_weighted"])?;
+    let from = since_switch(run);
     let mut curves = vec![
-        measured(run, s, "omega(t) = <Omega e^{-int Omega}> measured ± 1 se"),
-        level(run, "(19) as printed: omega(t) = 0", Role::Paper, 0.0),
+        measured(
+            run,
+            s,
+            "omega(t) = <Omega e^{-int Omega}> measured ± 1 se",
+            from,
+        ),
+        level(run, "(19) as printed: omega(t) = 0", Role::Paper, 0.0, from),
     ];
     curves.extend(exact_curve(run, "exact: omega(t) = -d/dt Z_t/Z_0", true));
     Some(Figure {
@@ -306,6 +336,42 @@ fn omega_t(run: &RunResult) -> Option<Figure> {
             "omega(t)",
             curves,
         )),
+    })
+}
+
+/// Fig. 5: <sigma_xy(t)> by direct simulation (DS), by the generalized Green-Kubo/TTCF formula
+/// (28) (the paper claims the two agree) and, where recorded, by the exact Lees-Edwards
+/// response (docs/physics.md 3.6), all from the same starts; from the switch on.
+fn response(run: &RunResult) -> Option<Figure> {
+    let ds = run.observables.get("stress_xy")?;
+    let gk = run.observables.get("stress_xy_ttcf")?;
+    let from = since_switch(run);
+    let tag = paper_figure(&run.scene.name, "response");
+    let mut curves = vec![
+        measured(run, ds, "<sigma_xy(t)> direct simulation (DS) ± 1 se", from),
+        series_curve(
+            run,
+            gk,
+            "(28) generalized Green-Kubo ± 1 se; the paper: = DS",
+            Role::Paper,
+            from,
+        ),
+    ];
+    if let Some(le) = run.observables.get("stress_xy_ttcf_le") {
+        curves.push(series_curve(
+            run,
+            le,
+            "exact: Lees-Edwards response (28) + strain term ± 1 se",
+            Role::Exact,
+            from,
+        ));
+    }
+    Some(Figure {
+        stem: "response",
+        caption: format!(
+            "<sigma_xy(t)>{tag}: direct simulation against (28) from the same starts; the paired difference is gated in tests/ttcf.rs (bands here are each estimate's own error)"
+        ),
+        panels: vec![panel(run, &format!("<sigma_xy(t)>{tag}"), "<sigma_xy(t)>", curves)],
     })
 }
 
@@ -573,7 +639,7 @@ where
                     .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], GAP.filled()));
             }
         }
-        if matches!(c.role, Role::Measured | Role::Exact) {
+        if matches!(c.role, Role::Measured | Role::Exact | Role::Paper) {
             // The band: upper edge forward, lower edge back, over each run of points
             // with an error bar.
             for run in visible.split(|q| q.err.is_none()) {
@@ -748,6 +814,59 @@ mod tests {
             exact("free_energy") && exact("omega_t"),
             "Z_t = Z_0 is drawn"
         );
+    }
+
+    /// Fig. 5: the response figure draws DS (measured), (28) (the paper's, with its band) and
+    /// the exact Lees-Edwards response, which all start at sigma_xy(0) of the same samples
+    /// (the TTCF estimates equal A(0) at the switch, bitwise).
+    #[test]
+    fn fig5_draws_direct_simulation_green_kubo_and_the_exact_response() {
+        let mut scene = noneq::scenes::load("paper-fig5-t0").expect("built-in");
+        scene.samples = 16;
+        scene.output.per_sample = None;
+        let r = noneq::shards::run_scene(&scene, &noneq::engine::dispatch::Observers::NONE)
+            .expect("runs");
+        let f = figures(&r).into_iter().find(|f| f.stem == "response");
+        let f = f.expect("a response figure");
+        assert!(f.caption.contains("paper Fig. 5"), "{}", f.caption);
+        let curves = &f.panels[0].curves;
+        let roles: Vec<Role> = curves.iter().map(|c| c.role).collect();
+        assert_eq!(roles, [Role::Measured, Role::Paper, Role::Exact]);
+        let first: Vec<f64> = curves.iter().map(|c| c.points[0].y).collect();
+        assert!(first.iter().all(|&y| y == first[0]), "{first:?}");
+        assert!(
+            curves[1].points.iter().skip(1).all(|q| q.err.is_some()),
+            "the (28) estimate carries its band"
+        );
+    }
+
+    /// A prepared start (t0 = 1, paper Figs 2 and 4): the path-integral figures begin at the
+    /// switch t = 0 (the output times begin at -t0), the exact curve is drawn from t = 0,
+    /// and <Omega(t)> is the paper's Omega (recorded `omega`), tagged as Fig. 2.
+    #[test]
+    fn a_prepared_start_is_drawn_from_the_switch() {
+        let mut scene = noneq::scenes::load("paper-fig2").expect("built-in");
+        scene.samples = 8;
+        scene.duration = 0.3;
+        let r = noneq::shards::run_scene(&scene, &noneq::engine::dispatch::Observers::NONE)
+            .expect("runs");
+        assert!(r.times[0] < -0.99, "output times begin at -t0");
+        let figs = figures(&r);
+        for stem in ["entropy", "free_energy", "omega_t"] {
+            let f = figs.iter().find(|f| f.stem == stem).expect("drawn");
+            for c in &f.panels[0].curves {
+                assert_eq!(c.points[0].x, 0.0, "{stem}: {}", c.label);
+            }
+            if stem != "entropy" {
+                assert!(
+                    f.panels[0].curves.iter().any(|c| c.role == Role::Exact),
+                    "{stem}: the exact curve"
+                );
+            }
+        }
+        let m = figs.iter().find(|f| f.stem == "mean_omega").expect("drawn");
+        assert!(m.caption.starts_with("<Omega(t)> (paper Fig. 2)"), "{}", m.caption);
+        assert!(m.panels[0].curves[0].points[0].x < -0.99, "the preparation is shown");
     }
 
     /// The drawn curves are the physics: for the stiffness ramp 1 -> 4 (Delta F = ln 2 at
