@@ -345,7 +345,12 @@ fn project(scenes: &[Scene]) -> Result<Vec<f64>, CliError> {
     for s in scenes {
         let secs = projected_seconds(s)?;
         each.push(secs);
-        eprintln!("  {:34} {:>9} samples {:>12}", s.name, s.samples, duration(secs));
+        eprintln!(
+            "  {:34} {:>9} samples {:>12}",
+            s.name,
+            s.samples,
+            duration(secs)
+        );
     }
     let total: f64 = each.iter().sum();
     eprintln!("  {:34} {:>9}         {:>12}", "total", "", duration(total));
@@ -400,7 +405,9 @@ fn reproduce(
             });
         }
         if !quiet {
-            let expected = projected.as_ref().map(|p| format!(" (projected {})", duration(p[k])));
+            let expected = projected
+                .as_ref()
+                .map(|p| format!(" (projected {})", duration(p[k])));
             eprintln!(
                 "{}: {}{}, {} figures",
                 scene.name,

@@ -117,7 +117,13 @@ fn measured(run: &RunResult, s: &ObservableSeries, label: &str, from: f64) -> Cu
     series_curve(run, s, label, Role::Measured, from)
 }
 
-fn series_curve(run: &RunResult, s: &ObservableSeries, label: &str, role: Role, from: f64) -> Curve {
+fn series_curve(
+    run: &RunResult,
+    s: &ObservableSeries,
+    label: &str,
+    role: Role,
+    from: f64,
+) -> Curve {
     Curve {
         label: label.into(),
         role,
@@ -865,8 +871,15 @@ mod tests {
             }
         }
         let m = figs.iter().find(|f| f.stem == "mean_omega").expect("drawn");
-        assert!(m.caption.starts_with("<Omega(t)> (paper Fig. 2)"), "{}", m.caption);
-        assert!(m.panels[0].curves[0].points[0].x < -0.99, "the preparation is shown");
+        assert!(
+            m.caption.starts_with("<Omega(t)> (paper Fig. 2)"),
+            "{}",
+            m.caption
+        );
+        assert!(
+            m.panels[0].curves[0].points[0].x < -0.99,
+            "the preparation is shown"
+        );
     }
 
     /// The drawn curves are the physics: for the stiffness ramp 1 -> 4 (Delta F = ln 2 at
