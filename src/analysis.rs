@@ -94,6 +94,10 @@ pub struct VerdictRecord {
     pub alpha: f64,
     /// The gate's reason line.
     pub reason: String,
+    /// The gate's printed line (`Verdict`'s Display: verdict, gate name with the claim id
+    /// and time, claim, estimate, z, threshold, alpha): what a test prints for this claim.
+    #[serde(default)]
+    pub line: String,
 }
 
 impl VerdictRecord {
@@ -113,6 +117,7 @@ impl VerdictRecord {
             threshold: r.threshold,
             alpha: r.alpha,
             reason: r.reason.clone(),
+            line: v.to_string(),
         }
     }
 }

@@ -52,11 +52,21 @@ fn verdicts<'a>(rows: impl Iterator<Item = &'a VerdictRecord>, id: &str) -> Vec<
     rows.filter(|v| v.id == id).collect()
 }
 
+/// Every verdict of a run's identity rows, each printed as the gate's line (which names the
+/// claim id, e.g. `[PASS] ift.exact at t = 0.5000: ...`).
 fn all(plan: &Plan, acc: &SeriesAccumulator) -> Vec<VerdictRecord> {
-    identity_rows(plan, acc)
+    let v: Vec<VerdictRecord> = identity_rows(plan, acc)
         .into_iter()
         .flat_map(|r| r.verdicts)
-        .collect()
+        .collect();
+    for r in &v {
+        assert!(
+            r.line.contains(&r.id),
+            "the printed line names the claim id"
+        );
+        println!("{}", r.line);
+    }
+    v
 }
 
 fn never_fails(v: &[VerdictRecord], id: &str) {
