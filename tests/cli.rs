@@ -9,6 +9,7 @@ fn noneq() -> Command {
     Command::new(env!("CARGO_BIN_EXE_noneq"))
 }
 
+/// `noneq scenes` succeeds and lists the name of every built-in scene (`noneq::scenes::BUILTIN`).
 #[test]
 fn scenes_lists_every_builtin() {
     let out = noneq().arg("scenes").output().expect("runs");
@@ -19,6 +20,10 @@ fn scenes_lists_every_builtin() {
     }
 }
 
+/// `noneq run damped-oscillator --samples 8 --seed 7 --out DIR` writes DIR/results.json holding the
+/// seed, the sample count, the scene, the version, the 501 output times and the 8 per-sample energy
+/// series, and DIR/provenance.json with the version, the command line, a UTC date, the thread count
+/// and the wall time.
 #[test]
 fn run_writes_results_json() {
     let dir = std::env::temp_dir().join(format!("noneq-cli-{}", std::process::id()));
@@ -66,6 +71,8 @@ fn run_writes_results_json() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// A scene file with a bad value (dt = -0.001) makes `noneq run` exit non-zero with a message
+/// naming the field `integrator.dt`.
 #[test]
 fn bad_scene_file_exits_nonzero_naming_the_field() {
     let path = std::env::temp_dir().join(format!("noneq-bad-{}.json", std::process::id()));
@@ -84,6 +91,8 @@ fn bad_scene_file_exits_nonzero_naming_the_field() {
     std::fs::remove_file(&path).ok();
 }
 
+/// Negative control: `noneq run` of a nonexistent scene exits non-zero with the message that it is
+/// neither a built-in scene nor a file.
 #[test]
 fn unknown_scene_fails_with_message() {
     let out = noneq()

@@ -124,6 +124,10 @@ fn check<D: Dashpot, S: Shear>(model: Granular<D, S>, seed: u64) {
     }
 }
 
+/// Along SLLOD dH/dt = -2R - gdot V sigma_xy (the paper's (41) with (36), (39), (42)): D(dt) = H(T)
+/// - H(0) - trapezoid sum of `energy_rate` on a leapfrog run over T = 0.6 converges at order 2
+/// (within ORDER_BAND = 0.4, dt = DT0, DT0/2, DT0/4; elastic sheared, damped with and without
+/// shear). Negative control: without the shear term or the factor 2 on R, D does not converge.
 #[rstest]
 #[case::elastic_sheared(common::paper_model(Elastic, Sheared { gdot: common::GDOT_PAPER }), 11)]
 #[case::paper(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, Sheared { gdot: common::GDOT_PAPER }), 12)]

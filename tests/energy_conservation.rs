@@ -86,6 +86,10 @@ fn summed_errors<I: Integrator<ElasticModel>>(mut make: impl FnMut() -> I) -> Ve
         .collect()
 }
 
+/// Without dashpot and shear the leapfrog's energy error, the maximum of abs(H(t) - H(0)) over t in
+/// [0, 3] summed over four seeds, is second order: each measured order for dt = DT0, DT0/2, DT0/4
+/// is within ORDER_BAND = 0.3 of 2. Negative control: symplectic Euler's orders are outside the
+/// band.
 #[test]
 fn leapfrog_energy_error_is_second_order() {
     let lf = summed_errors(Leapfrog::new);
@@ -108,6 +112,9 @@ fn leapfrog_energy_error_is_second_order() {
     }
 }
 
+/// Without dashpot and shear the leapfrog's energy error does not drift over 1e5 steps (t = 300):
+/// the mean abs(H - H0) over the last tenth is less than DRIFT_RATIO_MAX = 9.4 times that over the
+/// first tenth (a linear drift gives 19, a diffusive growth 4.6).
 #[rstest]
 #[case(23)]
 #[case(26)]

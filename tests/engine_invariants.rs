@@ -201,6 +201,10 @@ fn cubic(gamma: f64) -> Oscillator<CubicFriction, ConstantStiffness> {
     }
 }
 
+/// (a) Under `FixedSteps` the path loop asks the integrator for exactly the steps t = start + k dt
+/// of step dt, returns and counts the 19 steps, resets the integrator once per segment, records the
+/// start and every stretch end, integrates Lambda by the trapezoid rule on the step lattice and
+/// reports int Omega = I(t) - I(0) - int Lambda, all to round-off (ROUNDOFF = 1e-11 relative).
 #[test]
 fn fixed_steps_path_loop_counts_steps_and_integrates_lambda_by_the_trapezoid() {
     let segments = schedule();
@@ -295,6 +299,10 @@ fn fixed_steps_path_loop_counts_steps_and_integrates_lambda_by_the_trapezoid() {
     }
 }
 
+/// (a) Under `LimitedSteps` every step starts where the last one ended with h = min(dt,
+/// limit(state), end - t), the clipped step lands bitwise on every stretch end, and each stretch
+/// end is recorded there with the cumulative step count (exact comparisons; the limit forces at
+/// least 4 steps per stretch).
 #[test]
 fn limited_steps_clip_to_the_limit_and_land_on_every_stretch_end() {
     // Ten stretches of 0.1 (one nominal step each) with a state-dependent limit
@@ -355,6 +363,8 @@ fn limited_steps_clip_to_the_limit_and_land_on_every_stretch_end() {
     assert_eq!(j, stretches.len(), "every stretch completed");
 }
 
+/// (a) A path without information (`NoInformation`) reports NaN for int Lambda and int Omega at
+/// every step and record, and the identities API (`trajectory`) reports Omega = NaN, not -Lambda.
 #[test]
 fn untracked_paths_report_nan_integrals_and_nan_omega() {
     let segments = schedule();
@@ -428,6 +438,10 @@ fn check_rate<M: Model, I: Information<M>>(what: &str, model: &M, info: &I, s: &
     );
 }
 
+/// (b) dI/dt from `time_derivative` is the derivative of I along the flow (central difference, to
+/// FLOW_FD = 1e-8 relative) and `dissipation_function` is Omega = dI/dt - Lambda (the paper's
+/// (16)), for beta H with a stiffness ramp and with cubic friction, a Gaussian start and the
+/// trait's default, at m, k, beta and gamma all different from 1.
 #[test]
 fn information_rates_are_the_derivatives_of_the_information_along_the_flow() {
     // m = 2, k: 1.5 -> 3 over t = 1, gamma = 0.3 (Lambda = -0.3), beta = 2.5: none of
@@ -490,6 +504,10 @@ fn granular_start(seed: u64) -> Configuration {
     common::relax(&base, &c, 300, 0.02, &mut rng)
 }
 
+/// (c) For spheres with m = 2, a spring ramp, zeta = 0.3 and gdot = 0.5, `energy_rate` = P - 2R -
+/// gdot V sigma_xy (the paper's (41) with the work rate P = (k'/k) U) is dH/dt along the SLLOD flow
+/// (central difference, to FLOW_FD = 1e-8 relative), with and without the ramp, and the contraction
+/// is Lambda = -(2 zeta/m) n_c exactly.
 #[test]
 fn granular_energy_rate_is_dh_dt_along_the_sllod_flow() {
     let base = Granular::new(18, box_length(18, 0.66, 1.0), GRANULAR_MATERIAL)
@@ -530,6 +548,9 @@ fn granular_energy_rate_is_dh_dt_along_the_sllod_flow() {
     }
 }
 
+/// (c) The granular tilt derivative W is -dU/ds under the affine shear x -> x + ds y, s -> s + ds
+/// (docs/physics.md 3.1; central difference, to 1e-6 of max(1, abs(W))), and K and the kinetic
+/// temperature 2K/(3N) are their definitions at m = 2, to round-off.
 #[test]
 fn granular_tilt_derivative_is_minus_du_ds_and_kinetic_terms_are_their_definitions() {
     // Central difference of U under the affine shear x -> x + ds y, s -> s + ds (every
@@ -658,6 +679,10 @@ fn documented_cover(mut first: u64, last: u64) -> Vec<(u32, u64)> {
     out
 }
 
+/// (d) For 1 to 203 samples in 1 to 7 shards the reducer combines samples along exactly the
+/// documented tree (chunks of 8 in sample order, node (l, j) = merge(node(l-1, 2j), node(l-1,
+/// 2j+1))), shard i of n owns the chunks [i C/n, (i+1) C/n) through the documented cover, and the
+/// shards' sample counts and progress add up to the samples.
 #[test]
 fn the_reducer_builds_the_documented_tree_for_every_shard_split() {
     assert_eq!(CHUNK_SAMPLES, 8);
@@ -722,6 +747,8 @@ fn the_reducer_builds_the_documented_tree_for_every_shard_split() {
         .is_empty());
 }
 
+/// (d) Merging the nodes of a shard with one node missing (shard 2/3 of 200 samples without its
+/// first node) is refused with an error, not merged into a partial result.
 #[test]
 fn a_shard_missing_a_node_is_refused() {
     let shard = ShardSpec::new(2, 3).expect("valid");
@@ -765,6 +792,10 @@ fn toy_scene(preparation: &str) -> Scene {
     serde_json::from_str(&json).expect("a valid scene")
 }
 
+/// (e) The scene recorder writes, sample by sample, the closed forms of a toy ramp scene (Omega_eq,
+/// H, K, U, Lambda, Omega, int Lambda, int Omega, e^{-int Omega}, Omega e^{-int Omega}) for a
+/// canonical and a Gaussian start, and the accumulator's means of e^{-int Omega} and Omega e^{-int
+/// Omega} are their sample means, to round-off (ROUNDOFF = 1e-11 relative).
 #[test]
 fn the_recorder_writes_the_closed_forms_and_the_accumulator_their_means() {
     let (m, gamma, beta) = (2.0, 0.3, 2.5);
@@ -887,6 +918,10 @@ fn central(f: impl Fn(f64) -> f64, x: f64) -> f64 {
     (f(x + h) - f(x - h)) / (2.0 * h)
 }
 
+/// (f) `analysis::exact` returns Delta F = -ln(Z_t/Z_0) and d/dt Z_t/Z_0 of the closed forms: for
+/// the stiffness ratio (Z_t/Z_0 = sqrt(k0/k(t)), rate 0 after the ramp, zero error) and for the
+/// strain curvature (Z_t/Z_0 = e^{c s^2/2}, errors propagated from se(c)), to round-off and to 1e-7
+/// for the derivatives; no reference for Unknown or beyond max_strain.
 #[test]
 fn exact_references_are_the_closed_forms_and_their_derivatives() {
     // Stiffness ratio, k0 = 2 -> k1 = 5 over 3: Z_t/Z_0 = sqrt(k0/k(t)).
@@ -991,6 +1026,10 @@ fn synthetic(sign: f64) -> (Plan, SeriesAccumulator) {
     (plan, acc.expect("samples"))
 }
 
+/// (f) `identity_rows` judges every verdict time at the Bonferroni alpha SCENE_ALPHA / (judged
+/// times) and passes `ift.exact` and `omega.exact` (omega = -d/dt Z_t/Z_0) on synthetic samples
+/// that satisfy them, while `ift.paper` fails wherever Delta F > 0.1. Negative control: the samples
+/// built with the wrong sign of the omega reference fail `omega.exact` at >= 3 times.
 #[test]
 fn identity_rows_judge_the_exact_statements_at_the_bonferroni_alpha() {
     let (plan, acc) = synthetic(1.0);
@@ -1071,6 +1110,10 @@ fn crooks_synthetic(delta_f: f64, seed: u64) -> (Plan, SeriesAccumulator) {
     (plan, acc.expect("pairs"))
 }
 
+/// (f) `crooks` passes `crooks.exact` and `bar.exact` and fails `bar.paper` on 2000 synthetic
+/// Gaussian work pairs that satisfy Crooks with Delta F = ln 2, its slope is the binomial fit at
+/// CROOKS_BINS_PER_SD bins per pooled sd, it reports from two pairs on and refuses a non-finite
+/// work. Negative control: works of Delta F = 0 judged against ln 2 fail `bar.exact`.
 #[test]
 fn crooks_fits_at_the_documented_resolution_and_judges_bar() {
     let ln2 = std::f64::consts::LN_2;

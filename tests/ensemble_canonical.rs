@@ -184,6 +184,9 @@ fn gamma_ks(configs: &[Configuration]) -> (f64, f64) {
     ks_test(&k, |v| law.cdf(v))
 }
 
+/// (a) The kinetic energy K of 400 Metropolis starts at beta = 250 is Gamma(3N/2, scale 1/beta):
+/// the one-sample Kolmogorov-Smirnov test does not reject at KS_ALPHA = DEFAULT_ALPHA, for
+/// independent and for shared-chain starts.
 #[rstest]
 #[case::independent(Sampler::Independent)]
 #[case::shared_chain(Sampler::Shared)]
@@ -193,6 +196,9 @@ fn kinetic_energy_of_metropolis_starts_is_gamma(#[case] sampler: Sampler) {
     assert!(p > KS_ALPHA, "KS rejects: D = {d}, p = {p}");
 }
 
+/// (a) Negative control: 100 starts from the paper's velocity rescaling without momentum redraw
+/// (100 steps, zeta = 0.5) fail the Kolmogorov-Smirnov test of K against Gamma(3N/2, scale 1/beta)
+/// at KS_ALPHA.
 #[test]
 fn velocity_rescaling_without_redraw_fails_the_gamma_test() {
     let prep = Preparation::VelocityRescaling(RescalingParams {
@@ -217,6 +223,9 @@ fn equipartition(configs: &[Configuration]) -> [Moments; 3] {
     m
 }
 
+/// (b) Equipartition of the Metropolis starts: <p_a^2 / m> = 1/beta for each component a = x, y, z
+/// (mean over particles and starts, z-gate at DEFAULT_ALPHA), for independent and shared-chain
+/// starts. Negative control: starts at beta = 200 checked against 1/250 fail.
 #[rstest]
 #[case::independent(Sampler::Independent)]
 #[case::shared_chain(Sampler::Shared)]
@@ -234,6 +243,10 @@ fn equipartition_per_component(#[case] sampler: Sampler) {
     v.assert_fail();
 }
 
+/// (c) Configurational canonicity: the binomial maximum-likelihood slope of ln(P1(U)/P2(U)) from
+/// the U histograms at beta1 = 250 and beta2 = 200 is beta2 - beta1 = -50 (z-gate at
+/// DEFAULT_ALPHA), for independent and shared-chain starts. Negative control: the beta = 150 sample
+/// labelled as beta2 = 200 fails.
 #[rstest]
 #[case::independent(Sampler::Independent)]
 #[case::shared_chain(Sampler::Shared)]
@@ -265,6 +278,9 @@ fn potential_energy_histograms_at_two_temperatures_have_the_boltzmann_ratio(
     v.assert_fail();
 }
 
+/// (d) Along one 20000-sweep Metropolis chain at beta = 250 (step size frozen after the anneal) the
+/// integrated autocorrelation times (Sokal window) of U and sigma_xy are finite and converged, and
+/// a start's production stretch (SWEEPS / 2 = 1000 sweeps) is at least 20 of them long.
 #[test]
 fn metropolis_decorrelates_within_the_production_sweeps() {
     let sys = system();

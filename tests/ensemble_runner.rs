@@ -30,6 +30,10 @@ fn run(samples: u64, seed: u64) -> RunResult {
     run_scene(&oscillator(samples, seed), &Observers::NONE).expect("runs")
 }
 
+/// (a) For a run that keeps every sample's series (PER_SAMPLE_LIMIT samples) the streamed mean and
+/// standard error of every observable at every time are the two-pass mean and s / sqrt(n) (n - 1
+/// variance) of those series, to ROUNDING_TOLERANCE = 1e-12 of the spread; only `ift_weight` and
+/// `omega_weighted` may refuse an error bar.
 #[test]
 fn streamed_statistics_equal_the_two_pass_ones() {
     let r = run(PER_SAMPLE_LIMIT, 3);
@@ -64,6 +68,9 @@ fn streamed_statistics_equal_the_two_pass_ones() {
     }
 }
 
+/// (b) Sample i depends on (seed, i) alone: every observable's series of an 8-sample run are
+/// bitwise the first 8 series of a 20-sample run with the same seed. Negative control: the 8-sample
+/// run with another seed has other energies.
 #[test]
 fn a_sample_depends_on_seed_and_index_only() {
     let long = run(20, 5);
@@ -82,6 +89,7 @@ fn a_sample_depends_on_seed_and_index_only() {
     );
 }
 
+/// (c) A run of PER_SAMPLE_LIMIT + 1 samples keeps no per-sample series of any observable.
 #[test]
 fn large_runs_keep_no_series() {
     let r = run(PER_SAMPLE_LIMIT + 1, 7);

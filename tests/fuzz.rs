@@ -167,6 +167,10 @@ struct Counts {
     run_errors: usize,
 }
 
+/// None of 600 seeded mutants of the built-in scenes makes noneq panic: each is refused naming a
+/// field and a reason or accepted, an accepted cheap one runs to finite means or stops with a run
+/// error, and 25 refused ones make the binary exit with code 1 naming the field and writing no
+/// output folder (more than half are refused and some run).
 #[test]
 fn malformed_scenes_are_refused_naming_the_field_or_run_cleanly() {
     let mut rng = Pcg64::seed_from_u64(0x0F_2022);
@@ -244,6 +248,9 @@ fn malformed_scenes_are_refused_naming_the_field_or_run_cleanly() {
     }
 }
 
+/// None of 200 seeded mutants of a valid shard file (values changed, entries removed, the checksum
+/// re-computed or not) makes `merge_shards` panic: each is unreadable, refused with a message or,
+/// only if re-signed, merged. Control: the untouched pair merges.
 #[test]
 fn malformed_shard_files_never_panic_the_merge() {
     let mut scene = noneq::scenes::load("damped-oscillator").expect("built in");

@@ -88,6 +88,10 @@ fn run(gdot: f64) -> Vec<Record> {
     out
 }
 
+/// 600 leapfrog steps of the paper's sheared N = 18 system (zeta = 0.00045, gdot = 0.2, dt = 0.003)
+/// from a fixed-seed start match the insta snapshot in golden/ (contacts exactly; energy, stress_xy
+/// and strain at 5 significant digits; every 100 steps). Negative control: the same run at gdot =
+/// -0.2 gives another snapshot.
 #[test]
 fn short_sheared_granular_run() {
     let records = run(0.2);
@@ -131,6 +135,10 @@ fn snapshot_series(name: &str, values: &[f64]) -> serde_json::Value {
     }
 }
 
+/// Short runs of built-in scenes through `shards::run_scene` (the paper's N = 18 with and without
+/// dashpot and shear, N = 100 sheared, one toy per model) match their insta snapshots in golden/:
+/// every sample's series of every observable at 5 significant digits, contacts as integers, the
+/// times and the steps per sample.
 #[rstest::rstest]
 #[case::n18_sheared_dashpot("paper-fig1", 0.6, 0.06, &[])]
 #[case::n18_sheared_elastic("paper-fig1", 0.6, 0.06, &[("/system/granular/zeta", 0.0.into())])]

@@ -92,6 +92,10 @@ fn log_abs_det(m: DMatrix<f64>) -> f64 {
     m.lu().u().diagonal().iter().map(|x| x.abs().ln()).sum()
 }
 
+/// The log-determinant of the Jacobian of 40 leapfrog steps (central differences in the 6N
+/// coordinates) is the discrete map's exact one to FD_TOL = 1e-7 and the trapezoid sum of Lambda
+/// dt, Lambda = -(2 zeta/m) n_c, to FD_TOL plus the h^2, h^3 bound (the paper's (6), (36)), at zeta
+/// = 0.1, 0.3. Negative control: Lambda with the wrong sign or halved misses by 100x the tolerance.
 #[rstest]
 #[case(51, 0.1)]
 #[case(52, 0.3)]

@@ -67,6 +67,10 @@ fn g_max_r_min(model: &M, s: &Configuration) -> (f64, f64) {
     (g, r)
 }
 
+/// (1) The SLLOD (29) momentum rate (contact forces with the dashpot, shear term) is invariant to
+/// IMAGE_TOL = 4 eps L (k + zeta g_max / r_min) (n - 1) when a particle moves to an equivalent
+/// Lees-Edwards image (r +- L xhat, r +- L zhat, r +- (L yhat + s L xhat)) at strains 0 to 3.37.
+/// Negative control: the image of strain -s moves the forces by > 0.1 k times its offset.
 #[rstest]
 #[case(0.0)]
 #[case(0.25)]
@@ -131,6 +135,9 @@ fn forces_invariant_under_reimaging(#[case] strain: f64) {
     }
 }
 
+/// (2) The Lees-Edwards cell list and all pairs find the same contact set exactly and the same
+/// forces to SUM_TOL = (n - 1) eps f_max, for N = 500 and N = 60 (four cells) at seven strains from
+/// 0 to 7.77.
 #[rstest]
 #[case::large(500, 0.3)]
 #[case::four_cells(60, 0.35)]
@@ -168,6 +175,10 @@ fn cell_list_matches_all_pairs(#[case] n: usize, #[case] phi: f64) {
     }
 }
 
+/// (3) Under steady shear (N = 200, phi = 0.2, zeta = 0.1, gdot = 0.2) the peculiar profile p_x/m
+/// against y is flat (the mean slope of 10 time blocks within Z_MAX = 4 standard errors of 0) and
+/// the lab-frame profile p_x/m + gdot y has slope gdot within 4 standard errors. Negative control:
+/// the lab-frame slope is more than 40 standard errors from 0.
 #[test]
 fn steady_shear_profile_is_flat_in_peculiar_momenta() {
     const N: usize = 200;

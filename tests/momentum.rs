@@ -70,6 +70,9 @@ fn measure<D: Dashpot, S: Shear>(model: &Granular<D, S>, seed: u64) -> (Vector3<
     (dev, const_dev, bound)
 }
 
+/// Without shear the total momentum P = sum p_i of a damped granular leapfrog run (2000 steps, zeta
+/// = 0.00045 and 0.3) is conserved to the round-off bound accumulated along the run (Newton's third
+/// law for the pair forces).
 #[rstest]
 #[case::unsheared(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, NoShear), 31)]
 #[case::unsheared_damped(common::paper_model(LinearDashpot { zeta: 0.3 }, NoShear), 32)]
@@ -85,6 +88,10 @@ fn momentum_conserved_without_shear<D: Dashpot, S: Shear>(
     assert!(dev.amax() < bound);
 }
 
+/// Under SLLOD shear (the paper's (29)) the total peculiar momentum obeys P_x(t) = P_x(0) - gdot
+/// P_y t with P_y and P_z constant, to the round-off bound accumulated along 2000 leapfrog steps,
+/// at the paper's gdot (zeta = 0.00045 and 0.3) and at gdot = -0.7. Negative control: "P_x
+/// constant" fails by more than 1e6 times the bound.
 #[rstest]
 #[case::paper(common::paper_model(LinearDashpot { zeta: common::ZETA_PAPER }, Sheared { gdot: common::GDOT_PAPER }), 33)]
 #[case::damped(common::paper_model(LinearDashpot { zeta: 0.3 }, Sheared { gdot: common::GDOT_PAPER }), 34)]

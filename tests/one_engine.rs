@@ -50,6 +50,9 @@ fn json<T: serde::Serialize>(r: &T) -> String {
     serde_json::to_string_pretty(r).expect("serializes")
 }
 
+/// (a) A scene run through the binary (`noneq run stiffness-ramp --samples 40 --seed 9`) and
+/// through the library gives the same results.json, byte for byte. Negative control: another seed
+/// changes the library's results.
 #[test]
 fn the_binary_and_the_library_write_the_same_results() {
     let dir = std::env::temp_dir().join(format!("noneq-one-engine-{}", std::process::id()));
@@ -84,6 +87,9 @@ fn the_binary_and_the_library_write_the_same_results() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// (b) The scene runner's per-sample int Omega of the damped oscillator equals the identities API's
+/// `run_ensemble` on the same starts at every output time, to round-off (LATTICE_ROUNDING = 1e-10,
+/// relative and absolute).
 #[test]
 fn the_scene_runner_and_the_identities_api_agree_sample_by_sample() {
     // damped-oscillator: m = k = 1, gamma = 0.5, canonical at beta = 1, dt = 0.001,
@@ -144,6 +150,10 @@ fn collected(s: &Scene) -> (noneq::results::RunResult, Vec<(u64, Series)>) {
 /// Lambda is 46 standard errors off (detectable violation at alpha = 1e-3, power 0.9: 0.04).
 const LAMBDA_GATE_SAMPLES: u64 = 200;
 
+/// (c) The scene runner's verdicts see Lambda: for the spheres at zeta = 0.05 without shear at t =
+/// 0.1 (Delta F = 0 exactly) `ift.exact` passes, `omega.exact` never fails and <Omega(0)> = 0
+/// passes a t-gate at DEFAULT_ALPHA. Negative control: the same samples with int Lambda (resp.
+/// Lambda(0)) dropped fail the Delta F = 0 gate (resp. the <Omega(0)> = 0 gate).
 #[test]
 fn the_runners_verdicts_see_lambda() {
     let mut s = scene("dissipative-spheres");
@@ -193,6 +203,9 @@ fn the_runners_verdicts_see_lambda() {
     control0.assert_fail();
 }
 
+/// (d) The `strain` observable of paper-fig2 is the accumulated strain of the whole schedule, gdot0
+/// (t + t0) before 0 and gdot0 t0 + gdot1 t after, to 1e-12. Negative control: gdot1 t alone misses
+/// it by gdot0 t0 = 0.1 at every t >= 0.
 #[test]
 fn the_strain_observable_is_the_accumulated_strain() {
     // paper-fig2: gdot0 = 0.1 for t0 = 1, then gdot1 = 0.2.
@@ -220,6 +233,8 @@ fn the_strain_observable_is_the_accumulated_strain() {
     );
 }
 
+/// (e) The per-sample observer receives every sample index of a 20-sample run exactly once, each
+/// with the values the run accumulated: its energy series is the run's kept per-sample series.
 #[test]
 fn per_sample_output_is_in_sample_order_with_the_runs_values() {
     let mut s = scene("damped-oscillator");

@@ -58,6 +58,10 @@ fn errors<I: Integrator<DampedOscillator>>(
         .collect()
 }
 
+/// The paper's leapfrog converges to the exact flow of the damped oscillator at order 2 and RK4 at
+/// order 4: each measured order of the global error at T = 5 for dt = 0.1 / 2^j, j = 0..3, is
+/// within ORDER_BAND = 0.1 of the nominal one, for gamma = 0.05 and 0.5. Negative control: against
+/// the exact flow of a 10 % larger gamma the last order is below 0.5.
 #[rstest]
 #[case::leapfrog_light("leapfrog", 0.05, 2.0)]
 #[case::leapfrog_heavy("leapfrog", 0.5, 2.0)]

@@ -99,6 +99,10 @@ fn measured(zeta: f64, v0: f64, dt: f64) -> f64 {
     -gn(&s) / before
 }
 
+/// A head-on collision of two spheres with the linear spring-dashpot contact has the restitution
+/// coefficient e = exp(-pi g / w), g = zeta/m, w = sqrt(2k/m - g^2) (the paper's (30)-(33)), within
+/// E_TOL(zeta, dt) for three approach speeds at dt = 1e-4 and 1e-3 and zeta = 0.00045 (e =
+/// 0.999001) to 0.5. Negative control: the doubled dashpot misses e by more than 100 E_TOL.
 #[rstest]
 #[case::paper(common::ZETA_PAPER, 0.999001)]
 #[case::weak(0.01, analytic(0.01))]

@@ -163,6 +163,9 @@ enum Spoil {
     NodesRemoved,
 }
 
+/// A shard file changed after it was written is refused by `merge_shards` naming the shard (0/2)
+/// and the cause: a changed value by its checksum, and, even re-signed, an accumulator missing an
+/// output time or a shard without nodes by its shape. Control: the untouched shards merge.
 #[rstest]
 #[case::value_changed(Spoil::Value, "checksum")]
 #[case::time_removed_and_resigned(Spoil::TimeRemoved, "output times, expected")]

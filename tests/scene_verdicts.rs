@@ -78,6 +78,11 @@ fn fails_somewhere(v: &[VerdictRecord], id: &str) {
     );
 }
 
+/// The built-in toy scenes and the paper's system report through the gates (SCENE_ALPHA = 0.01,
+/// Bonferroni over the judged times) what the identities say (docs/physics.md 3.1-3.5): each
+/// case's exact statements never fail and pass somewhere, its printed ones (`ift.paper`,
+/// `inequality.paper`, `omega.paper`) fail at a judged time, and so does the velocity-rescaled
+/// start's `omega.exact`.
 #[rstest]
 #[case::canonical_oscillator("damped-oscillator", &["ift.exact", "omega.exact"], &[])]
 #[case::stiffness_ramp("stiffness-ramp", &["ift.exact", "omega.exact"], &["ift.paper"])]
@@ -96,6 +101,8 @@ fn builtin_scene_verdicts(#[case] name: &str, #[case] hold: &[&str], #[case] fai
     }
 }
 
+/// Negative control: the stiffness ramp's samples judged against a wrong exact reference (Delta F
+/// doubled, k1 = 16) fail `ift.exact` at some judged time.
 #[test]
 fn a_wrong_exact_reference_fails() {
     let (mut plan, acc) = run("stiffness-ramp");
@@ -109,6 +116,9 @@ fn a_wrong_exact_reference_fails() {
     fails_somewhere(&all(&plan, &acc), "ift.exact");
 }
 
+/// With the conjugate companion run of the stiffness ramp (Delta F = ln 2) `crooks.exact` and
+/// `bar.exact` pass and the printed Delta F = 0 (`bar.paper`) fails. Negative controls: the wrong
+/// reference k1 = 16 fails `bar.exact`, the reverse works doubled fail `crooks.exact`.
 #[test]
 fn crooks_and_bar_with_the_conjugate_companion_run() {
     let (mut plan, mut acc) = run("stiffness-ramp-crooks");

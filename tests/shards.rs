@@ -75,6 +75,9 @@ fn shards(scene: &Scene) -> Vec<ShardResult> {
         .collect()
 }
 
+/// (a) A run's serialized results.json text is bitwise the same in rayon pools of 1 and 2 threads,
+/// for the damped oscillator (200 samples), the paper's granular scene and its starts from shared
+/// Metropolis chains.
 #[rstest]
 #[case::damped_oscillator("damped-oscillator")]
 #[case::paper_fig1("paper-fig1")]
@@ -90,6 +93,9 @@ fn bitwise_identical_for_one_and_two_threads(#[case] name: &str) {
     assert!(one == two, "{name}: results differ between 1 and 2 threads");
 }
 
+/// (b) Three shards of a run, serialized to JSON text and read back, merge to the single run's
+/// results.json text bitwise, also with starts from shared Metropolis chains that cross chunk and
+/// shard boundaries.
 #[rstest]
 #[case::damped_oscillator("damped-oscillator")]
 #[case::paper_fig1("paper-fig1")]
@@ -104,6 +110,8 @@ fn three_shards_merge_to_the_single_run_bitwise(#[case] name: &str) {
     );
 }
 
+/// Negative control of the bitwise comparisons: the damped oscillator with another seed gives
+/// different energy means (the comparison can see a difference).
 #[test]
 fn a_different_seed_gives_different_results() {
     let scene = small("damped-oscillator");
@@ -126,6 +134,8 @@ fn refusal(parts: &[ShardResult]) -> String {
     }
 }
 
+/// Merging shards of different scenes (one shard of a scene with another name) is refused with a
+/// mismatch error whose message names the field `scene.name`.
 #[test]
 fn merging_shards_of_different_scenes_is_refused() {
     let mut parts = shards(&small("damped-oscillator"));
@@ -144,6 +154,8 @@ fn merging_shards_of_different_scenes_is_refused() {
     );
 }
 
+/// Merging with a missing shard is refused naming it ("missing 1 shard(s): 2/3") and merging with a
+/// duplicated shard is refused naming the duplicate ("shard 1/3 given twice").
 #[test]
 fn merging_with_a_missing_or_duplicated_shard_is_refused() {
     let parts = shards(&small("damped-oscillator"));
@@ -154,6 +166,8 @@ fn merging_with_a_missing_or_duplicated_shard_is_refused() {
     assert!(msg.contains("shard 1/3 given twice"), "{msg}");
 }
 
+/// A shard argument that is not i/n with n >= 1 and i < n is refused with a message naming the
+/// rule: "must be < n" for 3/3, "must be >= 1" for 0/0, "expected i/n" for 2.
 #[rstest]
 #[case::index_not_below_count("3/3", "must be < n")]
 #[case::zero_count("0/0", "must be >= 1")]

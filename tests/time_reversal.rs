@@ -94,6 +94,10 @@ fn check<D: Dashpot, S: Shear>(model: Granular<D, S>, seed: u64) {
     }
 }
 
+/// Forward 300 leapfrog steps, a momentum flip, 300 conjugate steps (zeta -> -zeta, gdot -> -gdot)
+/// and a flip return to the start to RETURN_TOL = 2 n eps L AMPLIFICATION ~ 6.5e-13, elastic with
+/// and without shear and damped with shear (paper Sec III, the conjugate dynamics of the FT (22)).
+/// Negative control: with a dashpot or shear, forward steps after the flip do not return.
 #[rstest]
 #[case::elastic_unsheared(common::paper_model(Elastic, NoShear), 41)]
 #[case::elastic_sheared(common::paper_model(Elastic, Sheared { gdot: common::GDOT_PAPER }), 42)]
@@ -106,6 +110,9 @@ fn conjugate_dynamics_retraces<D: Dashpot, S: Shear>(
     check(model, seed);
 }
 
+/// A too-large dt zeta (zeta = 2000 at dt = 0.003) makes the leapfrog's implicit dashpot kick fail
+/// with SimError::BlowUp naming the cause (did not converge, dt zeta too large). Control: the
+/// paper's zeta steps fine from the same state.
 #[test]
 fn too_large_dt_zeta_is_a_blow_up() {
     // dt zeta / m = 0.003 * 2000 = 6: the fixed-point sweep of the implicit kick expands by
@@ -134,6 +141,8 @@ fn too_large_dt_zeta_is_a_blow_up() {
     assert!(Leapfrog::new().step(&ok, &mut s, 0.0, DT).is_ok());
 }
 
+/// `Model::check_finite` catches a NaN momentum with SimError::BlowUp naming the particle (7), the
+/// step (12) and the cause (momentum), and catches a NaN position carried through a leapfrog step.
 #[test]
 fn nan_is_caught_naming_the_particle() {
     let model = common::paper_model(

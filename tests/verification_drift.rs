@@ -296,6 +296,10 @@ fn miscount(doc: &str) -> String {
     format!("{}{}{}", &doc[..start], n + 1, &doc[k..])
 }
 
+/// VERIFICATION.md does not drift from the tests: the files and tests it names exist, it names
+/// every test file and counts its rstest cases right, its generated gate-test index and
+/// scene-verdict table are current, and it names exactly the scene claim ids the gates emit.
+/// Negative control: each check fails on a planted drift of the real document.
 #[test]
 fn verification_md_matches_the_tests_and_the_gates() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
