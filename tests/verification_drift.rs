@@ -45,7 +45,7 @@ struct TestFn {
     doc: String,
 }
 
-/// Every `#[test]` / `#[rstest]` function of a test file's source, in order.
+/// Every `#[test]` / `#[rstest]` (also `#[rstest::rstest]`) function of a test file's source, in order.
 fn test_functions(source: &str) -> Vec<TestFn> {
     let mut out = Vec::new();
     let (mut pending, mut cases, mut ignored) = (false, 0, false);
@@ -55,7 +55,7 @@ fn test_functions(source: &str) -> Vec<TestFn> {
             if !pending {
                 doc.push(d.trim().to_string());
             }
-        } else if line == "#[test]" || line == "#[rstest]" {
+        } else if matches!(line, "#[test]" | "#[rstest]" | "#[rstest::rstest]") {
             pending = true;
         } else if pending && line.starts_with("#[case") {
             cases += 1;
