@@ -84,9 +84,17 @@ pub enum SystemKind {
 }
 
 impl Observable {
-    /// True for the observables built on the start's information function: the path loop
-    /// then tracks I and int Lambda (they cost nothing when none is requested).
+    /// True for the observables built on the start's information function (the path
+    /// integrals and the TTCF estimates, which need Omega at the switch).
     pub fn needs_information(self) -> bool {
+        self.needs_path_integrals() || self.ttcf_of().is_some()
+    }
+
+    /// True for the observables that need I along the whole path: the path loop then tracks
+    /// I, int Lambda and Omega at every output time, and the identities are judged. A scene
+    /// whose only information observables are TTCF estimates needs Omega at the switch only
+    /// ([`crate::identities::information::AtSwitch`]); none costs nothing.
+    pub fn needs_path_integrals(self) -> bool {
         matches!(
             self,
             Observable::Omega
@@ -94,9 +102,6 @@ impl Observable {
                 | Observable::IntOmega
                 | Observable::IftWeight
                 | Observable::OmegaWeighted
-                | Observable::StressXyTtcf
-                | Observable::EnergyTtcf
-                | Observable::StressXyTtcfLe
         )
     }
 

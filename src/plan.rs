@@ -47,9 +47,13 @@ pub struct Plan {
     pub integrator: IntegratorKind,
     /// The recorded observables.
     pub observables: Vec<Observable>,
-    /// True if any observable needs the information function (the path loop then tracks
-    /// int Lambda and I).
+    /// True if any observable needs the path integrals of the information function (the
+    /// path loop then tracks int Lambda and I, and the identities are judged), or the
+    /// conjugate companion run is on.
     pub tracks_information: bool,
+    /// True if the information is needed only for Omega at the switch (TTCF observables
+    /// without path-integral ones; [`crate::identities::information::AtSwitch`]).
+    pub omega_at_switch: bool,
     /// Keep every sample's series (at most [`PER_SAMPLE_LIMIT`] samples).
     pub keep_series: bool,
     /// Output-time indices at which the identities are judged.
@@ -201,9 +205,16 @@ impl Plan {
         }
         let warnings = costs(scene, &system, &shear)?;
         let tracks_information =
-            observables.iter().any(|o| o.needs_information()) || scene.analysis.conjugate;
+            observables.iter().any(|o| o.needs_path_integrals()) || scene.analysis.conjugate;
+        let omega_at_switch =
+            !tracks_information && observables.iter().any(|o| o.ttcf_of().is_some());
         if shear.t0 > 0.0 {
-            prepared_start_check(scene, &system, shear.t0, tracks_information)?;
+            prepared_start_check(
+                scene,
+                &system,
+                shear.t0,
+                tracks_information || omega_at_switch,
+            )?;
         }
         let segments = shear.segments(scene.duration, scene.integrator.dt, scene.output.interval);
         let times = output_times(&segments);
@@ -223,6 +234,7 @@ impl Plan {
             integrator: scene.integrator.kind,
             observables,
             tracks_information,
+            omega_at_switch,
             keep_series: scene.samples <= PER_SAMPLE_LIMIT,
             verdict_times,
             per_sample,
@@ -540,7 +552,7 @@ fn costs(
         .output
         .observables
         .iter()
-        .any(|o| o.needs_information())
+        .any(|o| o.needs_path_integrals())
         || scene.analysis.conjugate;
     let per_time = scene.output.observables.len() as f64 * MOMENT_BYTES
         + if tracked {

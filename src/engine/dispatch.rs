@@ -18,7 +18,7 @@ use crate::granular::options::{
     Dashpot, Elastic, LinearDashpot, NoShear, Shear, Sheared, SpringLaw,
 };
 use crate::granular::Granular;
-use crate::identities::information::{BetaH, Information, NoInformation};
+use crate::identities::information::{AtSwitch, BetaH, Information, NoInformation};
 use crate::identities::prepared_start::{PointwiseRate, PreparedStart};
 use crate::integrators::{Integrator, Leapfrog, Rk4};
 use crate::observables::{Observable, Observe, STRAIN_RESPONSE_TILT};
@@ -287,8 +287,8 @@ where
     }
 }
 
-/// The start's information if the plan tracks it, else [`NoInformation`] (no int Lambda,
-/// no I in the path loop).
+/// The start's information if the plan tracks it, [`AtSwitch`] of it if only Omega at the
+/// switch is needed, else [`NoInformation`] (no int Lambda, no I in the path loop).
 fn with_information<M, G, I>(
     job: &Job,
     dynamics: &(dyn Fn(f64) -> M + Sync),
@@ -304,6 +304,15 @@ where
 {
     if job.plan.tracks_information {
         ensemble(job, dynamics, new_integrator, start, reverse, info)
+    } else if job.plan.omega_at_switch {
+        ensemble(
+            job,
+            dynamics,
+            new_integrator,
+            start,
+            reverse,
+            &AtSwitch(info),
+        )
     } else {
         ensemble(
             job,

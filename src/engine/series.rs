@@ -129,6 +129,8 @@ pub struct SeriesRecorder<'a, I> {
     tracked: bool,
     row: Vec<f64>,
     ttcf: Vec<Ttcf>,
+    /// A TTCF observable still waits for Omega(0) (cleared at the switch).
+    awaits_switch: bool,
     strain_response: Option<StrainResponse>,
     records: usize,
     /// What was recorded.
@@ -137,7 +139,8 @@ pub struct SeriesRecorder<'a, I> {
 
 impl<'a, I> SeriesRecorder<'a, I> {
     /// A recorder of `which`, with Omega_eq at `beta` and the start's information `info`
-    /// (evaluated only if `tracked`).
+    /// (Omega evaluated at every output time if `tracked`, else only at the switch for the
+    /// TTCF observables).
     pub fn new(which: &'a [Observable], beta: f64, info: &'a I, tracked: bool) -> Self {
         SeriesRecorder {
             which,
@@ -146,6 +149,7 @@ impl<'a, I> SeriesRecorder<'a, I> {
             tracked,
             row: Vec::with_capacity(which.len()),
             ttcf: vec![Ttcf::default(); which.len()],
+            awaits_switch: which.iter().any(|o| o.ttcf_of().is_some()),
             strain_response: None,
             records: 0,
             series: Series {
@@ -172,11 +176,13 @@ where
     fn record(&mut self, model: &M, s: &M::State, at: &PathPoint) -> Result<(), SimError> {
         self.row.clear();
         model.observe(s, at.t, self.which, &mut self.row);
-        let omega = if self.tracked {
+        let at_switch = self.awaits_switch && at.t >= -SWITCH_SLACK;
+        let omega = if self.tracked || at_switch {
             dissipation_function(self.info, model, s, at.t)
         } else {
             f64::NAN
         };
+        self.awaits_switch &= !at_switch;
         for (k, o) in self.which.iter().enumerate() {
             let v = match o {
                 Observable::Contraction => model.contraction(s, at.t),

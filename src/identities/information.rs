@@ -55,6 +55,26 @@ impl<M: Model> Information<M> for BetaH {
     }
 }
 
+/// The start's information used only for Omega at the switch t = 0 (the TTCF estimates of
+/// Eq. (28) need Omega(0) alone): the path loop skips I, int Lambda and int Omega as for
+/// [`NoInformation`] (for a prepared start each evaluation of I is a backward flow over t0),
+/// and the recorder evaluates [`dissipation_function`] of the inner information once, at
+/// the first output time at or after the switch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AtSwitch<'a, I>(pub &'a I);
+
+impl<M: Model, I: Information<M>> Information<M> for AtSwitch<'_, I> {
+    const TRACKED: bool = false;
+
+    fn value(&self, model: &M, s: &M::State, t: f64) -> f64 {
+        self.0.value(model, s, t)
+    }
+
+    fn time_derivative(&self, model: &M, s: &M::State, t: f64) -> f64 {
+        self.0.time_derivative(model, s, t)
+    }
+}
+
 /// No information function: a path without int Omega (the path loop skips the
 /// contraction and the end-point integral at compile time).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
