@@ -25,6 +25,12 @@
 //!    0.006 (2 D(h) - D(2h), error O(h^2)). Exact: <D> = -gdot1 G with G the static shear
 //!    modulus of the scene's strain curvature (G = -c/(beta V)); the printed GK (<D> = 0) is
 //!    the claim rejected. Gate DEFAULT_ALPHA with the errors of D and of c combined.
+//! 3. Granular, exact: the dashpot switched on at t = 0 in a periodic box without shear
+//!    (gdot = 0, so the flow after the switch is autonomous on a fixed phase space). The
+//!    canonical start of the elastic Hamiltonian at beta = 250 cools; (28) with
+//!    Omega(0) = Omega_eq = -2 beta R - Lambda is exact for <H(t)>. Gate (DEFAULT_ALPHA,
+//!    paired per-sample TTCF - DS). Negative controls: Omega(0) with the wrong sign, and
+//!    Omega(0) without Lambda (beta dH/dt alone), both fail.
 
 use noneq::engine::dispatch::Observers;
 use noneq::engine::series::Series;
@@ -278,5 +284,98 @@ fn an_exact_response_formula_under_lees_edwards_reproduces_the_direct_simulation
                 .check_equal(&gap_gk, 0.0)
                 .assert_fail();
         }
+    }
+}
+
+/// Claim 3 of the file doc: the granular response to a sudden switch-on of the dashpot
+/// (zeta = 0.2, gdot = 0, the paper's N = 18, phi = 0.66, beta = 250; docs/physics.md 3.6,
+/// "a sudden change of zeta"). 3000 canonical starts, per sample the recorded
+/// X(t) = H(0) + Omega(0) int_0^t H (`energy_ttcf`) beside H(t) (`energy`, DS).
+///
+/// Variance: <Omega(0)> = 0 exactly at a canonical start (it is -d/dt of nothing: the mean
+/// of Omega_eq over rho_0 is the divergence of rho_0 Gammadot), so X(t) - c Omega(0) t has
+/// the same mean for any c that is independent of the sample; with c the mean of H(0) over
+/// the other samples (leave-one-out, so exactly unbiased) the Omega(0) <H> t part of the
+/// noise, which dominates, is gone (error at t = 0.6 from 0.015 to 0.0025 per 500 samples).
+///
+/// Gate (DEFAULT_ALPHA = 1e-3): paired TTCF - DS = 0 at t = 0.3 and 0.6; at 3000 samples it
+/// detects (power 0.9) a violation of about 25 % of the response <H(t)> - <H(0)>.
+/// Negative controls from the same samples, with int_0^t H = (X - H(0))/Omega(0): Omega(0)
+/// with the wrong sign, and Omega(0) with Lambda dropped (beta dH/dt alone), both fail.
+/// The printed integrand (t Omega(0) H(t)) is printed, not gated: <Omega(0) H(tau)> is
+/// nearly flat in tau over 0.6, so it differs from (28) by less than the error here (the
+/// toy test above rejects it). sigma_xy is not gated: without shear x -> -x maps the start
+/// onto itself and sigma_xy onto -sigma_xy with Omega unchanged, so DS and every variant of
+/// the TTCF have mean 0 and no control could fail.
+#[test]
+fn ttcf_is_exact_for_granular_cooling_after_a_sudden_switch_of_zeta() {
+    let mut s = noneq::scenes::load("dissipative-spheres").expect("built-in");
+    s.samples = 3000;
+    s.seed = 11;
+    s.duration = 0.6;
+    s.output.interval = 0.03;
+    s.output.observables = vec![
+        Observable::Energy,
+        Observable::EnergyTtcf,
+        Observable::Omega,
+        Observable::Contraction,
+    ];
+    match &mut s.system {
+        noneq::scene::SystemSpec::Granular(g) => g.zeta = 0.2,
+        noneq::scene::SystemSpec::Oscillator(_) => unreachable!("granular scene"),
+    }
+    if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
+        m.sweeps = 1000;
+    }
+    let (times, series) = collect(&s);
+    let n = series.len() as f64;
+    let h0: Vec<f64> = series.iter().map(|x| x.values[0][0]).collect();
+    let total: f64 = h0.iter().sum();
+    let omega0: Vec<f64> = series.iter().map(|x| x.values[2][0]).collect();
+    let lambda0: Vec<f64> = series.iter().map(|x| x.values[3][0]).collect();
+    for t in [0.3, 0.6] {
+        let k = index(&times, t);
+        let ds: Vec<f64> = series.iter().map(|x| x.values[0][k]).collect();
+        // int_0^t (H - c) per sample, c = <H(0)> of the other samples.
+        let shifted: Vec<f64> = (0..series.len())
+            .map(|i| {
+                let c = (total - h0[i]) / (n - 1.0);
+                (series[i].values[1][k] - h0[i]) / omega0[i] - c * t
+            })
+            .collect();
+        let with_rate = |rate: &dyn Fn(usize) -> f64| -> Estimate {
+            mean(
+                &(0..series.len())
+                    .map(|i| h0[i] + rate(i) * shifted[i] - ds[i])
+                    .collect::<Vec<f64>>(),
+            )
+        };
+        let gap = with_rate(&|i| omega0[i]);
+        let wrong_sign = with_rate(&|i| -omega0[i]);
+        let no_lambda = with_rate(&|i| omega0[i] + lambda0[i]);
+        let printed = mean(
+            &(0..series.len())
+                .map(|i| h0[i] + t * omega0[i] * (ds[i] - total / n) - ds[i])
+                .collect::<Vec<f64>>(),
+        );
+        println!(
+            "t = {t}: DS <H> {}, response {:.5}; TTCF - DS {}; controls: -Omega(0) {}, Lambda dropped {}, printed integrand {}",
+            show(&mean(&ds)),
+            mean(&ds).value - total / n,
+            show(&gap),
+            show(&wrong_sign),
+            show(&no_lambda),
+            show(&printed)
+        );
+        let gate = |what: &str| Gate::new(format!("{what} at t = {t}"), DEFAULT_ALPHA);
+        gate("zeta switch: TTCF = DS")
+            .check_equal(&gap, 0.0)
+            .assert_pass();
+        gate("control: TTCF with -Omega(0) = DS")
+            .check_equal(&wrong_sign, 0.0)
+            .assert_fail();
+        gate("control: TTCF with Lambda dropped = DS")
+            .check_equal(&no_lambda, 0.0)
+            .assert_fail();
     }
 }
