@@ -100,6 +100,9 @@ pub struct GranularPlan {
     pub spring_ramp: Option<SpringRamp>,
     /// How the start is prepared.
     pub start: GranularStart,
+    /// Starts in reflected pairs (`start.reflected_pairs`): sample 2k+1 is the mirror image
+    /// of sample 2k's start ([`crate::ensemble::granular::reflected`]).
+    pub reflected_pairs: bool,
 }
 
 /// A granular start.
@@ -213,6 +216,9 @@ impl Plan {
         if conjugate {
             conjugate_check(scene, &system)?;
         }
+        if scene.start.reflected_pairs {
+            reflected_pairs_check(scene, &system)?;
+        }
         let verdict_times = verdict_times(&times, tracks_information);
         Ok(Plan {
             samples: scene.samples,
@@ -241,7 +247,13 @@ impl Plan {
             tracked: self.tracks_information,
             conjugate: self.conjugate,
             keep_series: self.keep_series,
+            pairs: self.reflected_pairs(),
         }
+    }
+
+    /// True if the starts come in reflected pairs: the accumulators then hold pair means.
+    pub fn reflected_pairs(&self) -> bool {
+        matches!(&self.system, SystemPlan::Granular(g) if g.reflected_pairs)
     }
 
     /// Total integration steps of one path.
@@ -319,6 +331,7 @@ fn system_plan(scene: &Scene) -> Result<(SystemPlan, SystemKind, ShearSchedule),
                     .stiffness_ramp
                     .map(|r| SpringRamp::new(material, r.k1, r.duration)),
                 start,
+                reflected_pairs: scene.start.reflected_pairs,
             };
             Ok((SystemPlan::Granular(plan), SystemKind::Granular, g.shear))
         }
@@ -670,4 +683,33 @@ fn prepared_start_check(
         }
     }
     Ok(())
+}
+
+/// Reflected pairs (`start.reflected_pairs`) need a granular canonical start at strain 0
+/// (the mirror image x -> -x, p_x -> -p_x maps that ensemble onto itself, and maps strain s
+/// to -s), an even sample count (pairs are the statistical units), and no conjugate
+/// companion (its works are per sample).
+fn reflected_pairs_check(scene: &Scene, system: &SystemPlan) -> Result<(), SceneError> {
+    let field = "start.reflected_pairs";
+    match system {
+        SystemPlan::Oscillator(_) => Err(SceneError::new(
+            field,
+            "reflected pairs are the mirror image x -> -x of a granular start",
+        )),
+        SystemPlan::Granular(g) if !matches!(g.start, Preparation::Metropolis(_)) => Err(
+            SceneError::new(field, "reflected pairs need a canonical (metropolis) start"),
+        ),
+        _ if scene.samples % 2 == 1 => Err(SceneError::new(
+            "samples",
+            format!(
+                "{} samples with start.reflected_pairs: the pairs are the statistical units, so the count must be even",
+                scene.samples
+            ),
+        )),
+        _ if scene.analysis.conjugate => Err(SceneError::new(
+            "analysis.conjugate",
+            "Crooks/BAR uses every sample's work, not pair means: not with start.reflected_pairs",
+        )),
+        _ => Ok(()),
+    }
 }

@@ -207,6 +207,12 @@ pub struct StartSpec {
     pub beta: f64,
     /// How samples are drawn.
     pub preparation: PreparationSpec,
+    /// Draw the starts in reflected pairs: sample 2k+1 starts at the mirror image
+    /// (x -> -x, p_x -> -p_x) of sample 2k's start, so each pair's sigma_xy(0) and the shear
+    /// part of Omega(0) cancel exactly (granular, canonical at strain 0; docs/physics.md 3.6,
+    /// "Reflected pairs"). Statistics are then over pair means.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub reflected_pairs: bool,
 }
 
 /// How samples are drawn.

@@ -962,6 +962,7 @@ fn synthetic(sign: f64) -> (Plan, SeriesAccumulator) {
     let ctx = SeriesContext {
         samples: SYNTHETIC_SAMPLES,
         keep_series: false,
+        pairs: false,
     };
     let noise = Normal::new(0.0, SYNTHETIC_SD).expect("sd > 0");
     let mut rng = Pcg64::seed_from_u64(5);
@@ -1047,6 +1048,7 @@ fn crooks_synthetic(delta_f: f64, seed: u64) -> (Plan, SeriesAccumulator) {
     let ctx = SeriesContext {
         samples: CROOKS_PAIRS,
         keep_series: false,
+        pairs: false,
     };
     let mut rng = Pcg64::seed_from_u64(seed);
     let f = Normal::new(delta_f + 0.5, 1.0).expect("sd > 0");

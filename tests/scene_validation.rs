@@ -15,6 +15,8 @@ const OSC: &str = include_str!("../scenes/damped-oscillator.json");
 const FIG2: &str = include_str!("../scenes/paper-fig2.json");
 const OSC_NONEQ: &str = include_str!("../scenes/damped-oscillator-nonequilibrium.json");
 const RAMP: &str = include_str!("../scenes/stiffness-ramp.json");
+const RESCALING: &str = include_str!("../scenes/paper-velocity-rescaling.json");
+const GRANULAR_RAMP: &str = include_str!("../scenes/granular-stiffness-ramp.json");
 
 /// Replace the first occurrence of `from` in `text` (which must occur).
 fn edit(text: &str, from: &str, to: &str) -> String {
@@ -194,6 +196,35 @@ fn bad_scene_is_refused_naming_the_field(
     );
     let err =
         Scene::from_json(&edit(base, from, to)).expect_err("the edited scene must be refused");
+    assert_eq!(err.field, field, "message: {err}");
+    assert!(err.to_string().contains(field));
+}
+
+/// `start.reflected_pairs` (docs/scenes.md) is refused where the mirror image is not a
+/// symmetry of the start or the pairs cannot be the statistical units; the edits first turn
+/// the pairs on (the first edit alone is accepted for the granular metropolis scenes, which
+/// is the control).
+#[rstest]
+#[case::reflected_pairs_on_an_oscillator(OSC, &[("\"beta\": 1.0,", "\"beta\": 1.0, \"reflected_pairs\": true,")], "start.reflected_pairs")]
+#[case::reflected_pairs_with_velocity_rescaling(RESCALING, &[("\"beta\": 250.0,", "\"beta\": 250.0, \"reflected_pairs\": true,")], "start.reflected_pairs")]
+#[case::reflected_pairs_odd_samples(PAPER, &[("\"beta\": 250.0,", "\"beta\": 250.0, \"reflected_pairs\": true,"), ("\"samples\": 64", "\"samples\": 63")], "samples")]
+#[case::reflected_pairs_with_conjugate(GRANULAR_RAMP, &[("\"beta\": 250.0,", "\"beta\": 250.0, \"reflected_pairs\": true,")], "analysis.conjugate")]
+fn reflected_pairs_are_refused_naming_the_field(
+    #[case] base: &str,
+    #[case] edits: &[(&str, &str)],
+    #[case] field: &str,
+) {
+    let paired = edit(base, edits[0].0, edits[0].1);
+    if base == PAPER {
+        assert!(
+            Scene::from_json(&paired).is_ok(),
+            "control: reflected pairs on the paper's scene are valid"
+        );
+    }
+    let edited = edits[1..]
+        .iter()
+        .fold(paired, |text, (from, to)| edit(&text, from, to));
+    let err = Scene::from_json(&edited).expect_err("the edited scene must be refused");
     assert_eq!(err.field, field, "message: {err}");
     assert!(err.to_string().contains(field));
 }

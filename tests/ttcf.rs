@@ -32,35 +32,17 @@
 //!    paired per-sample TTCF - DS). Negative controls: Omega(0) with the wrong sign, and
 //!    Omega(0) without Lambda (beta dH/dt alone), both fail.
 
-use noneq::engine::dispatch::Observers;
+mod common;
+
 use noneq::engine::series::Series;
 use noneq::ensemble::toy::GaussianStart;
 use noneq::observables::Observable;
 use noneq::scene::Scene;
-use noneq::shards::run_scene;
 use noneq::stats::gate::Gate;
 use noneq::stats::summary::Estimate;
 use noneq::stats::tolerances::DEFAULT_ALPHA;
 use noneq::toy::analytic::DampedGaussian;
 use noneq::toy::DampedOscillator;
-use std::sync::Mutex;
-
-/// Every sample's series of `scene`, in sample order, and the output times.
-fn collect(scene: &Scene) -> (Vec<f64>, Vec<Series>) {
-    let seen = Mutex::new(Vec::<(u64, Series)>::new());
-    let sample = |i: u64, x: &Series| seen.lock().expect("lock").push((i, x.clone()));
-    let r = run_scene(
-        scene,
-        &Observers {
-            sample: &sample,
-            ..Observers::NONE
-        },
-    )
-    .expect("runs");
-    let mut v = seen.into_inner().expect("lock");
-    v.sort_by_key(|(i, _)| *i);
-    (r.times, v.into_iter().map(|(_, x)| x).collect())
-}
 
 fn index(times: &[f64], t: f64) -> usize {
     times
@@ -70,10 +52,7 @@ fn index(times: &[f64], t: f64) -> usize {
 }
 
 fn mean(x: &[f64]) -> Estimate {
-    let n = x.len() as f64;
-    let m = x.iter().sum::<f64>() / n;
-    let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0);
-    Estimate::new(m, (var / n).sqrt(), n)
+    common::mean_estimate(x)
 }
 
 fn show(e: &Estimate) -> String {
@@ -90,7 +69,7 @@ fn ttcf_is_exact_for_the_damped_oscillator_after_a_sudden_change() {
         Observable::EnergyTtcf,
         Observable::Omega,
     ];
-    let (times, series) = collect(&s);
+    let (times, series) = common::sample_series(&s);
     let model = DampedOscillator::damped(1.0, 1.0, 0.5);
     let exact = DampedGaussian::new(&model, &GaussianStart::canonical(1.0, 1.0, 1.0));
     let column =
@@ -135,7 +114,7 @@ fn the_initial_slope_under_lees_edwards_has_the_strain_response_term() {
     if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
         m.sweeps = 1000;
     }
-    let (times, series) = collect(&s);
+    let (times, series) = common::sample_series(&s);
     let curvature = s
         .analysis
         .strain_curvature
@@ -206,7 +185,7 @@ fn fig5_direct_simulation_and_green_kubo_differ_under_lees_edwards() {
     if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
         m.sweeps = 1000;
     }
-    let (times, series) = collect(&s);
+    let (times, series) = common::sample_series(&s);
     let k = index(&times, 0.5);
     let column = |c: usize| -> Vec<f64> { series.iter().map(|x| x.values[c][k]).collect() };
     let (ds, gk) = (mean(&column(0)), mean(&column(1)));
@@ -258,7 +237,7 @@ fn an_exact_response_formula_under_lees_edwards_reproduces_the_direct_simulation
     if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
         m.sweeps = 1000;
     }
-    let (times, series) = collect(&s);
+    let (times, series) = common::sample_series(&s);
     for t in [0.501, 0.999] {
         let k = index(&times, t);
         let at = |f: &dyn Fn(&Series) -> f64| -> Estimate {
@@ -327,7 +306,7 @@ fn ttcf_is_exact_for_granular_cooling_after_a_sudden_switch_of_zeta() {
     if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
         m.sweeps = 1000;
     }
-    let (times, series) = collect(&s);
+    let (times, series) = common::sample_series(&s);
     let n = series.len() as f64;
     let h0: Vec<f64> = series.iter().map(|x| x.values[0][0]).collect();
     let total: f64 = h0.iter().sum();

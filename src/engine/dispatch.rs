@@ -10,7 +10,7 @@ use super::series::{
     StrainResponse,
 };
 use crate::dynamics::{Model, Split};
-use crate::ensemble::granular::prepare_sample;
+use crate::ensemble::granular::{prepare_sample, reflected};
 use crate::ensemble::sample_rng;
 use crate::ensemble::toy::GaussianStart;
 use crate::error::{RunError, SimError};
@@ -140,7 +140,16 @@ where
     let plan = job.plan;
     let beta = plan.beta;
     let first = dynamics(plan.segments[0].gdot);
-    let start = |seed, i| prepare_sample(&first, &g.start, beta, 0.0, seed, i).config;
+    // With reflected pairs, start 2k+1 is the mirror image of start 2k (prepared again from
+    // the same stream: a function of (seed, i) alone; with a shared chain the chain cache
+    // makes the second preparation free).
+    let start = |seed, i: u64| match (g.reflected_pairs, i % 2) {
+        (true, 1) => reflected(
+            &first,
+            &prepare_sample(&first, &g.start, beta, 0.0, seed, i - 1).config,
+        ),
+        _ => prepare_sample(&first, &g.start, beta, 0.0, seed, i).config,
+    };
     // The conjugate: zeta -> -zeta, gdot -> -gdot, the spring law reversed, canonical at the
     // final strain and the final stiffness (k(0) of the reversed law).
     let reverse_dynamics = |gdot: f64| {
@@ -402,6 +411,7 @@ where
     let ctx = SeriesContext {
         samples: plan.samples,
         keep_series: plan.keep_series,
+        pairs: plan.reflected_pairs(),
     };
     let sim = |sample: u64| move |error: SimError| RunError::Sim { sample, error };
     reduce_shard(

@@ -250,6 +250,9 @@ pub struct SeriesContext {
     pub samples: u64,
     /// Keep every sample's series.
     pub keep_series: bool,
+    /// The starts come in reflected pairs (`start.reflected_pairs`): samples 2k and 2k+1 form
+    /// one statistical unit, and every statistic is over pair means.
+    pub pairs: bool,
 }
 
 /// Forward and reverse works at the last output time, in sample order.
@@ -278,6 +281,68 @@ pub struct SeriesAccumulator {
     pub int_omega: Vec<Moments>,
     /// The works of the conjugate companion run.
     pub works: Option<Works>,
+    /// With reflected pairs, the first sample of a pair until its partner arrives (a chunk
+    /// holds whole pairs, so this is empty between chunks and never serialised).
+    #[serde(skip)]
+    pending: Option<SampleRecord>,
+}
+
+/// One statistical unit: a sample, or with reflected pairs the mean of a pair. Its fields are
+/// what the streaming estimators take: the observables, int Omega and Omega (means), the
+/// exponent x of the IFT weight e^{-x} (for a pair -ln of the mean weight, so the IFT
+/// accumulator averages the pair's mean weight) and Omega e^{-int Omega}.
+struct Unit {
+    values: Vec<Vec<f64>>,
+    int_omega: Vec<f64>,
+    omega: Vec<f64>,
+    ift_exponent: Vec<f64>,
+    omega_weighted: Vec<f64>,
+}
+
+impl Unit {
+    fn of(s: &Series) -> Self {
+        Unit {
+            values: s.values.clone(),
+            int_omega: s.int_omega.clone(),
+            omega: s.omega.clone(),
+            ift_exponent: s.int_omega.clone(),
+            omega_weighted: s
+                .omega
+                .iter()
+                .zip(&s.int_omega)
+                .map(|(o, x)| o * (-x).exp())
+                .collect(),
+        }
+    }
+
+    /// The mean of a reflected pair; the IFT exponent -ln((e^{-a} + e^{-b})/2), evaluated
+    /// without overflow.
+    fn pair(a: &Series, b: &Series) -> Self {
+        let mean = |x: &[f64], y: &[f64]| -> Vec<f64> {
+            x.iter().zip(y).map(|(x, y)| 0.5 * (x + y)).collect()
+        };
+        let (ua, ub) = (Unit::of(a), Unit::of(b));
+        Unit {
+            values: a
+                .values
+                .iter()
+                .zip(&b.values)
+                .map(|(x, y)| mean(x, y))
+                .collect(),
+            int_omega: mean(&a.int_omega, &b.int_omega),
+            omega: mean(&a.omega, &b.omega),
+            ift_exponent: a
+                .int_omega
+                .iter()
+                .zip(&b.int_omega)
+                .map(|(&x, &y)| {
+                    let low = x.min(y);
+                    low - (0.5 * (1.0 + (-(x - y).abs()).exp())).ln()
+                })
+                .collect(),
+            omega_weighted: mean(&ua.omega_weighted, &ub.omega_weighted),
+        }
+    }
 }
 
 impl Accumulate for SeriesAccumulator {
@@ -297,33 +362,45 @@ impl Accumulate for SeriesAccumulator {
             omega: vec![Moments::new(); per_time(times)],
             int_omega: vec![Moments::new(); per_time(times)],
             works: sample.reverse_work.map(|_| Works::default()),
+            pending: None,
         };
         acc.push(ctx, sample);
         acc
     }
 
     fn push(&mut self, ctx: &SeriesContext, sample: SampleRecord) {
-        let s = sample.series;
-        for (m, v) in self.moments.iter_mut().zip(&s.values) {
+        if ctx.keep_series {
+            self.per_sample.push(sample.series.values.clone());
+        }
+        let unit = match (ctx.pairs, self.pending.take()) {
+            (false, _) => Unit::of(&sample.series),
+            (true, None) => {
+                self.pending = Some(sample);
+                return;
+            }
+            (true, Some(first)) => Unit::pair(&first.series, &sample.series),
+        };
+        for (m, v) in self.moments.iter_mut().zip(&unit.values) {
             m.iter_mut().zip(v).for_each(|(m, &x)| m.push(x));
         }
-        for (k, (&x, &o)) in s.int_omega.iter().zip(&s.omega).enumerate() {
-            self.ift[k].push(x);
-            self.omega_weighted[k].push(o * (-x).exp());
-            self.omega[k].push(o);
-            self.int_omega[k].push(x);
+        for k in 0..unit.int_omega.len() {
+            self.ift[k].push(unit.ift_exponent[k]);
+            self.omega_weighted[k].push(unit.omega_weighted[k]);
+            self.omega[k].push(unit.omega[k]);
+            self.int_omega[k].push(unit.int_omega[k]);
         }
         if let (Some(w), Some(r)) = (self.works.as_mut(), sample.reverse_work) {
             w.forward
-                .push(s.int_omega.last().copied().unwrap_or(f64::NAN));
+                .push(sample.series.int_omega.last().copied().unwrap_or(f64::NAN));
             w.reverse.push(r);
-        }
-        if ctx.keep_series {
-            self.per_sample.push(s.values);
         }
     }
 
     fn merge(mut self, next: Self) -> Self {
+        debug_assert!(
+            self.pending.is_none() && next.pending.is_none(),
+            "a chunk holds whole reflected pairs"
+        );
         for (a, b) in self.moments.iter_mut().zip(&next.moments) {
             a.iter_mut().zip(b).for_each(|(a, b)| *a = a.merge(b));
         }
@@ -361,6 +438,8 @@ pub struct AccumulatorShape {
     pub conjugate: bool,
     /// Every sample's series is kept.
     pub keep_series: bool,
+    /// Reflected pairs: the statistics count pairs.
+    pub pairs: bool,
 }
 
 impl SeriesAccumulator {
@@ -391,6 +470,7 @@ impl SeriesAccumulator {
                 ));
             }
         }
+        let units = if shape.pairs { samples / 2 } else { samples };
         let counts = self
             .moments
             .iter()
@@ -409,9 +489,9 @@ impl SeriesAccumulator {
                 ));
             }
         }
-        if let Some(c) = counts.into_iter().find(|&c| c != samples) {
+        if let Some(c) = counts.into_iter().find(|&c| c != units) {
             return Err(format!(
-                "an accumulator holds {c} samples, the node covers {samples}"
+                "an accumulator holds {c} statistical units, the node covers {units}"
             ));
         }
         if let Some((k, s)) =

@@ -237,3 +237,20 @@ pub fn prepare_sample<D: Dashpot, S: Shear, K: SpringLaw>(
         _ => prepare(sys, prep, beta, strain, &mut rng),
     }
 }
+
+/// The mirror image of a start in the plane x = 0: x_i -> -x_i (wrapped back into the cell),
+/// p_x -> -p_x, every other coordinate and the strain kept. At strain 0 it maps the canonical
+/// ensemble onto itself (H is invariant, the cell is its own image) and sigma_xy, W and the
+/// shear part -beta V gdot sigma_xy of Omega_eq (41) onto their negatives, while R and
+/// Lambda are unchanged (docs/physics.md 3.6, "Reflected pairs"). At strain s the image
+/// would be at -s, so it is only used for starts at strain 0.
+pub fn reflected<D: Dashpot, S: Shear, K: SpringLaw>(
+    sys: &Granular<D, S, K>,
+    c: &Configuration,
+) -> Configuration {
+    let mut image = c.clone();
+    image.r.iter_mut().for_each(|r| r.x = -r.x);
+    image.p.iter_mut().for_each(|p| p.x = -p.x);
+    sys.wrap(&mut image);
+    image
+}

@@ -260,3 +260,32 @@ pub fn paper_canonical(seed: u64, i: u64) -> Configuration {
     )
     .config
 }
+
+/// Every sample's series of `scene` through the scene runner, in sample order, and the
+/// output times.
+pub fn sample_series(
+    scene: &noneq::scene::Scene,
+) -> (Vec<f64>, Vec<noneq::engine::series::Series>) {
+    use noneq::engine::series::Series;
+    let seen = std::sync::Mutex::new(Vec::<(u64, Series)>::new());
+    let sample = |i: u64, x: &Series| seen.lock().expect("lock").push((i, x.clone()));
+    let r = noneq::shards::run_scene(
+        scene,
+        &noneq::engine::dispatch::Observers {
+            sample: &sample,
+            ..noneq::engine::dispatch::Observers::NONE
+        },
+    )
+    .expect("runs");
+    let mut v = seen.into_inner().expect("lock");
+    v.sort_by_key(|(i, _)| *i);
+    (r.times, v.into_iter().map(|(_, x)| x).collect())
+}
+
+/// The mean of independent values with its standard error (n - 1 variance).
+pub fn mean_estimate(x: &[f64]) -> noneq::stats::summary::Estimate {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0);
+    noneq::stats::summary::Estimate::new(m, (var / n).sqrt(), n)
+}
