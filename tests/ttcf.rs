@@ -37,7 +37,6 @@ mod common;
 use noneq::engine::series::Series;
 use noneq::ensemble::toy::GaussianStart;
 use noneq::observables::Observable;
-use noneq::scene::Scene;
 use noneq::stats::gate::Gate;
 use noneq::stats::summary::Estimate;
 use noneq::stats::tolerances::DEFAULT_ALPHA;
