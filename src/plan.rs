@@ -687,7 +687,7 @@ fn prepared_start_check(
 
 /// Reflected pairs (`start.reflected_pairs`) need a granular canonical start at strain 0
 /// (the mirror image x -> -x, p_x -> -p_x maps that ensemble onto itself, and maps strain s
-/// to -s), an even sample count (pairs are the statistical units), and no conjugate
+/// to -s), an even sample count of at least 4 (pairs are the statistical units), and no conjugate
 /// companion (its works are per sample).
 fn reflected_pairs_check(scene: &Scene, system: &SystemPlan) -> Result<(), SceneError> {
     let field = "start.reflected_pairs";
@@ -699,10 +699,10 @@ fn reflected_pairs_check(scene: &Scene, system: &SystemPlan) -> Result<(), Scene
         SystemPlan::Granular(g) if !matches!(g.start, Preparation::Metropolis(_)) => Err(
             SceneError::new(field, "reflected pairs need a canonical (metropolis) start"),
         ),
-        _ if scene.samples % 2 == 1 => Err(SceneError::new(
+        _ if scene.samples % 2 == 1 || scene.samples < 4 => Err(SceneError::new(
             "samples",
             format!(
-                "{} samples with start.reflected_pairs: the pairs are the statistical units, so the count must be even",
+                "{} samples with start.reflected_pairs: the pairs are the statistical units, so the count must be even and at least 4 (two pairs, for an error bar)",
                 scene.samples
             ),
         )),

@@ -208,6 +208,7 @@ fn bad_scene_is_refused_naming_the_field(
 #[case::reflected_pairs_on_an_oscillator(OSC, &[("\"beta\": 1.0,", "\"beta\": 1.0, \"reflected_pairs\": true,")], "start.reflected_pairs")]
 #[case::reflected_pairs_with_velocity_rescaling(RESCALING, &[("\"beta\": 250.0,", "\"beta\": 250.0, \"reflected_pairs\": true,")], "start.reflected_pairs")]
 #[case::reflected_pairs_odd_samples(PAPER, &[("\"beta\": 250.0,", "\"beta\": 250.0, \"reflected_pairs\": true,"), ("\"samples\": 64", "\"samples\": 63")], "samples")]
+#[case::reflected_pairs_one_pair(PAPER, &[("\"beta\": 250.0,", "\"beta\": 250.0, \"reflected_pairs\": true,"), ("\"samples\": 64", "\"samples\": 2")], "samples")]
 #[case::reflected_pairs_with_conjugate(GRANULAR_RAMP, &[("\"beta\": 250.0,", "\"beta\": 250.0, \"reflected_pairs\": true,")], "analysis.conjugate")]
 fn reflected_pairs_are_refused_naming_the_field(
     #[case] base: &str,
