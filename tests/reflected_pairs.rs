@@ -11,7 +11,7 @@
 //!    pair's Omega(0) does not cancel.
 //! 2. Statistical: with the paper's dashpot at gdot1 = 0.02, 1000 samples (500 pairs), the
 //!    runner's errors are those of the pair means (compared with the per-sample series to
-//!    1e-12 relative), far below the error the same samples would have as independent
+//!    1e-12 relative; its IFT average is the mean of every sample's weight), far below the error the same samples would have as independent
 //!    draws, and the estimates are unbiased: the exact Lees-Edwards response
 //!    `stress_xy_ttcf_le` agrees with the direct simulation (paired, DEFAULT_ALPHA), and
 //!    the DS of the pairs agrees with the DS of independent starts (DEFAULT_ALPHA).
@@ -112,6 +112,7 @@ fn fig5(gdot1: f64, pairs: bool, samples: u64, seed: u64, duration: f64) -> Scen
         Observable::StressXyTtcf,
         Observable::StressXyTtcfLe,
         Observable::Omega,
+        Observable::IftWeight,
     ];
     s.start.reflected_pairs = pairs;
     if let SystemSpec::Granular(g) = &mut s.system {
@@ -177,6 +178,13 @@ fn reflected_pairs_are_unbiased_and_their_errors_come_from_pair_means() {
     );
     assert!((reported.mean[k] - ds_pairs.value).abs() <= 1e-12 * ds_pairs.value.abs());
     assert!((reported_error - ds_pairs.std_error).abs() <= 1e-9 * ds_pairs.std_error);
+    // The IFT average over pairs is the pair's mean weight, so the total is the plain mean
+    // of every sample's e^{-int Omega}.
+    let weights: Vec<f64> = series.iter().map(|x| (-x.int_omega[k]).exp()).collect();
+    let ift = common::mean_estimate(&weights).value;
+    let reported_ift = result.observables["ift_weight"].mean[k];
+    println!("<e^(-int Omega)> {ift:.12} (runner {reported_ift:.12})");
+    assert!((reported_ift - ift).abs() <= 1e-12 * ift);
     assert!(
         ds_independent.std_error > 3.0 * ds_pairs.std_error,
         "the pairs' gain is real: their halves are strongly anticorrelated"
