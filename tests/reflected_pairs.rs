@@ -46,6 +46,8 @@ fn paper_start(seed: u64, i: u64) -> noneq::granular::Configuration {
     prepare_sample(&sys, &prep, paper::BETA, 0.0, seed, i).config
 }
 
+/// Claim 1, directly: four canonical starts and their images, coordinate by coordinate, H,
+/// sigma_xy and Omega_eq(0) at gdot1 = 0.2 (elastic); control: the positions-only mirror.
 #[test]
 fn the_reflected_start_is_the_mirror_image_and_cancels_the_shear_part_of_omega() {
     let sys = paper::system(Elastic, Sheared { gdot: 0.2 });
@@ -128,6 +130,8 @@ fn fig5(gdot1: f64, pairs: bool, samples: u64, seed: u64, duration: f64) -> Scen
     s
 }
 
+/// Claim 1 through the scene runner: every recorded pair's sigma_xy(0) and Omega(0) cancel
+/// (elastic, gdot1 = 0.2, 8 samples); control: the same run without pairs does not cancel.
 #[test]
 fn the_scene_runner_pairs_the_starts_exactly() {
     let mut s = fig5(0.2, true, 8, 4, 0.003);
@@ -149,6 +153,8 @@ fn the_scene_runner_pairs_the_starts_exactly() {
     assert!(largest > 0.1, "control: unpaired starts do not cancel");
 }
 
+/// Claim 2: errors over pair means, the IFT average, and unbiasedness (LE = DS, pairs' DS =
+/// independent starts' DS) at gdot1 = 0.02; control: GK (28) = DS fails.
 #[test]
 fn reflected_pairs_are_unbiased_and_their_errors_come_from_pair_means() {
     let scene = fig5(0.02, true, 1000, 9, 0.501);
