@@ -221,6 +221,7 @@ fn non_finite(o: Observable, value: f64, at: &PathPoint) -> SimError {
             "e^{{-int Omega}} overflows double precision at int Omega = {:.4e}; record `int_omega` instead",
             at.int_omega
         ),
+        _ if o.needs_information() && !at.int_omega.is_finite() => "int Omega is not finite at a finite phase point: the information I(Gamma) could not be evaluated (for a start prepared over t0 > 0: its backward flow over t0, the conjugate anti-dissipative dynamics, blew up; reduce t0, zeta or dt)".to_string(),
         _ => "the phase point is finite, so the observable overflowed: a parameter (zeta, beta, k, the shear rate) many orders of magnitude from the others".to_string(),
     };
     SimError::NonFinite {

@@ -22,7 +22,9 @@ pub struct ContactGeometry {
 
 /// The contact geometry of a pair at minimum-image separation `rij`, or `None` if the
 /// spheres do not touch (r >= d). At r = 0 the normal is undefined; it is set to zero, so
-/// the force stays finite (zero, the average over directions) instead of NaN.
+/// the force stays finite (zero, the average over directions) instead of NaN. Centres
+/// closer than 1.5e-154, where r^2 is subnormal or underflows to 0, still get the unit
+/// normal of their direction (`tiny_normal`; tests/stability.rs).
 #[inline]
 pub fn contact_geometry(rij: &Vector3<f64>, diameter: f64) -> Option<ContactGeometry> {
     let r2 = rij.norm_squared();
@@ -31,15 +33,30 @@ pub fn contact_geometry(rij: &Vector3<f64>, diameter: f64) -> Option<ContactGeom
     }
     let r = r2.sqrt();
     // One division instead of three.
-    let normal = if r > 0.0 {
+    let normal = if r2 >= f64::MIN_POSITIVE {
         rij * (1.0 / r)
     } else {
-        Vector3::zeros()
+        tiny_normal(rij)
     };
     Some(ContactGeometry {
         normal,
         overlap: diameter - r,
     })
+}
+
+/// The unit normal of a separation too small for r^2: below 1.5e-154 r^2 is subnormal or 0
+/// and loses the digits of the direction (about 1e-4 relative at 1e-160; below 1.5e-162 a
+/// zero normal, i.e. no force where k d is due). Rescaled by 2^600 first (exact, a power of
+/// two); zero only for coincident centres.
+#[cold]
+fn tiny_normal(rij: &Vector3<f64>) -> Vector3<f64> {
+    let scaled = rij * 2f64.powi(600);
+    let r = scaled.norm();
+    if r > 0.0 {
+        scaled * (1.0 / r)
+    } else {
+        Vector3::zeros()
+    }
 }
 
 /// Elastic force on i from j: k (d - r) rhat (Eq. (31) with f(x) = k x).

@@ -473,8 +473,12 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
     }
 
     /// Refuses a step in which the fastest particle moves more than
-    /// [`MAX_STEP_DISPLACEMENT`] diameters (peculiar velocity; the streaming velocity is
-    /// drifted exactly).
+    /// [`MAX_STEP_DISPLACEMENT`] diameters relative to the flow around it: its peculiar
+    /// displacement |p|/m dt plus half the streaming displacement |gdot| d dt of a touching
+    /// partner (|y_ij| <= d). Two touching particles then close their gap by at most
+    /// 2 MAX_STEP_DISPLACEMENT d = d per step (|p_i - p_j|/m dt + |gdot| |y_ij| dt), the
+    /// criterion's reason; the shear term stops a run at an extreme shear rate whose peculiar
+    /// velocities stay small (tests/stability.rs).
     fn check_resolution(
         &self,
         s: &Configuration,
@@ -490,7 +494,9 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
                     (0, 0.0),
                     |best, (i, p2)| if p2 > best.1 { (i, p2) } else { best },
                 );
-        let moved = p2.sqrt() / self.mass() * dt;
+        let speed = p2.sqrt() / self.mass();
+        let streaming = 0.5 * self.shear.gdot().abs() * self.diameter() * dt;
+        let moved = speed * dt + streaming;
         if moved <= MAX_STEP_DISPLACEMENT * self.diameter() {
             return Ok(());
         }
@@ -499,8 +505,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
             time,
             particle: fastest,
             cause: format!(
-                "it moves {moved:.3e} per step (speed {:.3e} x dt {dt:.4e}), more than {MAX_STEP_DISPLACEMENT} diameters: a pair can pass from touching to coincident centres within one step, so the contacts are no longer resolved (the system heated up or the integration is unstable; reduce dt)",
-                p2.sqrt() / self.mass()
+                "it moves {moved:.3e} per step relative to its touching partners (speed {speed:.3e} x dt {dt:.4e}, plus {streaming:.3e} from the shear |gdot| d dt / 2), more than {MAX_STEP_DISPLACEMENT} diameters: a pair can pass from touching to coincident centres within one step, so the contacts are no longer resolved (the system heated up, the shear rate is too high for dt, or the integration is unstable; reduce dt)"
             ),
         })
     }
