@@ -11,7 +11,7 @@
 //!    undamped oscillator (omega^2 = k/m) and the leapfrog 2/omega for a head-on pair of
 //!    spheres in contact (omega^2 = 2k/m, the reduced mass m/2): the limits the scene
 //!    validation refuses (`noneq::limits`). Tolerance: rho is decided against 1 +
-//!    RHO_SLACK; the central-difference round-off is ~ eps |x| / h ~ 1e-10, so rho - 1 =
+//!    RHO_SLACK. The central-difference round-off is ~ eps |x| / h ~ 1e-10, so rho - 1 =
 //!    1e-6 is decided correctly, and near the threshold rho - 1 grows like sqrt(2 delta)
 //!    (leapfrog, a double eigenvalue -1 splitting) or 2.5 delta (RK4, |R(iy)|^2 = 1 - y^6/72
 //!    + y^8/576 has slope 5 at y = 2 sqrt 2): the threshold is resolved to 4e-7 relative;
@@ -23,47 +23,66 @@
 //!    at every dt) has no threshold; the pair's threshold is not the one of the oscillator's
 //!    omega (sqrt(k/m), the wrong reduced mass), 2 vs sqrt 2.
 //! 2. The contact network (`contact_network_threshold`). At phi = 0.66 a particle has several
-//!    contacts and the stiffest mode is faster than a pair's: omega_max^2, the largest
-//!    eigenvalue of the mass-weighted Hessian of U at the start, is 4.85 and 5.15 for the two
-//!    starts (omega_max 2.20, 2.27 against the pair's 1.41), so the linear limit of the
-//!    network is 2/omega_max = 0.88-0.91 (leapfrog), 1.25-1.28 (RK4), not the 1.41 / 2.0 the
-//!    scene validation can know from k and m alone. Measured on the elastic unsheared paper
-//!    system over 100 time units, checked every 10 steps: at <= 0.5 of the network limit the
-//!    run finishes and the leapfrog's energy error stays inside the shadow bound of the
-//!    stiffest mode, (omega dt)^2/4 / (1 - (omega dt)^2/4) = 1/3; at >= 1.5 of it every run
-//!    stops (the displacement guard `granular::MAX_STEP_DISPLACEMENT`) naming step, particle
-//!    and cause, with the energy then >= 10 H(0) (control: what the stop prevents from being
-//!    written). Between the two the runs are printed, not gated: the leapfrog's energy error
-//!    reaches 100 % near 0.8-0.9 of the limit and some runs there finish with a heated state;
-//!    RK4 damps the stiff modes numerically (energy -50 % to -98 % at 0.4-1.1 of its limit)
-//!    without a stop: accuracy, not stability, and the work-precision tables are its measure.
+//!    contacts and the stiffest mode is faster than a pair's: omega_max, the square root of
+//!    the largest eigenvalue of the mass-weighted Hessian of U at the start, is 2.20 and 2.27
+//!    for the two starts against the pair's 1.41, so the linear limit of the network is
+//!    2/omega_max = 0.88-0.91 (leapfrog), 1.25-1.28 (RK4), not the 1.41 / 2.0 the scene
+//!    validation can know from k and m alone. Measured on the elastic unsheared paper system
+//!    over 100 time units, the displacement guard checked every 10 steps (as at a scene's
+//!    output times): at <= 0.5 of the network limit the run finishes and the leapfrog's
+//!    energy error stays inside the shadow bound of the stiffest mode, (omega dt)^2/4 /
+//!    (1 - (omega dt)^2/4) = 1/3 (measured 6-9 %); at >= 1.5 of it every run stops
+//!    (`granular::MAX_STEP_DISPLACEMENT`) naming step, particle and cause, with the energy
+//!    then >= 10 H(0) (control: what the stop keeps from being written). Between the two,
+//!    printed, not gated: the leapfrog's energy error is 46-76 % at 0.75 and the runs stop
+//!    from 0.9 of the limit on; RK4 damps the stiff modes numerically (energy -77 % at 0.5,
+//!    -91 % to -99 % at 0.75-1.1 of its limit) and finishes without a stop up to 1.1, and
+//!    stops from 1.3 on. The damping is an accuracy failure, not an instability; the
+//!    work-precision measurement is its measure.
 //! 3. Tiny separations (`tiny_separations_have_a_unit_normal`): the contact normal of centres
-//!    1e-12 ... 1e-300 apart is their unit direction to 4 eps (a bug found here: below
-//!    1.5e-154 r^2 is subnormal, the normal was off by 1e-4 at 1e-160 and zero, i.e. no force,
-//!    below 1.5e-162; fixed in `granular::contact`); coincident centres get a zero normal, a
-//!    finite force (zero) and the energy k d^2/2. Control: the old formula fails the same
-//!    check at 1e-160 and 1e-170.
-//! 4. Pairs at such separations step finitely (`near_coincident_pairs_step_finitely`).
-//! 5. The energy balance dH/dt = -2R - gdot V sigma_xy (Eq. (41)) along stress
-//!    (`energy_balance_holds_under_stress`): as tests/energy_balance.rs, D(dt) = H(T) - H(0) -
-//!    trapezoid sum of `energy_rate` over a window T = 2 from one state, for dt = 0.003,
-//!    0.0015, 0.00075; D is the leapfrog's and the trapezoid rule's error, O(dt^2), so its
-//!    measured order per halving must lie in 2 +- ORDER_BAND (the band of
-//!    tests/energy_balance.rs: contact events move the dt^2 coefficient; a dropped O(dt)
-//!    term would give 1, a wrong identity 0). States: the paper's run at t = 50 ... 200, where
-//!    it has heated from H = 0.2 to ~ 1700 and particles pass through each other; a shear
-//!    rate 100x the paper's; phi = 1.1 with springs 100x softer (overlaps of a diameter);
-//!    the conjugate (backward) flow at the end of t0 = `PREPARED_START_T0_LIMIT`. Negative
-//!    control: the shear term dropped, order ~ 0.
-//! 6. Extreme shear (`extreme_shear_is_stopped_at_the_first_output_time`): at gdot dt = 6 two
-//!    touching particles are carried 6 d past each other per step by the streaming flow
-//!    alone while their peculiar speeds stay small; the displacement guard counted only
-//!    peculiar motion, so such a run went on unresolved (a bug found here; the guard now adds
-//!    |gdot| d dt / 2). It stops at the first output time naming the shear; control: gdot =
-//!    20 (gdot dt = 0.06) runs.
-//! 7. A backward flow that blows up (`backward_flow_blow_up_stops_the_run`): a t0 > 0 start
-//!    whose conjugate (anti-dissipative) flow over t0 diverges stops the run naming the step,
-//!    the observable and the cause.
+//!    1e-12 ... 1e-300 apart is their unit direction to 4 eps. A bug found here: below
+//!    1.5e-154, r^2 is subnormal, so the normal was off by 3.6e-6 at 1e-160 and was zero below
+//!    1.5e-162 (no force where k d is due). It is fixed in `granular::contact`. Coincident
+//!    centres get a zero normal, a finite force (zero) and the energy k d^2/2. Control: the
+//!    old formula fails the same check at 1e-160 and below. In a run, centres at positions of
+//!    order L closer than ulp(L) ~ 4e-16 are coincident in double precision; the subnormal
+//!    range is reached only near the cell's corner or through the public pair kernel.
+//! 4. Pairs at such separations step finitely (`near_coincident_pairs_step_finitely`), with
+//!    the leapfrog and RK4, dashpot on. Coincident centres keep their (unstable) equilibrium.
+//!    Centres 1e-12 or 1e-170 apart are pushed out of contact along their own direction (to
+//!    1e-9).
+//! 5. The energy balance dH/dt = -2R - gdot V sigma_xy (Eq. (41)) under stress
+//!    (`energy_balance_holds_under_stress`), as in tests/energy_balance.rs: D(dt) = H(T) - H(0)
+//!    minus the trapezoid sum of `energy_rate`, over a window T = 2 from one state, for dt =
+//!    0.003 / 2^j, j = 0..5. The states: the paper's run at t = 50 ... 200, heated from H =
+//!    0.2 to 1700 (kT 0.07 -> 64, overlaps to 0.77 d); a shear rate 100x the paper's; phi =
+//!    1.1 with springs 100x softer (overlaps to 0.88 d); the conjugate (backward) flow at the
+//!    end of t0 = `PREPARED_START_T0_LIMIT`. Tolerance: D is the leapfrog's and the trapezoid
+//!    rule's error, O(dt^2) on smooth stretches. But each contact event (the dashpot's jump
+//!    zeta g_n at entry, the kink at r = d) adds a term O(dt) whose sign depends on where the
+//!    event falls between lattice points. In the hot regime these terms dominate: D changes
+//!    sign between halvings, and the per-halving order of tests/energy_balance.rs is
+//!    meaningless (measured -0.2 ... 6.4). The gate uses the order between the three coarse
+//!    and the three fine steps, log2(max|D| coarse / max|D| fine) / 3 (`group_order`). It
+//!    must be >= GROUP_ORDER_MIN = 0.5: first order (the event terms) minus 0.5 for the
+//!    scatter of the random-phase sums between the groups (a factor 2.8 over three halvings).
+//!    Measured: 1.49-3.17. The claimed D at the finest dt is >= 1e3 times below the control's.
+//!    Negative control: with the shear term dropped, the order is ~ 0 (< 0.3). Not resolved:
+//!    a first-order error in the balance (order 1) would pass this gate.
+//! 6. Extreme shear (`extreme_shear_is_stopped_at_the_first_output_time`): at gdot = 2000,
+//!    gdot dt = 6, the streaming flow alone carries two touching particles 6 d past each other
+//!    per step, while their peculiar speeds stay small at first (7.0, i.e. 0.02 d per step,
+//!    at step 10). The displacement guard counted only peculiar motion, so such a run went on
+//!    unresolved until the shear had heated it (in the exploration, a peculiar speed of 1000
+//!    by t = 6, step 2000). A bug found here: the guard now adds |gdot| d dt / 2, and the run
+//!    stops at the first output time (step 10) naming the shear. Control: gdot = 20 (gdot dt =
+//!    0.06) runs.
+//! 7. A backward flow that blows up (`backward_flow_blow_up_stops_the_run`): a t0 = 4 start at
+//!    zeta = 5, whose conjugate (anti-dissipative) flow amplifies round-off by ~ e^{2 zeta z t0
+//!    / m}, stops at step 594 (t = -2.22) naming `int_omega` and the failed backward flow. The
+//!    cause used to read "a parameter many orders of magnitude from the others", which was
+//!    misleading; it is fixed in `engine::series`. The backward flow's own step and particle
+//!    are not carried (I(Gamma) is a plain number; see the report). Control: paper-fig2 runs.
 
 mod common;
 
@@ -730,4 +749,44 @@ fn backward_flow_blow_up_stops_the_run() {
     }
     // Control: the paper's t0 = 1 start runs.
     run_scene(&edited(FIG2, &short), &Observers::NONE).expect("paper-fig2 runs");
+}
+
+/// Measurement, not a gate (the trajectories at different dt decorrelate over 200 time
+/// units, Lyapunov exponent ~ 0.4): |H(t) - H(0) - int_0^t (-2R - gdot V sigma_xy)| along the
+/// paper's run from a canonical start to t = 200, at dt = 0.003, 0.0015, 0.00075.
+#[test]
+#[ignore = "measurement for VERIFICATION.md, ~2 s"]
+fn hot_run_cumulative_balance() {
+    let model = paper::system(
+        LinearDashpot { zeta: paper::ZETA },
+        Sheared { gdot: paper::GDOT1 },
+    );
+    for dt in [0.003, 0.0015, 0.00075] {
+        let start = common::paper_canonical(7, 0);
+        let h0 = model.energy(&start, 0.0);
+        let (mut integral, mut worst, mut prev) = (0.0, 0.0f64, None);
+        let mut s = start.clone();
+        let steps = (200.0 / dt as f64).round() as u64;
+        run_steps(
+            &model,
+            &mut Leapfrog::new(),
+            &mut s,
+            0.0,
+            dt,
+            steps,
+            |_, t, x| {
+                let f = model.phase_functions(x).energy_rate();
+                if let Some(p) = prev {
+                    integral += 0.5 * dt * (p + f);
+                }
+                prev = Some(f);
+                worst = worst.max((model.energy(x, t) - h0 - integral).abs());
+            },
+        )
+        .expect("the paper's run is resolved");
+        eprintln!(
+            "dt {dt}: H(200) = {:.4e}, max |H(t) - H(0) - int rate| = {worst:.2e}",
+            model.energy(&s, 200.0)
+        );
+    }
 }
