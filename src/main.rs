@@ -90,6 +90,10 @@ enum Command {
     /// thermodynamic integration over fixed-tilt canonical ensembles, and the curvature at
     /// s = 0 by the Born + fluctuation route; writes DIR/strain_free_energy.json.
     StrainFreeEnergy(cli::strain::StrainArgs),
+    /// Run time against error: the errors of <Omega(t)>, S(t), Delta F(t) and
+    /// <sigma_xy(t)> against a converged reference, with common random numbers, per
+    /// integrator and step; writes DIR/work_precision.json, .md and the figure.
+    WorkPrecision(cli::work_precision::WorkPrecisionArgs),
 }
 
 fn main() -> ExitCode {
@@ -382,6 +386,7 @@ fn execute(command: Command) -> Result<(), CliError> {
         }
         Command::Reproduce { out, quiet, resume } => reproduce(&out, quiet, resume)?,
         Command::StrainFreeEnergy(args) => cli::strain::run(&args)?,
+        Command::WorkPrecision(args) => cli::work_precision::run_command(&args)?,
     }
     Ok(())
 }

@@ -445,6 +445,59 @@ pub fn strain_free_energy(scene: &str, profile: &[(f64, f64, f64)], c: (f64, f64
     }
 }
 
+/// The work-precision figure of `noneq work-precision`: per quantity, log10 |error against
+/// the reference| against log10 run time, one curve per integrator through its steps. The
+/// axes are logarithmic by plotting the logarithms (a band of one paired standard error,
+/// se / (|error| ln 10) in log10, where it is below the error itself).
+pub fn work_precision(scene: &str, rows: &[super::work_precision::Row]) -> Figure {
+    let names = ["<Omega(t)>", "S(t)", "Delta F(t)", "<sigma_xy(t)>"];
+    let mut integrators: Vec<&str> = rows.iter().map(|r| r.integrator.as_str()).collect();
+    integrators.dedup();
+    let panels = names
+        .iter()
+        .enumerate()
+        .filter_map(|(q, name)| {
+            let curves: Vec<Curve> = integrators
+                .iter()
+                .map(|&integ| Curve {
+                    label: integ.to_string(),
+                    role: if integ == "rk4" {
+                        Role::Exact
+                    } else {
+                        Role::Measured
+                    },
+                    points: rows
+                        .iter()
+                        .filter(|r| r.integrator == integ)
+                        .filter_map(|r| r.quantities()[q].1.map(|e| (r.cpu_seconds, e)))
+                        .filter(|(c, e)| *c > 0.0 && e.error > 0.0)
+                        .map(|(c, e)| Point {
+                            x: c.log10(),
+                            y: e.error.log10(),
+                            err: Some(e.std_error / (e.error * std::f64::consts::LN_10))
+                                .filter(|d| *d < 1.0),
+                        })
+                        .collect(),
+                })
+                .filter(|c| c.points.len() >= 2)
+                .collect();
+            (!curves.is_empty()).then(|| Panel {
+                title: format!("{scene}: error of {name}"),
+                x_label: "log10 run time [s]".into(),
+                y_label: format!("log10 |{name} - reference|"),
+                curves,
+                x_max: None,
+            })
+        })
+        .collect();
+    Figure {
+        stem: "work_precision",
+        caption: "error against a converged reference (common random numbers) against run time"
+            .into(),
+        panels,
+    }
+}
+
 static FONT: Once = Once::new();
 
 /// The bundled font under the name plotters asks for.
