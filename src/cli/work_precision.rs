@@ -38,7 +38,11 @@ pub struct WorkPrecisionArgs {
     /// Built-in scene name or scene file.
     scene: String,
     /// Steps to measure (comma-separated).
-    #[arg(long, value_delimiter = ',', default_value = "0.01,0.005,0.0025,0.001,0.0005")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0.01,0.005,0.0025,0.001,0.0005"
+    )]
     dt: Vec<f64>,
     /// Integrators to measure (comma-separated: leapfrog, rk4).
     #[arg(long, value_delimiter = ',', default_value = "leapfrog,rk4")]
@@ -128,11 +132,7 @@ fn kind(name: &str) -> Result<IntegratorKind, CliError> {
 }
 
 /// Every sample's series of `scene` at `integrator`, `dt`, on one thread, and the time taken.
-fn run(
-    scene: &Scene,
-    integrator: IntegratorKind,
-    dt: f64,
-) -> Result<(Vec<Series>, f64), CliError> {
+fn run(scene: &Scene, integrator: IntegratorKind, dt: f64) -> Result<(Vec<Series>, f64), CliError> {
     let mut s = scene.clone();
     s.integrator.kind = integrator;
     s.integrator.dt = dt;
