@@ -13,8 +13,8 @@
 //!    validation refuses (`noneq::limits`). Tolerance: rho is decided against 1 +
 //!    RHO_SLACK. The central-difference round-off is ~ eps |x| / h ~ 1e-10, so rho - 1 =
 //!    1e-6 is decided correctly, and near the threshold rho - 1 grows like sqrt(2 delta)
-//!    (leapfrog, a double eigenvalue -1 splitting) or 2.5 delta (RK4, |R(iy)|^2 = 1 - y^6/72
-//!    + y^8/576 has slope 5 at y = 2 sqrt 2): the threshold is resolved to 4e-7 relative;
+//!    (leapfrog, a double eigenvalue -1 splitting) or 2.5 delta (RK4: |R(iy)|^2 =
+//!    1 - y^6/72 + y^8/576 has slope 5 at y = 2 sqrt 2): the threshold is resolved to 4e-7;
 //!    THRESHOLD_TOLERANCE = 1e-5. Past the threshold the toy's run ends in a non-finite state
 //!    and stops naming the step, particle 0 and the cause; at 0.99 of it 10^5 steps stay
 //!    finite with the energy inside the leapfrog's shadow bound H(0) / (1 - (omega dt)^2/4)
@@ -240,6 +240,9 @@ fn threshold(system: &str, kind: &str, lo: f64, hi: f64) -> Option<f64> {
     Some(b)
 }
 
+/// The one-step map's spectral radius crosses 1 at the documented linear stability limit
+/// (leapfrog omega dt = 2, RK4 2 sqrt 2, a pair contact omega^2 = 2k/m); past it the run stops
+/// naming the step, the particle and the cause (item 1).
 #[rstest]
 #[case::leapfrog_oscillator("oscillator", "leapfrog", LEAPFROG_STABILITY, 1.0)]
 #[case::rk4_oscillator("oscillator", "rk4", RK4_STABILITY, 1.0)]
@@ -396,6 +399,9 @@ fn run_checked<M: Model + Clone, I: Integrator<M>>(
     (r, worst)
 }
 
+/// The paper's contact network becomes unstable near 2/omega_max of its Hessian, below the pair
+/// limit; below half of it runs finish inside the shadow-energy bound, past 1.5 times it every
+/// run stops naming step, particle and cause (item 2).
 #[rstest]
 #[case::leapfrog("leapfrog", LEAPFROG_STABILITY)]
 #[case::rk4("rk4", RK4_STABILITY)]
@@ -447,6 +453,8 @@ fn contact_network_threshold(#[case] kind: &str, #[case] stability: f64) {
 /// The unit direction of the tiny-separation cases.
 const DIRECTION: Vector3<f64> = Vector3::new(0.48, 0.6, 0.64);
 
+/// The contact normal of centres 1e-12 ... 1e-300 apart is their unit direction and the force k
+/// (d - r) along it; coincident centres get a zero normal and finite force and energy (item 3).
 #[rstest]
 #[case::picometre(1e-12)]
 #[case::e100(1e-100)]
@@ -492,6 +500,8 @@ fn tiny_separations_have_a_unit_normal(#[case] separation: f64) {
     }
 }
 
+/// Pairs at separations 0, 1e-170 and 1e-12 step finitely with both integrators and separate
+/// along their own direction (item 4).
 #[rstest]
 #[case::coincident(0.0)]
 #[case::square_underflows(1e-170)]
@@ -644,6 +654,9 @@ fn stressed(case: &str) -> (Granular<LinearDashpot, Sheared>, Configuration) {
     }
 }
 
+/// dH/dt = -2R - gdot V sigma_xy (Eq. (41)) holds in the hot interpenetrating regime, at 100x
+/// the paper's shear rate, at phi = 1.1 with soft springs and at the end of a backward flow
+/// over t0 = 46: the discrepancy converges with dt (item 5).
 #[rstest]
 #[case::hot_t50("hot50")]
 #[case::hot_t100("hot100")]
@@ -708,6 +721,8 @@ fn edited(base: &str, edits: &[(&str, &str)]) -> Scene {
     scene
 }
 
+/// At gdot dt = 6 the run stops at the first output time naming the shear; 100x the paper's
+/// rate runs (item 6).
 #[test]
 fn extreme_shear_is_stopped_at_the_first_output_time() {
     let scene = edited(FIG1, &[("\"gdot1\": 0.2", "\"gdot1\": 2000.0")]);
@@ -727,6 +742,8 @@ fn extreme_shear_is_stopped_at_the_first_output_time() {
     run_scene(&scene, &Observers::NONE).expect("gdot = 20 runs");
 }
 
+/// A t0 > 0 start whose backward flow blows up stops the run naming the step, `int_omega` and
+/// the failed backward flow (item 7).
 #[test]
 fn backward_flow_blow_up_stops_the_run() {
     let short = [("\"duration\": 5.0", "\"duration\": 0.3")];
@@ -761,12 +778,12 @@ fn hot_run_cumulative_balance() {
         LinearDashpot { zeta: paper::ZETA },
         Sheared { gdot: paper::GDOT1 },
     );
-    for dt in [0.003, 0.0015, 0.00075] {
+    for dt in [0.003f64, 0.0015, 0.00075] {
         let start = common::paper_canonical(7, 0);
         let h0 = model.energy(&start, 0.0);
         let (mut integral, mut worst, mut prev) = (0.0, 0.0f64, None);
         let mut s = start.clone();
-        let steps = (200.0 / dt as f64).round() as u64;
+        let steps = (200.0 / dt).round() as u64;
         run_steps(
             &model,
             &mut Leapfrog::new(),

@@ -78,6 +78,8 @@ fn orders(v: &Value, integrator: &str) -> Vec<(String, f64)> {
     out
 }
 
+/// The measured orders of `noneq work-precision` on the damped oscillator are the integrators'
+/// (leapfrog 2, RK4 4); against an unconverged reference they are 0.
 #[test]
 fn measured_orders_are_the_integrators_on_a_smooth_toy() {
     let v = work_precision("converged", &[]);

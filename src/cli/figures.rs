@@ -450,11 +450,12 @@ pub fn strain_free_energy(scene: &str, profile: &[(f64, f64, f64)], c: (f64, f64
 /// axes are logarithmic by plotting the logarithms (a band of one paired standard error,
 /// se / (|error| ln 10) in log10, where it is below the error itself).
 pub fn work_precision(scene: &str, rows: &[super::work_precision::Row]) -> Figure {
-    let names = ["<Omega(t)>", "S(t)", "Delta F(t)", "<sigma_xy(t)>"];
     let mut integrators: Vec<&str> = rows.iter().map(|r| r.integrator.as_str()).collect();
     integrators.dedup();
+    let names = rows.first().map(|r| r.quantities().map(|q| q.0));
     let panels = names
         .iter()
+        .flatten()
         .enumerate()
         .filter_map(|(q, name)| {
             let curves: Vec<Curve> = integrators

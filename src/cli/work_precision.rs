@@ -11,7 +11,10 @@
 //! - Delta F(t) = -ln <e^{-int_0^t Omega}> (the plain exponential average): the difference of
 //!   the two estimates, with the delta-method paired error sd(w_i / <w> - w_i^ref / <w^ref>) /
 //!   sqrt(n), w = e^{-int Omega} (valid where both averages have a finite variance);
-//! - <sigma_xy(t)> (if the scene records `stress_xy`): as <Omega>.
+//! - <sigma_xy(t)> (if the scene records `stress_xy`): as <Omega>;
+//! - Delta F(T) by BAR with the conjugate companion run (scenes with `analysis.conjugate`),
+//!   the other estimator choice: the difference of the two BAR estimates with the unpaired
+//!   error sqrt(se^2 + se_ref^2) (BAR is not a per-sample mean, so no paired error).
 //!
 //! A row reports, per quantity, the largest |difference| over the output times, with its
 //! se and its time. The measured order between consecutive steps of one integrator is
@@ -27,7 +30,7 @@ use noneq::engine::series::Series;
 use noneq::observables::Observable;
 use noneq::plan::Plan;
 use noneq::scene::{IntegratorKind, Scene};
-use noneq::shards::run_shard;
+use noneq::shards::{merge_shards, run_shard};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -87,16 +90,19 @@ pub struct Row {
     pub free_energy: Option<ErrorAt>,
     /// Error of <sigma_xy(t)>.
     pub stress_xy: Option<ErrorAt>,
+    /// Error of BAR's Delta F(T) (scenes with the conjugate companion run).
+    pub bar: Option<ErrorAt>,
 }
 
 impl Row {
     /// The quantities in table order, with their names.
-    pub fn quantities(&self) -> [(&'static str, Option<ErrorAt>); 4] {
+    pub fn quantities(&self) -> [(&'static str, Option<ErrorAt>); 5] {
         [
             ("<Omega(t)>", self.mean_omega),
             ("S(t)", self.entropy),
             ("Delta F(t)", self.free_energy),
             ("<sigma_xy(t)>", self.stress_xy),
+            ("Delta F(T) by BAR", self.bar),
         ]
     }
 }
@@ -110,6 +116,7 @@ struct Order {
     entropy: Option<f64>,
     free_energy: Option<f64>,
     stress_xy: Option<f64>,
+    bar: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -131,8 +138,16 @@ fn kind(name: &str) -> Result<IntegratorKind, CliError> {
     }
 }
 
-/// Every sample's series of `scene` at `integrator`, `dt`, on one thread, and the time taken.
-fn run(scene: &Scene, integrator: IntegratorKind, dt: f64) -> Result<(Vec<Series>, f64), CliError> {
+/// One run: every sample's series, BAR's Delta F (value, se) if the scene has the conjugate
+/// companion run, and the time taken.
+struct Measured {
+    series: Vec<Series>,
+    bar: Option<(f64, f64)>,
+    seconds: f64,
+}
+
+/// Run `scene` at `integrator`, `dt`, on one thread.
+fn run(scene: &Scene, integrator: IntegratorKind, dt: f64) -> Result<Measured, CliError> {
     let mut s = scene.clone();
     s.integrator.kind = integrator;
     s.integrator.dt = dt;
@@ -147,15 +162,22 @@ fn run(scene: &Scene, integrator: IntegratorKind, dt: f64) -> Result<(Vec<Series
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let started = std::time::Instant::now();
-    pool.install(|| run_shard(&s, ShardSpec::WHOLE, &observers))?;
+    let shard = pool.install(|| run_shard(&s, ShardSpec::WHOLE, &observers))?;
     let seconds = started.elapsed().as_secs_f64();
+    let bar = merge_shards(&[shard])?
+        .crooks
+        .and_then(|c| Some((c.bar.value, c.bar.std_error?)));
     let series = kept
         .into_inner()
         .expect("no panics while holding it")
         .into_iter()
         .map(|x| x.expect("every sample reported"))
         .collect();
-    Ok((series, seconds))
+    Ok(Measured {
+        series,
+        bar,
+        seconds,
+    })
 }
 
 /// Mean and standard error of `d`.
@@ -247,32 +269,30 @@ fn table(out: &Output) -> String {
         out.reference.cpu_seconds,
         out.command
     );
-    s += "| integrator | dt | CPU s | <Omega(t)> | S(t) | Delta F(t) | <sigma_xy(t)> |\n|---|---|---|---|---|---|---|\n";
+    s += "| integrator | dt | CPU s | <Omega(t)> | S(t) | Delta F(t) | <sigma_xy(t)> | Delta F(T) by BAR |\n|---|---|---|---|---|---|---|---|\n";
     for r in &out.rows {
-        let q = r.quantities();
+        let cells: Vec<String> = r.quantities().iter().map(|q| cell(q.1)).collect();
         s += &format!(
-            "| {} | {} | {:.3} | {} | {} | {} | {} |\n",
+            "| {} | {} | {:.3} | {} |\n",
             r.integrator,
             r.dt,
             r.cpu_seconds,
-            cell(q[0].1),
-            cell(q[1].1),
-            cell(q[2].1),
-            cell(q[3].1)
+            cells.join(" | ")
         );
     }
-    s += "\nmeasured order ln(e1/e2)/ln(dt1/dt2):\n\n| integrator | dt1 -> dt2 | <Omega(t)> | S(t) | Delta F(t) | <sigma_xy(t)> |\n|---|---|---|---|---|---|\n";
+    s += "\nmeasured order ln(e1/e2)/ln(dt1/dt2):\n\n| integrator | dt1 -> dt2 | <Omega(t)> | S(t) | Delta F(t) | <sigma_xy(t)> | Delta F(T) by BAR |\n|---|---|---|---|---|---|---|\n";
     let f = |x: Option<f64>| x.map_or("-".into(), |v| format!("{v:.2}"));
     for o in &out.orders {
         s += &format!(
-            "| {} | {} -> {} | {} | {} | {} | {} |\n",
+            "| {} | {} -> {} | {} | {} | {} | {} | {} |\n",
             o.integrator,
             o.dt.0,
             o.dt.1,
             f(o.mean_omega),
             f(o.entropy),
             f(o.free_energy),
-            f(o.stress_xy)
+            f(o.stress_xy),
+            f(o.bar)
         );
     }
     s
@@ -311,22 +331,29 @@ pub fn run_command(a: &WorkPrecisionArgs) -> Result<(), CliError> {
         .position(|o| *o == Observable::StressXy);
     let plan = Plan::from_scene(&scene)?;
     let times = plan.times;
-    let (reference, ref_seconds) = run(&scene, kind(&ref_name)?, ref_dt)?;
+    let reference = run(&scene, kind(&ref_name)?, ref_dt)?;
+    let end = times.last().copied().unwrap_or(0.0);
     let mut rows = Vec::new();
     for (name, k) in &kinds {
         for &dt in &a.dt {
-            let (series, seconds) = run(&scene, *k, dt)?;
+            let m = run(&scene, *k, dt)?;
             let [mean_omega, entropy, free_energy, stress_xy] =
-                compare(&series, &reference, &times, stress);
-            eprintln!("{name} dt = {dt}: {seconds:.3} s");
+                compare(&m.series, &reference.series, &times, stress);
+            let bar = m.bar.zip(reference.bar).map(|(b, r)| ErrorAt {
+                error: (b.0 - r.0).abs(),
+                std_error: b.1.hypot(r.1),
+                t: end,
+            });
+            eprintln!("{name} dt = {dt}: {:.3} s", m.seconds);
             rows.push(Row {
                 integrator: name.clone(),
                 dt,
-                cpu_seconds: seconds,
+                cpu_seconds: m.seconds,
                 mean_omega,
                 entropy,
                 free_energy,
                 stress_xy,
+                bar,
             });
         }
     }
@@ -342,6 +369,7 @@ pub fn run_command(a: &WorkPrecisionArgs) -> Result<(), CliError> {
                 entropy: order(w[0].entropy, w[1].entropy, dt),
                 free_energy: order(w[0].free_energy, w[1].free_energy, dt),
                 stress_xy: order(w[0].stress_xy, w[1].stress_xy, dt),
+                bar: order(w[0].bar, w[1].bar, dt),
             }
         })
         .collect();
@@ -353,11 +381,12 @@ pub fn run_command(a: &WorkPrecisionArgs) -> Result<(), CliError> {
         reference: Row {
             integrator: ref_name.clone(),
             dt: ref_dt,
-            cpu_seconds: ref_seconds,
+            cpu_seconds: reference.seconds,
             mean_omega: None,
             entropy: None,
             free_energy: None,
             stress_xy: None,
+            bar: None,
         },
         rows,
         orders,
