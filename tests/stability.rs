@@ -76,7 +76,8 @@
 //!    unresolved until the shear had heated it (in the exploration, a peculiar speed of 1000
 //!    by t = 6, step 2000). A bug found here: the guard now adds |gdot| d dt / 2, and the run
 //!    stops at the first output time (step 10) naming the shear. Control: gdot = 20 (gdot dt =
-//!    0.06) runs.
+//!    0.06) runs. The guard is also checked at d = 2 (`the_shear_guard_scales_with_the_diameter`):
+//!    at rest it stops exactly when |gdot| dt > 1.
 //! 7. A backward flow that blows up (`backward_flow_blow_up_stops_the_run`): a t0 = 4 start at
 //!    zeta = 5, whose conjugate (anti-dissipative) flow amplifies round-off by ~ e^{2 zeta z t0
 //!    / m}, stops at step 594 (t = -2.22) naming `int_omega` and the failed backward flow. The
@@ -806,4 +807,27 @@ fn hot_run_cumulative_balance() {
             model.energy(&s, 200.0)
         );
     }
+}
+
+/// The shear part of the displacement guard is |gdot| d dt / 2 against MAX_STEP_DISPLACEMENT
+/// d, so at rest it stops a step exactly when |gdot| dt > 1, whatever the diameter: with d = 2
+/// (a mutant dividing by d instead survived the unit-diameter tests) at gdot dt = 2 it stops,
+/// and at 0.5 it does not (control).
+#[rstest]
+#[case::stops(2.0, true)]
+#[case::resolved(0.5, false)]
+fn the_shear_guard_scales_with_the_diameter(#[case] gdot_dt: f64, #[case] stops: bool) {
+    let material = Material {
+        diameter: 2.0,
+        ..paper::MATERIAL
+    };
+    let dt = 0.01;
+    let model = Granular::new(2, 10.0, material).with_shear(Sheared { gdot: gdot_dt / dt });
+    let at_rest = Configuration {
+        r: vec![Vector3::new(1.0, 1.0, 1.0), Vector3::new(6.0, 6.0, 6.0)],
+        p: vec![Vector3::zeros(); 2],
+        strain: 0.0,
+    };
+    let r = model.check_resolution(&at_rest, dt, 1, dt);
+    assert_eq!(r.is_err(), stops, "gdot dt = {gdot_dt}: {r:?}");
 }
