@@ -16,7 +16,8 @@ use noneq::ensemble::{sample_rng, seeded};
 use noneq::granular::options::{
     Dashpot, Elastic, LinearDashpot, NoShear, Shear, Sheared, SpringLaw, SpringRamp,
 };
-use noneq::granular::{paper, Configuration, Granular};
+use noneq::granular::neighbors::PairSearch;
+use noneq::granular::{box_length, paper, Configuration, Granular};
 use noneq::integrators::{Integrator, Leapfrog};
 use noneq::stats::summary::autocorr_time_default;
 use std::hint::black_box;
@@ -49,6 +50,57 @@ fn paper_start() -> Configuration {
     }
     sys.wrap(&mut c);
     c
+}
+
+/// The paper's system (contact law, shear, temperature) scaled to `n` particles at the
+/// paper's volume fraction, with pair search `search`, and a state `relax` steps after a
+/// random start (the random overlaps heat it: a hot, dense granular gas).
+fn large_system(
+    n: usize,
+    search: PairSearch,
+    relax: usize,
+) -> (Granular<LinearDashpot, Sheared>, Configuration) {
+    let length = box_length(n, paper::VOLUME_FRACTION, paper::MATERIAL.diameter);
+    let sys = Granular::new(n, length, paper::MATERIAL)
+        .with_search(search)
+        .with_dashpot(LinearDashpot { zeta: paper::ZETA })
+        .with_shear(Sheared { gdot: paper::GDOT1 });
+    let mut rng = seeded(n as u64);
+    let mut c = Configuration {
+        r: uniform_positions(&mut rng, n, length),
+        p: maxwell_boltzmann(&mut rng, n, 1.0, paper::BETA),
+        strain: 0.0,
+    };
+    let mut lf = Leapfrog::new();
+    let relaxing = sys.with_search(PairSearch::VerletList);
+    for k in 0..relax {
+        lf.step(&relaxing, &mut c, k as f64 * paper::DT, paper::DT)
+            .expect("stable");
+    }
+    (sys, c)
+}
+
+/// A timed case stepping one trajectory of `sys` from `start` on, `steps` leapfrog steps
+/// per block, continued from block to block (so a Verlet list lives as it does in a run);
+/// leaves the number of Verlet-list builds so far in `rebuilds`.
+fn continued_block<'a>(
+    sys: &'a Granular<LinearDashpot, Sheared>,
+    start: &Configuration,
+    steps: usize,
+    rebuilds: &'a std::cell::Cell<u64>,
+) -> impl FnMut() + 'a {
+    let mut c = start.clone();
+    let mut lf = Leapfrog::new();
+    let mut k = 0u64;
+    move || {
+        for _ in 0..steps {
+            lf.step(sys, black_box(&mut c), k as f64 * paper::DT, paper::DT)
+                .expect("stable");
+            k += 1;
+        }
+        rebuilds.set(lf.rate().map_or(0, |r| r.neighbors().rebuilds()));
+        black_box(&c);
+    }
 }
 
 /// The yardstick: the plainest correct step of the same system, written out here. Velocity
@@ -189,6 +241,18 @@ fn main() {
         Sheared { gdot: paper::GDOT1 },
     );
     let start = paper_start();
+    // Large N, the paper's system scaled up: the cell list rebuilt every step against the
+    // Verlet list, each on its own continued trajectory from the same relaxed state.
+    let large: Vec<(usize, usize, usize)> = vec![(1000, 1000, 20), (10_000, 300, 4)];
+    let mut large_systems = Vec::new();
+    for &(n, relax, steps) in &large {
+        let (cells, state) = large_system(n, PairSearch::CellList, relax);
+        let verlet = cells.with_search(PairSearch::VerletList);
+        large_systems.push((n, steps, cells, verlet, state));
+    }
+    let counters: Vec<std::cell::Cell<u64>> =
+        (0..2 * large.len()).map(|_| Default::default()).collect();
+    let full_verlet = full.with_search(PairSearch::VerletList);
     let no_shear = full.with_shear(NoShear);
     let no_dashpot = full.with_dashpot(Elastic);
     let bare = full.with_dashpot(Elastic).with_shear(NoShear);
@@ -252,6 +316,12 @@ fn main() {
             STEPS as f64,
             Some(0.4e-6),
             leapfrog_block(&full, &start, false),
+        ),
+        Case::new(
+            "step, paper system, Verlet list (bitwise the same)",
+            STEPS as f64,
+            None,
+            leapfrog_block(&full_verlet, &start, false),
         ),
         Case::new(
             "step + Lambda (path-integral observables)",
@@ -319,12 +389,29 @@ fn main() {
             }
         }),
     ];
+    let first_large = cases.len();
+    for (k, (n, steps, cells, verlet, state)) in large_systems.iter().enumerate() {
+        let name_cells: &'static str = Box::leak(format!("N = {n}: step, cell list").into());
+        let name_verlet: &'static str = Box::leak(format!("N = {n}: step, Verlet list").into());
+        cases.push(Case::new(
+            name_cells,
+            *steps as f64,
+            None,
+            continued_block(cells, state, *steps, &counters[2 * k]),
+        ));
+        cases.push(Case::new(
+            name_verlet,
+            *steps as f64,
+            None,
+            continued_block(verlet, state, *steps, &counters[2 * k + 1]),
+        ));
+    }
     time_all(&mut cases);
     let yardstick = cases[0].median();
     print(&cases, yardstick);
     // A sweep inside the shared-chain start (thinning sweeps plus the anneal's share), and
     // the cost of one effectively independent start: 2 tau_int(U) such sweeps.
-    let sweep = cases[8].median() / (SHARED_THINNING as f64 + 4000.0 / 1000.0);
+    let sweep = cases[9].median() / (SHARED_THINNING as f64 + 4000.0 / 1000.0);
     let per_start = 2.0 * tau * sweep;
     println!(
         "{:<52} {:>9.3} us {:>10} {:>12.2}",
@@ -333,9 +420,27 @@ fn main() {
         "100.000 us",
         per_start / yardstick
     );
+    println!("large N (particle-steps per second; per particle-step / plain step per particle):");
+    for (k, &(n, _, steps)) in large.iter().enumerate() {
+        for c in &cases[first_large + 2 * k..first_large + 2 * k + 2] {
+            let m = c.median();
+            println!(
+                "  {:<50} {:>9.3} ms {:>10.3e} /s {:>8.2}",
+                c.name,
+                m * 1e3,
+                n as f64 / m,
+                (m / n as f64) / (yardstick / paper::N as f64)
+            );
+        }
+        let builds = counters[2 * k + 1].get().max(1);
+        println!(
+            "  N = {n}: Verlet list built {builds} times in {} steps",
+            steps * ROUNDS
+        );
+    }
     let f = cases[1].median();
     println!("skip-cost ratios to the full step (same run):");
-    for c in &cases[2..7] {
+    for c in &cases[3..8] {
         println!("  {:<50} {:.3}", c.name, c.median() / f);
     }
 }

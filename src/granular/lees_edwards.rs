@@ -33,7 +33,7 @@ const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 /// other, which is never a contact for L >= 2d. Exact for |y| < 2^51, i.e. for positions
 /// unwrapped by fewer than ~10^15 cells; NaN stays NaN.
 #[inline(always)]
-fn image_index(x_over_l: f64) -> f64 {
+pub(crate) fn image_index(x_over_l: f64) -> f64 {
     (x_over_l + ROUND_MAGIC) - ROUND_MAGIC
 }
 

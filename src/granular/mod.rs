@@ -24,7 +24,7 @@ use crate::error::SimError;
 use contact::{contact_geometry, elastic_force, viscous_force, ContactGeometry};
 use lees_edwards::LeesEdwards;
 use nalgebra::Vector3;
-use neighbors::PairSearch;
+use neighbors::{PairSearch, VerletList};
 use options::{Dashpot, Shear, SpringLaw};
 use serde::{Deserialize, Serialize};
 
@@ -122,6 +122,14 @@ pub struct GranularRate {
     elastic: Vec<Vector3<f64>>,
     start: Vec<Vector3<f64>>,
     coordination: Vec<u32>,
+    neighbors: VerletList,
+}
+
+impl GranularRate {
+    /// The Verlet list kept between steps (used with [`PairSearch::VerletList`]).
+    pub fn neighbors(&self) -> &VerletList {
+        &self.neighbors
+    }
 }
 
 /// Fixed-point iterations allowed for the implicit dashpot kick. The iteration contracts
@@ -312,32 +320,41 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// All touching pairs into `contacts` (cleared first) and their elastic forces at time
     /// `t` (stiffness k(t)) into `elastic`, in one pass over the pairs; each force is summed
-    /// in contact order.
+    /// in contact order. With [`PairSearch::VerletList`] and a kept `list`, the pairs come
+    /// from it (updated first).
     fn contacts_and_elastic(
         &self,
         s: &Configuration,
         t: f64,
         contacts: &mut Vec<Contact>,
         elastic: &mut Vec<Vector3<f64>>,
+        list: Option<&mut VerletList>,
     ) {
         contacts.clear();
         elastic.clear();
         elastic.resize(self.n, Vector3::zeros());
         let (d, k) = (self.diameter(), self.stiffness(t));
-        self.search
-            .for_each_pair(&self.cell(s.strain), &s.r, d, |i, j, rij| {
-                if let Some(geometry) = contact_geometry(&rij, d) {
-                    let f = elastic_force(&geometry, k);
-                    elastic[i] += f;
-                    elastic[j] -= f;
-                    contacts.push(Contact {
-                        i,
-                        j,
-                        rij,
-                        geometry,
-                    });
-                }
-            });
+        let mut visit = |i, j, rij| {
+            if let Some(geometry) = contact_geometry(&rij, d) {
+                let f = elastic_force(&geometry, k);
+                elastic[i] += f;
+                elastic[j] -= f;
+                contacts.push(Contact {
+                    i,
+                    j,
+                    rij,
+                    geometry,
+                });
+            }
+        };
+        let le = self.cell(s.strain);
+        match (self.search, list) {
+            (PairSearch::VerletList, Some(list)) => {
+                list.update(&le, &s.r, d);
+                list.for_each_pair(&le, &s.r, d, &mut visit);
+            }
+            _ => self.search.for_each_pair(&le, &s.r, d, &mut visit),
+        }
     }
 
     /// Lipschitz constant q (max norm) of the implicit-kick map p -> p_start + h F(p):
@@ -398,7 +415,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
     fn velocity(&self, s: &Configuration, t: f64, out: &mut Configuration) {
         let gdot = self.shear.gdot();
         let (mut contacts, mut elastic) = (Vec::new(), Vec::new());
-        self.contacts_and_elastic(s, t, &mut contacts, &mut elastic);
+        self.contacts_and_elastic(s, t, &mut contacts, &mut elastic, None);
         self.total_forces(&contacts, &elastic, &s.p, &mut out.p);
         for i in 0..self.n {
             out.r[i] = s.p[i] / self.mass();
@@ -516,6 +533,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             elastic: vec![Vector3::zeros(); self.n],
             start: vec![Vector3::zeros(); self.n],
             coordination: vec![0; self.n],
+            neighbors: VerletList::default(),
         }
     }
 
@@ -534,7 +552,13 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
     }
 
     fn momentum_rate(&self, s: &Configuration, t: f64, out: &mut GranularRate) {
-        self.contacts_and_elastic(s, t, &mut out.contacts, &mut out.elastic);
+        self.contacts_and_elastic(
+            s,
+            t,
+            &mut out.contacts,
+            &mut out.elastic,
+            Some(&mut out.neighbors),
+        );
         self.total_forces(&out.contacts, &out.elastic, &s.p, &mut out.pdot);
         let gdot = self.shear.gdot();
         for (f, p) in out.pdot.iter_mut().zip(&s.p) {
@@ -567,7 +591,13 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         h: f64,
         rate: &mut GranularRate,
     ) -> Result<(), SimError> {
-        self.contacts_and_elastic(s, t, &mut rate.contacts, &mut rate.elastic);
+        self.contacts_and_elastic(
+            s,
+            t,
+            &mut rate.contacts,
+            &mut rate.elastic,
+            Some(&mut rate.neighbors),
+        );
         rate.start.clone_from(&s.p);
         let mut forces = std::mem::take(&mut rate.pdot);
         let q = self.implicit_contraction(&rate.contacts, h, &mut rate.coordination);

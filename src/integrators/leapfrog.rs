@@ -36,6 +36,12 @@ impl<R> Leapfrog<R> {
     pub fn new() -> Self {
         Self::default()
     }
+
+    /// The rate buffer kept from the last step (`None` before the first step or after a
+    /// reset), e.g. to inspect a model's neighbour list.
+    pub fn rate(&self) -> Option<&R> {
+        self.cached.as_ref()
+    }
 }
 
 impl<M: Split> Integrator<M> for Leapfrog<M::MomentumRate> {
