@@ -1,0 +1,179 @@
+//! Claim: the Verlet list (`PairSearch::VerletList`, src/granular/neighbors.rs) changes no
+//! force: a sheared leapfrog run with it is bitwise the run with all pairs, rebuilds
+//! included, because a current list holds every touching pair and visits the pairs in the
+//! all-pairs order.
+//!
+//! The list is rebuilt when 2 max_i |delta_i| + |s - s_0| d >= skin (delta_i the peculiar
+//! displacement since the build, s the Lees-Edwards strain). Two runs of N = 300 at
+//! phi = 0.6 exercise both terms: a hot random start (the thermal displacements trigger the
+//! rebuilds) and a cold, relaxed start at gdot = 2 (the affine shear and the moving images
+//! trigger them; the strain passes three integers, where the list's strain reference
+//! shifts). The comparison is exact (bit patterns of every position and momentum after
+//! every step), so any missed contact, however brief, fails it.
+//!
+//! Negative controls: a list that is not updated misses contacts after the thermal run, and
+//! under a pure affine shear of a cold state (no peculiar displacement at all, so only the
+//! strain term can see it) the stale list misses contacts while `is_current` reports it
+//! stale: a criterion without the strain term would keep it.
+
+mod common;
+
+use nalgebra::Vector3;
+use noneq::granular::lees_edwards::LeesEdwards;
+use noneq::granular::neighbors::{PairSearch, VerletList};
+use noneq::granular::options::{LinearDashpot, Sheared};
+use noneq::granular::{Configuration, Granular};
+use noneq::integrators::{Integrator, Leapfrog};
+use rstest::rstest;
+
+type M = Granular<LinearDashpot, Sheared>;
+
+const N: usize = 300;
+const PHI: f64 = 0.6;
+const STEPS: u64 = 600;
+
+/// The run's model and start: hot (random overlaps) or cold (relaxed, T = 1e-6).
+fn setup(gdot: f64, cold: bool, seed: u64) -> (M, Configuration) {
+    let sys = common::model(
+        N,
+        PHI,
+        LinearDashpot { zeta: 0.05 },
+        Sheared { gdot },
+        PairSearch::AllPairs,
+    );
+    let mut rng = common::rng(seed);
+    let start = common::random_configuration(&sys, common::TEMPERATURE_PAPER, &mut rng);
+    let start = if cold {
+        common::relax(&sys, &start, 300, 1e-6, &mut rng)
+    } else {
+        start
+    };
+    (sys, start)
+}
+
+/// The touching pairs (i, j) at `s`, from all pairs.
+fn contact_pairs(sys: &M, s: &Configuration) -> Vec<(usize, usize)> {
+    sys.contacts(s).iter().map(|c| (c.i, c.j)).collect()
+}
+
+/// The pairs a (possibly stale) list visits as touching at `s`.
+fn listed_contacts(list: &VerletList, sys: &M, s: &Configuration) -> Vec<(usize, usize)> {
+    let mut v = Vec::new();
+    list.for_each_pair(&sys.cell(s.strain), &s.r, sys.diameter(), |i, j, _| {
+        v.push((i, j))
+    });
+    v
+}
+
+#[rstest]
+#[case::thermal(0.2, false, 5)]
+#[case::shear_driven(2.0, true, 5)]
+fn verlet_list_run_is_the_all_pairs_run_bitwise(
+    #[case] gdot: f64,
+    #[case] cold: bool,
+    #[case] min_rebuilds: u64,
+) {
+    let (all, start) = setup(gdot, cold, 31);
+    let verlet = all.with_search(PairSearch::VerletList);
+    let (mut a, mut b) = (start.clone(), start);
+    let (mut la, mut lb) = (Leapfrog::new(), Leapfrog::new());
+    let dt = common::DT_PAPER;
+    let bits = |c: &Configuration| -> Vec<u64> {
+        c.r.iter()
+            .chain(&c.p)
+            .flat_map(|v| v.iter().map(|x| x.to_bits()))
+            .chain([c.strain.to_bits()])
+            .collect()
+    };
+    for k in 0..STEPS {
+        let t = k as f64 * dt;
+        la.step(&all, &mut a, t, dt).expect("stable");
+        lb.step(&verlet, &mut b, t, dt).expect("stable");
+        assert!(bits(&a) == bits(&b), "step {k}: the runs differ");
+    }
+    let list = lb.rate().expect("stepped").neighbors();
+    let rebuilds = list.rebuilds();
+    eprintln!(
+        "gdot {gdot}: {rebuilds} builds in {STEPS} steps, {} listed pairs of {}, {} contacts, strain {:.3}",
+        list.len(),
+        N * (N - 1) / 2,
+        contact_pairs(&all, &a).len(),
+        a.strain
+    );
+    assert!(rebuilds >= min_rebuilds, "the run exercised the rebuild");
+    assert!(
+        rebuilds < STEPS / 5,
+        "the skin keeps the list for many steps"
+    );
+    assert!(
+        list.len() < N * (N - 1) / 20,
+        "a neighbour list, not all pairs"
+    );
+    assert!(!contact_pairs(&all, &a).is_empty());
+}
+
+#[test]
+fn stale_verlet_list_misses_contacts() {
+    // Thermal motion: a list kept from the start misses contacts after the run.
+    let (sys, start) = setup(0.2, false, 32);
+    let d = sys.diameter();
+    let mut list = VerletList::default();
+    list.update(&sys.cell(start.strain), &start.r, d);
+    let mut s = start;
+    let mut lf = Leapfrog::new();
+    for k in 0..STEPS {
+        let dt = common::DT_PAPER;
+        lf.step(&sys, &mut s, k as f64 * dt, dt).expect("stable");
+    }
+    let (truth, stale) = (contact_pairs(&sys, &s), listed_contacts(&list, &sys, &s));
+    eprintln!(
+        "thermal: {} contacts, the stale list finds {}",
+        truth.len(),
+        stale.len()
+    );
+    assert!(!list.is_current(&sys.cell(s.strain), &s.r, d));
+    assert!(stale.len() < truth.len(), "the stale list misses contacts");
+
+    // Pure affine shear of a cold state: x -> x + ds y, strain + ds. No particle moves in
+    // the sheared frame (delta_i = 0 up to round-off), so only the strain term sees it.
+    let (sys, cold) = setup(0.2, true, 33);
+    let mut list = VerletList::default();
+    list.update(&sys.cell(cold.strain), &cold.r, d);
+    let ds = 2.0;
+    let sheared = Configuration {
+        r: cold
+            .r
+            .iter()
+            .map(|r| Vector3::new(r.x + ds * r.y, r.y, r.z))
+            .collect(),
+        p: cold.p.clone(),
+        strain: cold.strain + ds,
+    };
+    let le: LeesEdwards = sys.cell(sheared.strain);
+    let (truth, stale) = (
+        contact_pairs(&sys, &sheared),
+        listed_contacts(&list, &sys, &sheared),
+    );
+    eprintln!(
+        "affine shear {ds}: {} contacts (before: {}), the stale list finds {}",
+        truth.len(),
+        contact_pairs(&sys, &cold).len(),
+        stale.len()
+    );
+    assert!(stale.len() < truth.len(), "the stale list misses contacts");
+    assert!(
+        !list.is_current(&le, &sheared.r, d),
+        "the strain term sees it"
+    );
+    // Small affine strains keep the list (the criterion is not trivially `rebuild`).
+    let small = Configuration {
+        r: cold
+            .r
+            .iter()
+            .map(|r| Vector3::new(r.x + 0.01 * r.y, r.y, r.z))
+            .collect(),
+        p: cold.p,
+        strain: cold.strain + 0.01,
+    };
+    assert!(list.is_current(&sys.cell(small.strain), &small.r, d));
+}
