@@ -13,10 +13,10 @@ use noneq::ensemble::granular::{
     MetropolisParams, Preparation, SharedChain,
 };
 use noneq::ensemble::{sample_rng, seeded};
+use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{
     Dashpot, Elastic, LinearDashpot, NoShear, Shear, Sheared, SpringLaw, SpringRamp,
 };
-use noneq::granular::neighbors::PairSearch;
 use noneq::granular::{box_length, paper, Configuration, Granular};
 use noneq::integrators::{Integrator, Leapfrog};
 use noneq::stats::summary::autocorr_time_default;

@@ -4,7 +4,7 @@
 //!     integrator (`Integrator::contraction`); the leapfrog answers from the contact list its
 //!     implicit kick left (`Split::rate_contraction`) instead of a second pair search. Along
 //!     sheared, dissipative trajectories (the paper's N = 18 system with all pairs, and
-//!     N = 200 at phi = 0.6 with the cell list) it equals `Model::contraction` of the state
+//!     N = 200 at phi = 0.6 with the cell list and with the Verlet list) it equals `Model::contraction` of the state
 //!     the step returned, exactly, at every step (more than half of the steps have
 //!     contacts, and with zeta = 0.05 from a random start contacts open and close often, so
 //!     a stale contact list, e.g. the one of the step's start, would differ).
@@ -22,6 +22,7 @@ use rstest::rstest;
 #[rstest]
 #[case::paper_all_pairs(paper::N, paper::VOLUME_FRACTION, PairSearch::AllPairs, 3000)]
 #[case::cell_list(200, 0.6, PairSearch::CellList, 300)]
+#[case::verlet_list(200, 0.6, PairSearch::VerletList, 300)]
 fn leapfrog_lambda_from_the_step_is_the_models_lambda(
     #[case] n: usize,
     #[case] phi: f64,
@@ -54,4 +55,75 @@ fn leapfrog_lambda_from_the_step_is_the_models_lambda(
         touching += usize::from(model != 0.0);
     }
     assert!(touching as u64 > steps / 2, "the check ran on contacts");
+}
+
+/// Residual bound of the implicit kick, in units of eps max_i |p'_i|_inf: the stopping rule
+/// leaves q/(1-q) |dp| <= 2 eps |p|, the last update p_start + h F rounds each component
+/// (<= 1 eps |p| plus h |F| eps), and the residual computed here rounds the same terms
+/// again; 8 leaves a factor 2 for the x component's extra shear term.
+const KICK_RESIDUAL_EPS: f64 = 8.0;
+
+/// (c) The implicit dashpot kick converges to its fixed point: along the leapfrog's own run
+/// (the kick started from the guess the step leaves, p_start + h (F_el + F_vis of the last
+/// kick)), p' satisfies p' = p_start + h [F(r', p') - gdot p'_y xhat] to round-off at every
+/// step. Negative control: the explicit update p_start + h [F(r', p_start) - ...] (one
+/// sweep from p_start, the guess without the dashpot's memory) misses it by orders of
+/// magnitude at the same steps.
+#[test]
+fn implicit_kick_reaches_its_fixed_point() {
+    use noneq::dynamics::Split;
+    let sys = common::model(
+        paper::N,
+        paper::VOLUME_FRACTION,
+        LinearDashpot { zeta: 0.05 },
+        Sheared { gdot: 0.2 },
+        PairSearch::AllPairs,
+    );
+    let mut c = common::random_configuration(&sys, 0.004, &mut common::rng(12));
+    let mut lf = Leapfrog::new();
+    let (dt, h) = (paper::DT, 0.5 * paper::DT);
+    let mut v = c.clone();
+    let (mut worst, mut explicit_best) = (0.0f64, f64::INFINITY);
+    for k in 0..2000u64 {
+        let t = k as f64 * dt;
+        lf.step(&sys, &mut c, t, dt).expect("stable");
+        // Replay the next step's first half kick and drift, then its implicit kick.
+        let mut rate = lf.rate().expect("stepped").clone();
+        let mut s = c.clone();
+        sys.kick(&mut s, &rate, h);
+        sys.drift(&mut s, t + dt, dt);
+        sys.wrap(&mut s);
+        let start = s.p.clone();
+        sys.implicit_kick(&mut s, t + 2.0 * dt, h, &mut rate)
+            .expect("converges");
+        let residual = |p: &[nalgebra::Vector3<f64>], v: &mut noneq::granular::Configuration| {
+            let mut at = s.clone();
+            at.p = p.to_vec();
+            sys.velocity(&at, t + 2.0 * dt, v);
+            let scale = p.iter().map(|x| x.amax()).fold(f64::MIN_POSITIVE, f64::max);
+            let r = p
+                .iter()
+                .zip(&start)
+                .zip(&v.p)
+                .map(|((p, p0), f)| (p - p0 - h * f).amax())
+                .fold(0.0, f64::max);
+            r / (f64::EPSILON * scale)
+        };
+        worst = worst.max(residual(&s.p, &mut v));
+        let mut explicit = s.clone();
+        explicit.p = start.clone();
+        sys.velocity(&explicit, t + 2.0 * dt, &mut v);
+        let once: Vec<_> = start.iter().zip(&v.p).map(|(p0, f)| p0 + h * f).collect();
+        if !sys.contacts(&s).is_empty() {
+            explicit_best = explicit_best.min(residual(&once, &mut v));
+        }
+    }
+    eprintln!(
+        "implicit kick residual: at most {worst:.2} eps |p|; one explicit sweep: at least {explicit_best:.3e} eps |p|"
+    );
+    assert!(worst <= KICK_RESIDUAL_EPS, "residual {worst} eps");
+    assert!(
+        explicit_best > 100.0 * KICK_RESIDUAL_EPS,
+        "the control misses"
+    );
 }

@@ -122,6 +122,8 @@ pub struct GranularRate {
     elastic: Vec<Vector3<f64>>,
     start: Vec<Vector3<f64>>,
     coordination: Vec<u32>,
+    /// The dashpot forces F_vis of the last rate (the implicit kick's starting guess).
+    viscous: Vec<Vector3<f64>>,
     neighbors: VerletList,
 }
 
@@ -386,16 +388,18 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
     /// p'_z = p_z + h F_z. Exact for the shear term, which is triangular in (p_x, p_y).
-    /// Returns the largest change of any component and the particle it belongs to.
+    /// Returns the largest change of any component, the particle it belongs to, and the
+    /// largest component of p' (at least the smallest normal float).
     fn triangular_update(
         &self,
         start: &[Vector3<f64>],
         f: &[Vector3<f64>],
         h: f64,
         p: &mut [Vector3<f64>],
-    ) -> (f64, usize) {
+    ) -> (f64, usize, f64) {
         let gdot = self.shear.gdot();
         let mut change = (0.0, 0);
+        let mut scale = f64::MIN_POSITIVE;
         for (i, ((pi, s), fi)) in p.iter_mut().zip(start).zip(f).enumerate() {
             let y = s.y + h * fi.y;
             let new = Vector3::new(s.x + h * (fi.x - gdot * y), y, s.z + h * fi.z);
@@ -403,9 +407,28 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             if c > change.0 || c.is_nan() {
                 change = (c, i);
             }
+            scale = scale.max(new.amax());
             *pi = new;
         }
-        change
+        (change.0, change.1, scale)
+    }
+
+    /// Leave in `rate` the dashpot part F - F_el of the forces `forces` (the next implicit
+    /// kick's starting guess) and turn `forces` into the momentum rate F - gdot p_y xhat.
+    fn keep_viscous(
+        &self,
+        forces: &mut [Vector3<f64>],
+        viscous: &mut [Vector3<f64>],
+        elastic: &[Vector3<f64>],
+        p: &[Vector3<f64>],
+    ) {
+        let gdot = self.shear.gdot();
+        for (((f, v), e), p) in forces.iter_mut().zip(viscous).zip(elastic).zip(p) {
+            if D::ACTIVE {
+                *v = *f - e;
+            }
+            f.x -= gdot * p.y;
+        }
     }
 }
 
@@ -533,6 +556,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             elastic: vec![Vector3::zeros(); self.n],
             start: vec![Vector3::zeros(); self.n],
             coordination: vec![0; self.n],
+            viscous: vec![Vector3::zeros(); self.n],
             neighbors: VerletList::default(),
         }
     }
@@ -560,10 +584,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             Some(&mut out.neighbors),
         );
         self.total_forces(&out.contacts, &out.elastic, &s.p, &mut out.pdot);
-        let gdot = self.shear.gdot();
-        for (f, p) in out.pdot.iter_mut().zip(&s.p) {
-            f.x -= gdot * p.y;
-        }
+        self.keep_viscous(&mut out.pdot, &mut out.viscous, &out.elastic, &s.p);
     }
 
     /// Lambda = -(2 zeta / m) n_c with the contacts the rate was computed from: after a
@@ -601,21 +622,29 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         rate.start.clone_from(&s.p);
         let mut forces = std::mem::take(&mut rate.pdot);
         let q = self.implicit_contraction(&rate.contacts, h, &mut rate.coordination);
+        if D::ACTIVE {
+            // Start the iteration from p_start + h (F_el(r') + F_vis of the last kick): the
+            // dashpot force changes little in a step, so the first sweep's change is already
+            // ~ h |dF_vis| instead of h |F|, and round-off is reached one sweep earlier
+            // (two sweeps instead of three at the paper's parameters). The fixed point is
+            // the same; only the path to it changes.
+            for ((f, e), v) in forces.iter_mut().zip(&rate.elastic).zip(&rate.viscous) {
+                *f = e + v;
+            }
+            self.triangular_update(&rate.start, &forces, h, &mut s.p);
+        }
         let mut previous = f64::INFINITY;
         let mut converged = false;
         let mut worst = 0;
         for sweep in 0..IMPLICIT_MAX_SWEEPS {
             self.total_forces(&rate.contacts, &rate.elastic, &s.p, &mut forces);
-            let (change, particle) = self.triangular_update(&rate.start, &forces, h, &mut s.p);
+            let (change, particle, scale) =
+                self.triangular_update(&rate.start, &forces, h, &mut s.p);
             worst = particle;
             if !D::ACTIVE {
                 converged = true;
                 break;
             }
-            let scale =
-                s.p.iter()
-                    .map(|p| p.amax())
-                    .fold(f64::MIN_POSITIVE, f64::max);
             // Converged: the a-priori error bound q/(1-q) * change of a contraction with
             // constant q is at round-off; or the change itself is; or it stalled there.
             if (q < 0.5 && change * q / (1.0 - q) <= 2.0 * f64::EPSILON * scale)
@@ -641,10 +670,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         // The rate at the new point, minus the shear term. `forces` holds F(r', p) at the
         // last iterate before p'; it differs from F(r', p') by at most (q/h) |p' - p|, i.e.
         // a kick error q |p' - p| below round-off by the stopping rule, so no extra sum.
-        let gdot = self.shear.gdot();
-        for (f, p) in forces.iter_mut().zip(&s.p) {
-            f.x -= gdot * p.y;
-        }
+        self.keep_viscous(&mut forces, &mut rate.viscous, &rate.elastic, &s.p);
         rate.pdot = forces;
         Ok(())
     }

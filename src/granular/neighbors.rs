@@ -339,8 +339,10 @@ impl VerletList {
         self.strain_shift = le.strain.round();
         let sigma0 = le.strain - self.strain_shift;
         self.reference.clear();
-        self.reference
-            .extend(r.iter().map(|ri| Vector3::new(ri.x - sigma0 * ri.y, ri.y, ri.z)));
+        self.reference.extend(
+            r.iter()
+                .map(|ri| Vector3::new(ri.x - sigma0 * ri.y, ri.y, ri.z)),
+        );
         self.first.clear();
         self.second.clear();
         if self.every_pair {
@@ -379,7 +381,11 @@ impl VerletList {
         }
         let mut sep = [[0.0; PAIR_BLOCK]; 4];
         let mut hit = [0usize; PAIR_BLOCK];
-        for (is, js) in self.first.chunks(PAIR_BLOCK).zip(self.second.chunks(PAIR_BLOCK)) {
+        for (is, js) in self
+            .first
+            .chunks(PAIR_BLOCK)
+            .zip(self.second.chunks(PAIR_BLOCK))
+        {
             for (k, (&i, &j)) in is.iter().zip(js).enumerate() {
                 let d = le.displacement(&r[i as usize], &r[j as usize]);
                 sep[0][k] = d.x;
