@@ -252,7 +252,7 @@ fn main() {
     }
     let counters: Vec<std::cell::Cell<u64>> =
         (0..2 * large.len()).map(|_| Default::default()).collect();
-    let full_verlet = full.with_search(PairSearch::VerletList);
+    let full_all_pairs = full.with_search(PairSearch::AllPairs);
     let no_shear = full.with_shear(NoShear);
     let no_dashpot = full.with_dashpot(Elastic);
     let bare = full.with_dashpot(Elastic).with_shear(NoShear);
@@ -312,16 +312,16 @@ fn main() {
             }
         }),
         Case::new(
-            "step, paper system (N = 18, dashpot, shear)",
+            "step, paper system (N = 18, dashpot, shear, Verlet)",
             STEPS as f64,
             Some(0.4e-6),
             leapfrog_block(&full, &start, false),
         ),
         Case::new(
-            "step, paper system, Verlet list (bitwise the same)",
+            "step, paper system, all pairs (bitwise the same)",
             STEPS as f64,
             None,
-            leapfrog_block(&full_verlet, &start, false),
+            leapfrog_block(&full_all_pairs, &start, false),
         ),
         Case::new(
             "step + Lambda (path-integral observables)",

@@ -1,6 +1,6 @@
 //! Speed of one integration step: the paper's N = 18 system, the damped oscillator, and
-//! all-pairs against the cell list at larger N (the basis of
-//! `neighbors::CELL_LIST_MIN_PARTICLES`). Run: `cargo bench --bench step`.
+//! all pairs against the cell list and the Verlet list at larger N. Run:
+//! `cargo bench --bench step`.
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
 use noneq::dynamics::{Model, Split};
@@ -70,7 +70,7 @@ where
 }
 
 fn granular_step(c: &mut Criterion) {
-    let (sys, start) = paper_system(18, 0.66, PairSearch::AllPairs);
+    let (sys, start) = paper_system(18, 0.66, PairSearch::VerletList);
     c.bench_function("granular_n18_leapfrog_100_steps", |b| {
         block(b, &sys, &start, 0.003)
     });
@@ -87,7 +87,11 @@ fn oscillator_step(c: &mut Criterion) {
 fn pair_search(c: &mut Criterion) {
     let mut g = c.benchmark_group("pair_search_100_steps_phi0.6");
     for n in [50usize, 100, 200, 400] {
-        for search in [PairSearch::AllPairs, PairSearch::CellList] {
+        for search in [
+            PairSearch::AllPairs,
+            PairSearch::CellList,
+            PairSearch::VerletList,
+        ] {
             let (sys, start) = paper_system(n, 0.6, search);
             g.bench_with_input(BenchmarkId::new(format!("{search:?}"), n), &n, |b, _| {
                 block(b, &sys, &start, 0.003)

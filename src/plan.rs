@@ -9,7 +9,6 @@
 use crate::ensemble::granular::Preparation;
 use crate::ensemble::toy::GaussianStart;
 use crate::error::SceneError;
-use crate::granular::neighbors::PairSearch;
 use crate::granular::options::SpringRamp;
 use crate::granular::{Granular, Material};
 use crate::limits::{self, Warning};
@@ -308,9 +307,7 @@ fn system_plan(scene: &Scene) -> Result<(SystemPlan, SystemKind, ShearSchedule),
                 diameter: g.diameter,
                 stiffness: g.stiffness,
             };
-            let search = g
-                .pair_search
-                .unwrap_or_else(|| PairSearch::automatic(g.n, length, g.diameter));
+            let search = g.pair_search.unwrap_or_default();
             let plan = GranularPlan {
                 system: Granular::new(g.n, length, material).with_search(search),
                 zeta: g.zeta,

@@ -129,7 +129,7 @@ pub struct GranularSpec {
     /// Shear-rate schedule.
     #[serde(default = "no_shear")]
     pub shear: ShearSchedule,
-    /// Pair search; automatic if absent.
+    /// Pair search; the Verlet list if absent.
     #[serde(default)]
     pub pair_search: Option<PairSearch>,
 }

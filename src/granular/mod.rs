@@ -155,7 +155,7 @@ pub fn box_length(n: usize, volume_fraction: f64, diameter: f64) -> f64 {
 
 impl Granular<options::Elastic, options::NoShear> {
     /// `n` spheres of `material` in a cubic cell of edge `length`: elastic, unsheared, the
-    /// pair search chosen by [`PairSearch::automatic`]. Add the physics with
+    /// default pair search (the Verlet list, [`PairSearch::default`]). Add the physics with
     /// [`Granular::with_dashpot`], [`Granular::with_shear`], [`Granular::with_spring`] and
     /// [`Granular::with_search`].
     pub fn new(n: usize, length: f64, material: Material) -> Self {
@@ -165,7 +165,7 @@ impl Granular<options::Elastic, options::NoShear> {
             material,
             dashpot: options::Elastic,
             shear: options::NoShear,
-            search: PairSearch::automatic(n, length, material.diameter),
+            search: PairSearch::default(),
         }
     }
 }

@@ -9,12 +9,6 @@ use super::lees_edwards::{image_index, LeesEdwards};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-/// Number of particles from which the cell list pays for its bookkeeping. Measured with
-/// `cargo bench --bench step` (pair_search_100_steps_phi0.6, 2-core machine, medians per
-/// step): all pairs 27.8 us vs cell list 44.0 us at N = 100, 162 us vs 132 us at N = 200,
-/// 778 us vs 245 us at N = 400.
-pub const CELL_LIST_MIN_PARTICLES: usize = 150;
-
 /// Cells per side the Lees-Edwards cell list needs: the offset row spans four x cells,
 /// which must be distinct.
 pub const CELL_LIST_MIN_CELLS: usize = 4;
@@ -24,8 +18,11 @@ pub const CELL_LIST_MIN_CELLS: usize = 4;
 /// the cell is smaller, so that a listed separation is always the minimum image.
 pub const VERLET_SKIN: f64 = 0.3;
 
-/// How candidate pairs are found.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// How candidate pairs are found. The default is the Verlet list: it visits the pairs in the
+/// all-pairs order, so it is bitwise all pairs at any N, and it is the fastest measured at
+/// every N (`cargo bench --bench figures`, VERIFICATION.md "Speed": 0.9 of the all-pairs
+/// step at N = 18, 1/8 of the cell list's at N = 1000, 1/6 at N = 10,000).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PairSearch {
     /// Every pair, N(N-1)/2 distance evaluations.
@@ -35,21 +32,13 @@ pub enum PairSearch {
     CellList,
     /// A Verlet list of the pairs within d (1 + [`VERLET_SKIN`]), kept between steps by the
     /// leapfrog's rate buffer and rebuilt when [`VerletList::update`] finds it may be stale.
-    /// A call without a kept list (output-time observables, RK4) builds one for the call.
+    /// A call without a kept list (output-time observables, RK4) visits the same pairs in
+    /// the same order without keeping a list.
+    #[default]
     VerletList,
 }
 
 impl PairSearch {
-    /// The cheaper method for `n` particles in a cell of edge `length` and diameter `d`.
-    pub fn automatic(n: usize, length: f64, diameter: f64) -> Self {
-        let cells = (length / diameter).floor() as usize;
-        if n >= CELL_LIST_MIN_PARTICLES && cells >= CELL_LIST_MIN_CELLS {
-            PairSearch::CellList
-        } else {
-            PairSearch::AllPairs
-        }
-    }
-
     /// Call `visit(i, j, r_ij)` for every pair i < j with |r_ij| < cutoff.
     pub fn for_each_pair(
         self,
@@ -67,9 +56,10 @@ impl PairSearch {
                 cells.rebuild(le, r, cutoff);
                 cells.for_each_pair(le, r, c2, visit)
             }
-            PairSearch::VerletList => {
+            // The all-pairs order from a list with no skin, where a cell list fits.
+            PairSearch::VerletList if CellList::fits(le, cutoff) => {
                 let mut list = VerletList::default();
-                list.update(le, r, cutoff);
+                list.rebuild_with_skin(le, r, cutoff, 0.0);
                 list.for_each_pair(le, r, cutoff, visit)
             }
             _ => all_pairs(le, r, c2, visit),
@@ -329,12 +319,18 @@ impl VerletList {
     }
 
     fn rebuild(&mut self, le: &LeesEdwards, r: &[Vector3<f64>], cutoff: f64) {
+        let skin = (VERLET_SKIN * cutoff).min(0.5 * le.length - cutoff);
+        self.every_pair = skin < MIN_SKIN_FRACTION * cutoff;
+        self.rebuild_with_skin(le, r, cutoff, skin);
+    }
+
+    /// Build the list of the pairs within `cutoff + skin` (every pair if `every_pair`).
+    fn rebuild_with_skin(&mut self, le: &LeesEdwards, r: &[Vector3<f64>], cutoff: f64, skin: f64) {
         self.built = true;
         self.rebuilds += 1;
         self.cutoff = cutoff;
         self.length = le.length;
-        self.skin = (VERLET_SKIN * cutoff).min(0.5 * le.length - cutoff);
-        self.every_pair = self.skin < MIN_SKIN_FRACTION * cutoff;
+        self.skin = skin;
         self.built_strain = le.strain;
         self.strain_shift = le.strain.round();
         let sigma0 = le.strain - self.strain_shift;

@@ -26,14 +26,15 @@ pub const GDOT1: f64 = 0.2;
 pub const DT: f64 = 0.003;
 
 /// The paper's N = 18 spheres at phi = 0.66 (L = 2.42610) with the given contact law and
-/// shear, all pairs (the cheaper search at this N, benches/step.rs).
+/// shear, with the Verlet list (bitwise the all-pairs forces, and the faster search at this
+/// N: benches/figures.rs).
 pub fn system<D: Dashpot, S: Shear>(dashpot: D, shear: S) -> Granular<D, S> {
     Granular::new(
         N,
         box_length(N, VOLUME_FRACTION, MATERIAL.diameter),
         MATERIAL,
     )
-    .with_search(PairSearch::AllPairs)
+    .with_search(PairSearch::VerletList)
     .with_dashpot(dashpot)
     .with_shear(shear)
 }
