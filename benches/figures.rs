@@ -438,6 +438,21 @@ fn main() {
             steps * ROUNDS
         );
     }
+    // How long the paper system's Verlet list lives along a continued run.
+    let mut c = start.clone();
+    let mut lf = Leapfrog::new();
+    let paper_steps = 20_000;
+    for k in 0..paper_steps {
+        lf.step(&full, &mut c, k as f64 * paper::DT, paper::DT)
+            .expect("stable");
+    }
+    let list = lf.rate().expect("stepped").neighbors();
+    println!(
+        "N = 18: Verlet list built {} times in {paper_steps} steps, {} of {} pairs listed",
+        list.rebuilds(),
+        list.len(),
+        paper::N * (paper::N - 1) / 2
+    );
     let f = cases[1].median();
     println!("skip-cost ratios to the full step (same run):");
     for c in &cases[3..8] {
