@@ -14,7 +14,13 @@
 //! Negative controls: a list that is not updated misses contacts after the thermal run, and
 //! under a pure affine shear of a cold state (no peculiar displacement at all, so only the
 //! strain term can see it) the stale list misses contacts while `is_current` reports it
-//! stale: a criterion without the strain term would keep it.
+//! stale: a criterion without the strain term would keep it. And a head-on approach of two
+//! spheres just outside the reach shows the factor 2 of the bound is needed and suffices.
+//!
+//! Planted bugs, each run once: the criterion without the strain term fails the
+//! shear-driven run (step 95) and the affine control; the list not sorted into the
+//! all-pairs order fails both runs at step 0; max |delta| instead of 2 max |delta| passes
+//! the runs (so the head-on test was added) and fails the head-on test.
 
 mod common;
 
@@ -176,4 +182,35 @@ fn stale_verlet_list_misses_contacts() {
         strain: cold.strain + 0.01,
     };
     assert!(list.is_current(&sys.cell(small.strain), &small.r, d));
+}
+
+/// The criterion is the worst case and no looser: two spheres just outside the list's
+/// reach, d + skin + 0.01 d apart, approach head-on. Each moving 0.6 skin brings them into
+/// contact, and the list must call itself stale (2 x 0.6 skin >= skin); each moving 0.4 skin
+/// leaves them apart, and the list stays current. (Planted: the criterion with
+/// max |delta| instead of 2 max |delta| keeps the list at 0.6 skin and misses the contact;
+/// the sheared runs above do not catch that bug, because two particles rarely both move
+/// the maximal distance straight at each other.)
+#[test]
+fn verlet_criterion_is_the_worst_case_head_on_approach() {
+    use noneq::granular::neighbors::VERLET_SKIN;
+    let (d, l) = (1.0, 10.0);
+    let skin = VERLET_SKIN * d;
+    let le = LeesEdwards::new(l, 0.3);
+    let gap = d + skin + 0.01 * d;
+    let at = |moved: f64| {
+        vec![
+            Vector3::new(5.0 - 0.5 * gap + moved, 5.0, 5.0),
+            Vector3::new(5.0 + 0.5 * gap - moved, 5.0, 5.0),
+        ]
+    };
+    let mut list = VerletList::default();
+    list.update(&le, &at(0.0), d);
+    assert!(list.is_empty(), "the pair starts outside the reach");
+    let touching = at(0.6 * skin);
+    assert!(le.displacement(&touching[0], &touching[1]).norm() < d);
+    assert!(!list.is_current(&le, &touching, d), "0.6 skin each: stale");
+    let apart = at(0.4 * skin);
+    assert!(le.displacement(&apart[0], &apart[1]).norm() > d);
+    assert!(list.is_current(&le, &apart, d), "0.4 skin each: current");
 }
