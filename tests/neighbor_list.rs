@@ -20,7 +20,10 @@
 //! Planted bugs, each run once: the criterion without the strain term fails the
 //! shear-driven run (step 95) and the affine control; the list not sorted into the
 //! all-pairs order fails both runs at step 0; max |delta| instead of 2 max |delta| passes
-//! the runs (so the head-on test was added) and fails the head-on test.
+//! the runs (so the head-on test was added) and fails the head-on test. cargo-mutants on
+//! the criterion's line (11 mutants): 9 caught; `|s - s_0| / d` survived the tests with
+//! d = 1 (so the d = 2 test was added; it fails there); `<` for `<=` survives (the two
+//! differ only when the bound is met exactly).
 
 mod common;
 
@@ -213,4 +216,37 @@ fn verlet_criterion_is_the_worst_case_head_on_approach() {
     let apart = at(0.4 * skin);
     assert!(le.displacement(&apart[0], &apart[1]).norm() > d);
     assert!(list.is_current(&le, &apart, d), "0.4 skin each: current");
+}
+
+/// The strain term scales with the diameter: d = 2 (skin 0.6), a pair at y_ij = 0.9 d just
+/// outside the reach is sheared affinely (no peculiar displacement) into contact at
+/// ds = 0.6 (|s - s_0| d = 1.2 >= skin: stale) and stays apart at ds = 0.2 (0.4 < skin:
+/// current). (cargo-mutants: `|s - s_0| / d` for `|s - s_0| d` survived every test with
+/// d = 1; it fails here.)
+#[test]
+fn verlet_strain_term_scales_with_the_diameter() {
+    use noneq::granular::neighbors::VERLET_SKIN;
+    let (d, l) = (2.0, 20.0);
+    let skin = VERLET_SKIN * d;
+    let (y_ij, reach) = (0.9 * d, d + skin + 0.005 * d);
+    let x_ij = -(reach * reach - y_ij * y_ij).sqrt();
+    let start = vec![
+        Vector3::new(10.0 + x_ij, 9.0 + y_ij, 10.0),
+        Vector3::new(10.0, 9.0, 10.0),
+    ];
+    let s0 = 0.1;
+    let mut list = VerletList::default();
+    list.update(&LeesEdwards::new(l, s0), &start, d);
+    assert!(list.is_empty(), "the pair starts outside the reach");
+    let sheared = |ds: f64| -> Vec<Vector3<f64>> {
+        start
+            .iter()
+            .map(|r| Vector3::new(r.x + ds * r.y, r.y, r.z))
+            .collect()
+    };
+    for (ds, touches) in [(0.6, true), (0.2, false)] {
+        let (le, r) = (LeesEdwards::new(l, s0 + ds), sheared(ds));
+        assert_eq!(le.displacement(&r[0], &r[1]).norm() < d, touches, "ds {ds}");
+        assert_eq!(list.is_current(&le, &r, d), !touches, "ds {ds}");
+    }
 }
