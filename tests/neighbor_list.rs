@@ -250,3 +250,40 @@ fn verlet_strain_term_scales_with_the_diameter() {
         assert_eq!(list.is_current(&le, &r, d), !touches, "ds {ds}");
     }
 }
+
+/// The displacement the criterion measures is the peculiar one, delta = A(sigma_0) dxi, at
+/// any strain: a list built at s_0 = 3.4 (sigma_0 = 0.4 after subtracting round(s_0) = 3), the
+/// strain unchanged, one particle moved by (dx, dy, 0) is stale exactly when
+/// 2 |(dx, dy)| >= skin = 0.3: (0.16, 0.1) and (-0.3, 0.05) are stale, (0.1, 0.05) and
+/// (0, 0.12) are current; the same distances along z alike. A list is also stale for
+/// another cutoff or cell. (cargo-mutants: `s_0 + round(s_0)` for sigma_0, `- sigma_0 dy`
+/// for `+ sigma_0 dy`, the z term of |delta|^2 changed, and the guard `&&` for `||`
+/// survived the tests above; each fails here.)
+#[test]
+fn verlet_displacement_is_the_peculiar_one_at_any_strain() {
+    let (d, l, s0) = (1.0, 10.0, 3.4);
+    let le = LeesEdwards::new(l, s0);
+    let start = vec![Vector3::new(3.0, 4.0, 5.0), Vector3::new(7.0, 6.0, 5.0)];
+    let mut list = VerletList::default();
+    list.update(&le, &start, d);
+    for (dx, dy, stale) in [
+        (0.16, 0.1, true),
+        (-0.3, 0.05, true),
+        (0.1, 0.05, false),
+        (0.0, 0.12, false),
+    ] {
+        let mut r = start.clone();
+        r[0] += Vector3::new(dx, dy, 0.0);
+        assert_eq!(list.is_current(&le, &r, d), !stale, "moved ({dx}, {dy})");
+        // The same distance along z.
+        let mut r = start.clone();
+        r[0].z += (dx * dx + dy * dy).sqrt();
+        assert_eq!(list.is_current(&le, &r, d), !stale, "moved along z");
+    }
+    assert!(list.is_current(&le, &start, d));
+    assert!(!list.is_current(&le, &start, 1.5 * d), "another cutoff");
+    assert!(
+        !list.is_current(&LeesEdwards::new(12.0, s0), &start, d),
+        "another cell"
+    );
+}
