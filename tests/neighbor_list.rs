@@ -21,9 +21,9 @@
 //! shear-driven run (step 95) and the affine control; the list not sorted into the
 //! all-pairs order fails both runs at step 0; max |delta| instead of 2 max |delta| passes
 //! the runs (so the head-on test was added) and fails the head-on test. cargo-mutants on
-//! the criterion's line (11 mutants): 9 caught; `|s - s_0| / d` survived the tests with
-//! d = 1 (so the d = 2 test was added; it fails there); `<` for `<=` survives (the two
-//! differ only when the bound is met exactly).
+//! `VerletList::is_current` (56 mutants): the survivors of the first round got the d = 2
+//! and the s_0 = 3.4 tests below; left are `<=` for `<` (equal except at the bound itself)
+//! and `&&` for `||` in `!built || len != N` (equivalent: an unbuilt list is empty).
 
 mod common;
 
