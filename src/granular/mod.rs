@@ -24,7 +24,7 @@ use crate::error::SimError;
 use contact::{contact_geometry, elastic_force, viscous_force, ContactGeometry};
 use lees_edwards::LeesEdwards;
 use nalgebra::Vector3;
-use neighbors::PairSearch;
+use neighbors::{PairSearch, VerletList};
 use options::{Dashpot, Shear, SpringLaw};
 use serde::{Deserialize, Serialize};
 
@@ -122,6 +122,16 @@ pub struct GranularRate {
     elastic: Vec<Vector3<f64>>,
     start: Vec<Vector3<f64>>,
     coordination: Vec<u32>,
+    /// The dashpot forces F_vis of the last rate (the implicit kick's starting guess).
+    viscous: Vec<Vector3<f64>>,
+    neighbors: VerletList,
+}
+
+impl GranularRate {
+    /// The Verlet list kept between steps (used with [`PairSearch::VerletList`]).
+    pub fn neighbors(&self) -> &VerletList {
+        &self.neighbors
+    }
 }
 
 /// Fixed-point iterations allowed for the implicit dashpot kick. The iteration contracts
@@ -145,7 +155,7 @@ pub fn box_length(n: usize, volume_fraction: f64, diameter: f64) -> f64 {
 
 impl Granular<options::Elastic, options::NoShear> {
     /// `n` spheres of `material` in a cubic cell of edge `length`: elastic, unsheared, the
-    /// pair search chosen by [`PairSearch::automatic`]. Add the physics with
+    /// default pair search (the Verlet list, [`PairSearch::default`]). Add the physics with
     /// [`Granular::with_dashpot`], [`Granular::with_shear`], [`Granular::with_spring`] and
     /// [`Granular::with_search`].
     pub fn new(n: usize, length: f64, material: Material) -> Self {
@@ -155,7 +165,7 @@ impl Granular<options::Elastic, options::NoShear> {
             material,
             dashpot: options::Elastic,
             shear: options::NoShear,
-            search: PairSearch::automatic(n, length, material.diameter),
+            search: PairSearch::default(),
         }
     }
 }
@@ -312,32 +322,41 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// All touching pairs into `contacts` (cleared first) and their elastic forces at time
     /// `t` (stiffness k(t)) into `elastic`, in one pass over the pairs; each force is summed
-    /// in contact order.
+    /// in contact order. With [`PairSearch::VerletList`] and a kept `list`, the pairs come
+    /// from it (updated first).
     fn contacts_and_elastic(
         &self,
         s: &Configuration,
         t: f64,
         contacts: &mut Vec<Contact>,
         elastic: &mut Vec<Vector3<f64>>,
+        list: Option<&mut VerletList>,
     ) {
         contacts.clear();
         elastic.clear();
         elastic.resize(self.n, Vector3::zeros());
         let (d, k) = (self.diameter(), self.stiffness(t));
-        self.search
-            .for_each_pair(&self.cell(s.strain), &s.r, d, |i, j, rij| {
-                if let Some(geometry) = contact_geometry(&rij, d) {
-                    let f = elastic_force(&geometry, k);
-                    elastic[i] += f;
-                    elastic[j] -= f;
-                    contacts.push(Contact {
-                        i,
-                        j,
-                        rij,
-                        geometry,
-                    });
-                }
-            });
+        let mut visit = |i, j, rij| {
+            if let Some(geometry) = contact_geometry(&rij, d) {
+                let f = elastic_force(&geometry, k);
+                elastic[i] += f;
+                elastic[j] -= f;
+                contacts.push(Contact {
+                    i,
+                    j,
+                    rij,
+                    geometry,
+                });
+            }
+        };
+        let le = self.cell(s.strain);
+        match (self.search, list) {
+            (PairSearch::VerletList, Some(list)) => {
+                list.update(&le, &s.r, d);
+                list.for_each_pair(&le, &s.r, d, &mut visit);
+            }
+            _ => self.search.for_each_pair(&le, &s.r, d, &mut visit),
+        }
     }
 
     /// Lipschitz constant q (max norm) of the implicit-kick map p -> p_start + h F(p):
@@ -369,16 +388,18 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
     /// p'_z = p_z + h F_z. Exact for the shear term, which is triangular in (p_x, p_y).
-    /// Returns the largest change of any component and the particle it belongs to.
+    /// Returns the largest change of any component, the particle it belongs to, and the
+    /// largest component of p' (at least the smallest normal float).
     fn triangular_update(
         &self,
         start: &[Vector3<f64>],
         f: &[Vector3<f64>],
         h: f64,
         p: &mut [Vector3<f64>],
-    ) -> (f64, usize) {
+    ) -> (f64, usize, f64) {
         let gdot = self.shear.gdot();
         let mut change = (0.0, 0);
+        let mut scale = f64::MIN_POSITIVE;
         for (i, ((pi, s), fi)) in p.iter_mut().zip(start).zip(f).enumerate() {
             let y = s.y + h * fi.y;
             let new = Vector3::new(s.x + h * (fi.x - gdot * y), y, s.z + h * fi.z);
@@ -386,9 +407,28 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             if c > change.0 || c.is_nan() {
                 change = (c, i);
             }
+            scale = scale.max(new.amax());
             *pi = new;
         }
-        change
+        (change.0, change.1, scale)
+    }
+
+    /// Leave in `rate` the dashpot part F - F_el of the forces `forces` (the next implicit
+    /// kick's starting guess) and turn `forces` into the momentum rate F - gdot p_y xhat.
+    fn keep_viscous(
+        &self,
+        forces: &mut [Vector3<f64>],
+        viscous: &mut [Vector3<f64>],
+        elastic: &[Vector3<f64>],
+        p: &[Vector3<f64>],
+    ) {
+        let gdot = self.shear.gdot();
+        for (((f, v), e), p) in forces.iter_mut().zip(viscous).zip(elastic).zip(p) {
+            if D::ACTIVE {
+                *v = *f - e;
+            }
+            f.x -= gdot * p.y;
+        }
     }
 }
 
@@ -398,7 +438,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
     fn velocity(&self, s: &Configuration, t: f64, out: &mut Configuration) {
         let gdot = self.shear.gdot();
         let (mut contacts, mut elastic) = (Vec::new(), Vec::new());
-        self.contacts_and_elastic(s, t, &mut contacts, &mut elastic);
+        self.contacts_and_elastic(s, t, &mut contacts, &mut elastic, None);
         self.total_forces(&contacts, &elastic, &s.p, &mut out.p);
         for i in 0..self.n {
             out.r[i] = s.p[i] / self.mass();
@@ -521,6 +561,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             elastic: vec![Vector3::zeros(); self.n],
             start: vec![Vector3::zeros(); self.n],
             coordination: vec![0; self.n],
+            viscous: vec![Vector3::zeros(); self.n],
+            neighbors: VerletList::default(),
         }
     }
 
@@ -539,12 +581,15 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
     }
 
     fn momentum_rate(&self, s: &Configuration, t: f64, out: &mut GranularRate) {
-        self.contacts_and_elastic(s, t, &mut out.contacts, &mut out.elastic);
+        self.contacts_and_elastic(
+            s,
+            t,
+            &mut out.contacts,
+            &mut out.elastic,
+            Some(&mut out.neighbors),
+        );
         self.total_forces(&out.contacts, &out.elastic, &s.p, &mut out.pdot);
-        let gdot = self.shear.gdot();
-        for (f, p) in out.pdot.iter_mut().zip(&s.p) {
-            f.x -= gdot * p.y;
-        }
+        self.keep_viscous(&mut out.pdot, &mut out.viscous, &out.elastic, &s.p);
     }
 
     /// Lambda = -(2 zeta / m) n_c with the contacts the rate was computed from: after a
@@ -572,25 +617,39 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         h: f64,
         rate: &mut GranularRate,
     ) -> Result<(), SimError> {
-        self.contacts_and_elastic(s, t, &mut rate.contacts, &mut rate.elastic);
+        self.contacts_and_elastic(
+            s,
+            t,
+            &mut rate.contacts,
+            &mut rate.elastic,
+            Some(&mut rate.neighbors),
+        );
         rate.start.clone_from(&s.p);
         let mut forces = std::mem::take(&mut rate.pdot);
         let q = self.implicit_contraction(&rate.contacts, h, &mut rate.coordination);
+        if D::ACTIVE {
+            // Start the iteration from p_start + h (F_el(r') + F_vis of the last kick): the
+            // dashpot force changes little in a step, so the first sweep's change is already
+            // ~ h |dF_vis| instead of h |F|, and round-off is reached one sweep earlier
+            // (two sweeps instead of three at the paper's parameters). The fixed point is
+            // the same; only the path to it changes.
+            for ((f, e), v) in forces.iter_mut().zip(&rate.elastic).zip(&rate.viscous) {
+                *f = e + v;
+            }
+            self.triangular_update(&rate.start, &forces, h, &mut s.p);
+        }
         let mut previous = f64::INFINITY;
         let mut converged = false;
         let mut worst = 0;
         for sweep in 0..IMPLICIT_MAX_SWEEPS {
             self.total_forces(&rate.contacts, &rate.elastic, &s.p, &mut forces);
-            let (change, particle) = self.triangular_update(&rate.start, &forces, h, &mut s.p);
+            let (change, particle, scale) =
+                self.triangular_update(&rate.start, &forces, h, &mut s.p);
             worst = particle;
             if !D::ACTIVE {
                 converged = true;
                 break;
             }
-            let scale =
-                s.p.iter()
-                    .map(|p| p.amax())
-                    .fold(f64::MIN_POSITIVE, f64::max);
             // Converged: the a-priori error bound q/(1-q) * change of a contraction with
             // constant q is at round-off; or the change itself is; or it stalled there.
             if (q < 0.5 && change * q / (1.0 - q) <= 2.0 * f64::EPSILON * scale)
@@ -616,10 +675,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         // The rate at the new point, minus the shear term. `forces` holds F(r', p) at the
         // last iterate before p'; it differs from F(r', p') by at most (q/h) |p' - p|, i.e.
         // a kick error q |p' - p| below round-off by the stopping rule, so no extra sum.
-        let gdot = self.shear.gdot();
-        for (f, p) in forces.iter_mut().zip(&s.p) {
-            f.x -= gdot * p.y;
-        }
+        self.keep_viscous(&mut forces, &mut rate.viscous, &rate.elastic, &s.p);
         rate.pdot = forces;
         Ok(())
     }
