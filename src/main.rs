@@ -73,8 +73,9 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Run every built-in scene at its default scale; write DIR/SCENE/results.json and
-    /// DIR/report.md with the gates' verdicts.
+    /// Run every built-in scene at its default scale; write DIR/SCENE/results.json, the
+    /// strain free energy and work-precision studies, and DIR/report.md with the gates'
+    /// verdicts and every figure.
     Reproduce {
         /// Output directory.
         #[arg(long, default_value = "out")]
@@ -370,9 +371,92 @@ fn duration(secs: f64) -> String {
     }
 }
 
+/// A study `noneq reproduce` runs after the scenes: (title, folder under OUT, the `noneq`
+/// arguments before `--out`, the figure's stem, the markdown table it writes).
+type StudySpec = (
+    &'static str,
+    &'static str,
+    &'static [&'static str],
+    &'static str,
+    Option<&'static str>,
+);
+
+/// The studies of `noneq reproduce`, run through the command line's own parser and
+/// commands: the strain free energy of the paper's system (the right side of the exact
+/// IFT under Lees-Edwards) and run time against error on a toy and on the paper's system.
+const STUDIES: &[StudySpec] = &[
+    (
+        "strain free energy ln Z(beta, s)/Z(beta, 0) of the paper's system",
+        "strain-free-energy",
+        &["strain-free-energy", "paper-fig1"],
+        "strain_free_energy",
+        None,
+    ),
+    (
+        "run time against error: damped oscillator",
+        "work-precision/damped-oscillator",
+        &["work-precision", "damped-oscillator", "--samples", "200"],
+        "work_precision",
+        Some("work_precision.md"),
+    ),
+    (
+        "run time against error: the paper's system",
+        "work-precision/paper-fig1",
+        &[
+            "work-precision",
+            "paper-fig1",
+            "--dt",
+            "0.01,0.005,0.0025",
+            "--samples",
+            "16",
+        ],
+        "work_precision",
+        Some("work_precision.md"),
+    ),
+];
+
+/// Run one study into OUT/FOLDER and describe it for report.md.
+fn study(out: &Path, spec: &StudySpec, quiet: bool) -> Result<report::Study, CliError> {
+    let (title, folder, args, stem, table) = *spec;
+    let dir = out.join(folder);
+    let mut line: Vec<String> = std::iter::once("noneq")
+        .chain(args.iter().copied())
+        .map(String::from)
+        .collect();
+    line.extend(["--out".to_string(), dir.display().to_string()]);
+    let command = Cli::try_parse_from(&line)?.command;
+    let clock = std::time::Instant::now();
+    execute(command)?;
+    let seconds = clock.elapsed().as_secs_f64();
+    if !quiet {
+        eprintln!("{title}: {}", duration(seconds));
+    }
+    let shown = |ext: &str| format!("{folder}/{stem}.{ext}");
+    let table = match table {
+        Some(name) => Some(
+            std::fs::read_to_string(dir.join(name))
+                .map_err(|e| format!("{}: {e}", dir.join(name).display()))?,
+        ),
+        None => None,
+    };
+    line.truncate(line.len() - 1);
+    line.push("DIR".into());
+    Ok(report::Study {
+        title: title.into(),
+        command: line.join(" "),
+        seconds,
+        figures: vec![report::FigureLink {
+            png: shown("png"),
+            svg: shown("svg"),
+            caption: title.into(),
+        }],
+        table,
+    })
+}
+
 /// `noneq reproduce`: every built-in scene (at `scale`) into OUT/SCENE/results.json, its
-/// figures (cli::figures) beside it, and OUT/report.md. At the paper's scale the projected
-/// time is printed before the runs and the measured time after.
+/// figures (cli::figures) beside it, the [`STUDIES`], and OUT/report.md. At the paper's
+/// scale the projected time is printed before the runs and the measured time after.
 fn reproduce(
     out: &Path,
     quiet: bool,
@@ -430,8 +514,12 @@ fn reproduce(
             figures: figures.clone(),
         })
         .collect();
+    let studies = STUDIES
+        .iter()
+        .map(|st| study(out, st, quiet))
+        .collect::<Result<Vec<_>, _>>()?;
     let path = out.join("report.md");
-    write_text(&path, &report::render(&reported))?;
+    write_text(&path, &report::render(&reported, &studies))?;
     eprintln!("report: {}", path.display());
     if let Some(p) = projected {
         eprintln!(

@@ -55,6 +55,22 @@ pub struct ReportedRun<'a> {
     pub figures: Vec<FigureLink>,
 }
 
+/// A study `noneq reproduce` runs beside the scenes (the strain free energy, work-precision):
+/// the command that reproduces it, its wall time, its figures and its table.
+#[derive(Debug, Clone)]
+pub struct Study {
+    /// Section title.
+    pub title: String,
+    /// The `noneq` command line that produced it.
+    pub command: String,
+    /// Wall time (s).
+    pub seconds: f64,
+    /// Its figures.
+    pub figures: Vec<FigureLink>,
+    /// A markdown table the command wrote, shown as is.
+    pub table: Option<String>,
+}
+
 /// One scene's summary row: samples, steps, wall time and the tally of its verdicts.
 fn summary_row(r: &RunResult, seconds: f64) -> String {
     let all: Vec<&VerdictRecord> = r
@@ -171,8 +187,8 @@ index of its weights exceeds 2; beyond that the gate is inconclusive and the val
 bound on Delta F.\n";
 
 /// report.md for `runs`: a summary table, then each scene with its figures, its judged
-/// identities and its observables at chosen times.
-pub fn render(runs: &[ReportedRun]) -> String {
+/// identities and its observables at chosen times; then the `studies`.
+pub fn render(runs: &[ReportedRun], studies: &[Study]) -> String {
     let mut md = String::from("# noneq reproduce\n\nProduced by `noneq reproduce`; every number below is in the results.json beside it, every figure is drawn from it (PNG shown, SVG linked).\n\n");
     md.push_str(
         "| scene | samples | steps/sample | wall time (s) | verdicts |\n|---|---|---|---|---|\n",
@@ -187,6 +203,21 @@ pub fn render(runs: &[ReportedRun]) -> String {
         md.push_str(&figure_block(&run.figures));
         md.push_str(&identity_table(r));
         md.push_str(&observable_table(r));
+    }
+    if !studies.is_empty() {
+        md.push_str("\n## Studies\n");
+    }
+    for st in studies {
+        let _ = write!(
+            md,
+            "\n### {}\n\n`{}` ({:.1} s)\n\n",
+            st.title, st.command, st.seconds
+        );
+        md.push_str(&figure_block(&st.figures));
+        if let Some(t) = &st.table {
+            md.push_str(t);
+            md.push('\n');
+        }
     }
     md
 }
@@ -281,11 +312,31 @@ mod tests {
             svg: "stiffness-ramp/free_energy.svg".into(),
             caption: "IFT".into(),
         };
-        let md = render(&[ReportedRun {
-            result: &r,
-            seconds: 1.0,
-            figures: vec![figure],
-        }]);
+        let study = Study {
+            title: "work-precision".into(),
+            command: "noneq work-precision damped-oscillator --out DIR".into(),
+            seconds: 0.5,
+            figures: vec![FigureLink {
+                png: "wp/work_precision.png".into(),
+                svg: "wp/work_precision.svg".into(),
+                caption: "error against run time".into(),
+            }],
+            table: Some("| a | b |\n|---|---|\n".into()),
+        };
+        let md = render(
+            &[ReportedRun {
+                result: &r,
+                seconds: 1.0,
+                figures: vec![figure],
+            }],
+            &[study],
+        );
+        assert!(md.contains("## Studies\n\n### work-precision\n\n`noneq work-precision damped-oscillator --out DIR` (0.5 s)"));
+        assert!(
+            md.contains("![error against run time](wp/work_precision.png)"),
+            "{md}"
+        );
+        assert!(md.contains("| a | b |"));
         let tally = format!(
             "{} pass, {} fail, {} inconclusive",
             count("pass"),

@@ -265,7 +265,7 @@ fn strain_free_energy_command() {
 /// `noneq reproduce` writes report.md with the gates' verdicts: the stiffness ramp's exact
 /// Jarzynski statement passes and the printed "= 1" fails, as tests/scene_verdicts.rs gates;
 /// no exponential average is printed with an error bar the estimator refuses; the figures
-/// are drawn and shown.
+/// (Figs 1-5, the toys, Crooks, the strain free energy, work-precision) are drawn and shown.
 #[test]
 fn reproduce_reports_the_verdicts() {
     let dir = temp("reproduce");
@@ -298,7 +298,19 @@ fn reproduce_reports_the_verdicts() {
         ("paper-fig1", "free_energy"),
         ("paper-fig1", "entropy"),
         ("stiffness-ramp-crooks", "crooks"),
+        // Figs 2 and 4 (t0 = 1), Fig 5 (t0 = 0 and 5), and the studies.
+        ("paper-fig2", "mean_omega"),
+        ("paper-fig2", "omega_t"),
+        ("paper-fig5-t0", "response"),
+        ("paper-fig5-t5", "response"),
+        ("strain-free-energy", "strain_free_energy"),
+        ("work-precision/damped-oscillator", "work_precision"),
+        ("work-precision/paper-fig1", "work_precision"),
     ];
+    assert!(
+        md.contains("## Studies") && md.contains("`noneq work-precision paper-fig1"),
+        "the studies are reported with their commands"
+    );
     for (scene, fig) in figures {
         let png = std::fs::read(dir.join(scene).join(format!("{fig}.png"))).expect("png");
         assert_eq!(

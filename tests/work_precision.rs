@@ -12,10 +12,14 @@
 //! expansion.
 //!
 //! Tolerance: as in tests/oscillator_convergence.rs, the measured order is p + O(c dt /
-//! (2 ln 2)). Measured: leapfrog 2.00 at every halving, RK4 4.00-4.07 (printed with
-//! --nocapture). The largest deviation, RK4's S(t) at the finest pair, comes from the largest
-//! error moving to another output time. ORDER_BAND = 0.15 is twice that and excludes the
-//! neighbouring integer orders.
+//! (2 ln 2)). Measured: leapfrog 2.00 at every halving, RK4 3.97-4.19 (printed with
+//! --nocapture). The largest deviation, 0.19 for RK4's Delta F at the finest pair, appeared
+//! when Delta F was compared only at the times where both sets of weights have a finite
+//! variance (Hill tail index > 2): the worst time is then t = 2.01, where the per-sample RK4
+//! errors of the weights have both signs, so their mean (5.9e-13 ± 1.2e-13) is a fraction of
+//! the typical per-sample error and the next term of the expansion weighs more. It was 0.07
+//! (RK4's S(t), the largest error moving to another output time) before. ORDER_BAND = 0.25
+//! covers 0.19 with room and still excludes the neighbouring integer orders by 0.75.
 //!
 //! Negative control: the same RK4 runs against an unconverged reference (the leapfrog at
 //! dt = 0.0025, error ~ 4e-7) do not converge. The error tends to the reference's own error
@@ -26,7 +30,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 /// Accepted |measured order - nominal order| (derivation in the file doc).
-const ORDER_BAND: f64 = 0.15;
+const ORDER_BAND: f64 = 0.25;
 /// An unconverged comparison has an order near 0.
 const WRONG_ORDER_MAX: f64 = 0.5;
 

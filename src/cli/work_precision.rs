@@ -10,7 +10,8 @@
 //!   se = sd(d) / sqrt(n);
 //! - Delta F(t) = -ln <e^{-int_0^t Omega}> (the plain exponential average): the difference of
 //!   the two estimates, with the delta-method paired error sd(w_i / <w> - w_i^ref / <w^ref>) /
-//!   sqrt(n), w = e^{-int Omega} (valid where both averages have a finite variance);
+//!   sqrt(n), w = e^{-int Omega}, compared only at the times where the Hill tail index of both
+//!   sets of weights exceeds 2 (a finite variance: elsewhere the error is not valid);
 //! - <sigma_xy(t)> (if the scene records `stress_xy`): as <Omega>;
 //! - Delta F(T) by BAR with the conjugate companion run (scenes with `analysis.conjugate`),
 //!   the other estimator choice: the difference of the two BAR estimates with the unpaired
@@ -31,6 +32,7 @@ use noneq::observables::Observable;
 use noneq::plan::Plan;
 use noneq::scene::{IntegratorKind, Scene};
 use noneq::shards::{merge_shards, run_shard};
+use noneq::stats::tail::hill_tail_index;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -234,6 +236,15 @@ fn compare(
                 let w = |s: &[Series]| -> Vec<f64> {
                     s.iter().map(|x| (-x.int_omega[k]).exp()).collect()
                 };
+                let finite_variance = |s: &[Series]| {
+                    let log_w: Vec<f64> = s.iter().map(|x| -x.int_omega[k]).collect();
+                    hill_tail_index(&log_w).second_moment_finite()
+                };
+                if !(finite_variance(runs) && finite_variance(reference)) {
+                    // Heavy-tailed weights: the delta-method error is not valid (the gates
+                    // are Inconclusive there), so this time is not compared.
+                    return (f64::NAN, f64::NAN);
+                }
                 let (a, b) = (w(runs), w(reference));
                 let (ma, mb) = (mean_se(&a).0, mean_se(&b).0);
                 let delta: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x / ma - y / mb).collect();
