@@ -215,6 +215,7 @@ pub fn render(runs: &[ReportedRun], studies: &[Study]) -> String {
         );
         md.push_str(&figure_block(&st.figures));
         if let Some(t) = &st.table {
+            md.push('\n');
             md.push_str(t);
             md.push('\n');
         }
