@@ -101,6 +101,9 @@ fn lyapunov(model: &Paper, start: &Configuration) -> f64 {
     sum / (rounds as f64 * RENORM as f64 * paper::DT)
 }
 
+/// The largest Lyapunov exponent of the paper's system at gdot0 = 0.1, forward and backward
+/// (Benettin, two trajectories 1e-8 apart), agree within the spread of the starts and bound
+/// the round-off growth the t0 limit is derived from.
 #[test]
 fn the_lyapunov_exponent_forward_and_backward() {
     let forward = dynamics(0.1);
@@ -171,6 +174,9 @@ fn information_error(start: &Configuration, t0: f64) -> f64 {
     (info.at_switch(&s) - exact).abs()
 }
 
+/// The error of I by the backward flow against the forward preparation grows like
+/// e^{lambda t0}, stays below `PREPARED_START_ACCURACY` well under `PREPARED_START_T0_LIMIT`,
+/// and exceeds it past the limit (t0 = 80).
 #[test]
 fn the_error_of_the_information_against_t0() {
     let t0s = [1.0, 5.0, 10.0, 20.0, 40.0, 60.0, 80.0];

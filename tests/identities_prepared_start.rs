@@ -102,6 +102,9 @@ fn show(e: &Estimate) -> String {
     )
 }
 
+/// Delta F(t) from a t0 = 1 prepared start with the information (40) equals the
+/// equilibrium-start Delta F(t) and the static -c (gdot1 t)^2/2 (DEFAULT_ALPHA, delta-method
+/// errors); the printed Delta F = 0 fails at t = 0.2, and I = beta H at the current point fails.
 #[test]
 fn delta_f_from_a_prepared_start_is_the_equilibrium_strain_free_energy() {
     let fig1 = scene("paper-fig1", 11);

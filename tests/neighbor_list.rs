@@ -74,6 +74,8 @@ fn listed_contacts(list: &VerletList, sys: &M, s: &Configuration) -> Vec<(usize,
     v
 }
 
+/// A sheared N = 300 leapfrog run with the Verlet list is bitwise the all-pairs run after every
+/// step, rebuilds included (a thermally and a shear-driven case).
 #[rstest]
 #[case::thermal(0.2, false, 5)]
 #[case::shear_driven(2.0, true, 5)]
@@ -121,6 +123,8 @@ fn verlet_list_run_is_the_all_pairs_run_bitwise(
     assert!(!contact_pairs(&all, &a).is_empty());
 }
 
+/// Negative controls: a list that is never rebuilt misses contacts after a thermal run, and
+/// under a pure affine shear only the strain term of the criterion reports it stale.
 #[test]
 fn stale_verlet_list_misses_contacts() {
     // Thermal motion: a list kept from the start misses contacts after the run.

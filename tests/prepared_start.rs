@@ -107,6 +107,9 @@ fn info(prep: &Segment) -> PreparedStart<Paper> {
     }
 }
 
+/// The backward flow of the prepared Gamma(0) gives back beta H(Gamma(-t0)) + int Lambda of the
+/// forward preparation within SWITCH_TOL; int Lambda dropped and I = beta H at the current
+/// point miss by far more.
 #[test]
 fn the_backward_flow_gives_back_the_preparations_information() {
     let prep = preparation(1.0);

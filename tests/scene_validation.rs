@@ -24,6 +24,7 @@ fn edit(text: &str, from: &str, to: &str) -> String {
     text.replacen(from, to, 1)
 }
 
+/// Every built-in scene parses and plans without error (the control of the refusals below).
 #[test]
 fn every_builtin_scene_is_valid() {
     for (name, text) in BUILTIN {
@@ -31,6 +32,8 @@ fn every_builtin_scene_is_valid() {
     }
 }
 
+/// Each bad edit of a built-in scene is refused with an error that names the edited field in
+/// its scene-file spelling, never a panic.
 #[rstest]
 #[case::negative_dt(PAPER, "\"dt\": 0.003", "\"dt\": -0.003", "integrator.dt")]
 #[case::zero_dt(PAPER, "\"dt\": 0.003", "\"dt\": 0.0", "integrator.dt")]

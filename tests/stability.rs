@@ -589,6 +589,21 @@ fn balance<D: Dashpot, S: Shear>(
     integral.map(|i| dh - i)
 }
 
+/// `s` advanced by `model` over `t` at the paper's dt with the leapfrog.
+fn advance(model: &Granular<LinearDashpot, Sheared>, s: &mut Configuration, t: f64) {
+    let steps = (t / paper::DT).round() as u64;
+    run_steps(
+        model,
+        &mut Leapfrog::new(),
+        s,
+        0.0,
+        paper::DT,
+        steps,
+        |_, _, _| {},
+    )
+    .expect("the run is resolved");
+}
+
 /// The paper's sheared system run from a canonical start to `t` at the paper's dt.
 fn paper_hot_state(t: f64) -> Configuration {
     let model = paper::system(
@@ -596,17 +611,7 @@ fn paper_hot_state(t: f64) -> Configuration {
         Sheared { gdot: paper::GDOT1 },
     );
     let mut s = common::paper_canonical(7, 0);
-    let steps = (t / paper::DT).round() as u64;
-    run_steps(
-        &model,
-        &mut Leapfrog::new(),
-        &mut s,
-        0.0,
-        paper::DT,
-        steps,
-        |_, _, _| {},
-    )
-    .expect("the paper's run is resolved");
+    advance(&model, &mut s, t);
     s
 }
 
@@ -639,17 +644,7 @@ fn stressed(case: &str) -> (Granular<LinearDashpot, Sheared>, Configuration) {
             // the flipped state, run over the longest t0 the scenes accept.
             let conj = paper_model(paper::GDOT0).conjugate();
             let mut s = conj.time_reversal(&common::paper_canonical(7, 2));
-            let steps = (PREPARED_START_T0_LIMIT / paper::DT).round() as u64;
-            run_steps(
-                &conj,
-                &mut Leapfrog::new(),
-                &mut s,
-                0.0,
-                paper::DT,
-                steps,
-                |_, _, _| {},
-            )
-            .expect("the backward flow is resolved");
+            advance(&conj, &mut s, PREPARED_START_T0_LIMIT);
             (conj, s)
         }
     }

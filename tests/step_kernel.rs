@@ -19,6 +19,8 @@ use noneq::granular::{paper, Granular};
 use noneq::integrators::{Integrator, Leapfrog};
 use rstest::rstest;
 
+/// (a) Lambda taken from the leapfrog's own contact list equals `Model::contraction` of the
+/// state the step returned, exactly, at every step of sheared dissipative runs.
 #[rstest]
 #[case::paper_all_pairs(paper::N, paper::VOLUME_FRACTION, PairSearch::AllPairs, 3000)]
 #[case::cell_list(200, 0.6, PairSearch::CellList, 300)]

@@ -37,6 +37,7 @@ mod common;
 use noneq::engine::series::Series;
 use noneq::ensemble::toy::GaussianStart;
 use noneq::observables::Observable;
+use noneq::scene::Scene;
 use noneq::stats::gate::Gate;
 use noneq::stats::summary::Estimate;
 use noneq::stats::tolerances::DEFAULT_ALPHA;
@@ -50,6 +51,20 @@ fn index(times: &[f64], t: f64) -> usize {
         .expect("on the grid")
 }
 
+/// paper-fig1 cut for a response test: `samples` canonical starts (1000 Metropolis sweeps
+/// each), the run to `duration` recorded every `interval`, only `observables`.
+fn fig1_response(samples: u64, duration: f64, interval: f64, observables: &[Observable]) -> Scene {
+    let mut s = noneq::scenes::load("paper-fig1").expect("built-in");
+    s.samples = samples;
+    s.duration = duration;
+    s.output.interval = interval;
+    s.output.observables = observables.to_vec();
+    if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
+        m.sweeps = 1000;
+    }
+    s
+}
+
 fn mean(x: &[f64]) -> Estimate {
     common::mean_estimate(x)
 }
@@ -58,6 +73,9 @@ fn show(e: &Estimate) -> String {
     format!("{:.5} +- {:.5}", e.value, e.std_error)
 }
 
+/// Claim 1 of the file doc: for the damped oscillator with the friction switched on at t = 0,
+/// the TTCF estimate and DS of <H(t)> equal the closed form at t = 0.5, 1, 2 (DEFAULT_ALPHA,
+/// Moments error); the printed (28) integrand H(0) + t Omega(0) H(t) fails.
 #[test]
 fn ttcf_is_exact_for_the_damped_oscillator_after_a_sudden_change() {
     let mut s = noneq::scenes::load("damped-oscillator").expect("built-in");
@@ -99,20 +117,21 @@ fn ttcf_is_exact_for_the_damped_oscillator_after_a_sudden_change() {
     }
 }
 
+/// Claim 2 of the file doc: under Lees-Edwards the initial slope of <sigma_xy> minus
+/// <sigma_xy Omega_eq> is -gdot1 G (DEFAULT_ALPHA, errors of D and of c combined); the printed
+/// GK slope 0 fails.
 #[test]
 fn the_initial_slope_under_lees_edwards_has_the_strain_response_term() {
-    let mut s = noneq::scenes::load("paper-fig1").expect("built-in");
-    s.samples = 2000;
-    s.duration = 0.006;
-    s.output.interval = 0.003;
-    s.output.observables = vec![
-        Observable::StressXy,
-        Observable::StressXyTtcf,
-        Observable::Omega,
-    ];
-    if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
-        m.sweeps = 1000;
-    }
+    let s = fig1_response(
+        2000,
+        0.006,
+        0.003,
+        &[
+            Observable::StressXy,
+            Observable::StressXyTtcf,
+            Observable::Omega,
+        ],
+    );
     let (times, series) = common::sample_series(&s);
     let curvature = s
         .analysis
@@ -175,15 +194,13 @@ fn the_initial_slope_under_lees_edwards_has_the_strain_response_term() {
 /// The toy test above is the control: there the same estimator agrees with DS.
 #[test]
 fn fig5_direct_simulation_and_green_kubo_differ_under_lees_edwards() {
-    let mut s = noneq::scenes::load("paper-fig1").expect("built-in");
-    s.samples = 1000;
+    let mut s = fig1_response(
+        1000,
+        0.5,
+        0.01,
+        &[Observable::StressXy, Observable::StressXyTtcf],
+    );
     s.seed = 5;
-    s.duration = 0.5;
-    s.output.interval = 0.01;
-    s.output.observables = vec![Observable::StressXy, Observable::StressXyTtcf];
-    if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
-        m.sweeps = 1000;
-    }
     let (times, series) = common::sample_series(&s);
     let k = index(&times, 0.5);
     let column = |c: usize| -> Vec<f64> { series.iter().map(|x| x.values[c][k]).collect() };
@@ -223,19 +240,17 @@ fn fig5_direct_simulation_and_green_kubo_differ_under_lees_edwards() {
 /// plain TTCF (the strain term dropped) fails at t = 0.501.
 #[test]
 fn an_exact_response_formula_under_lees_edwards_reproduces_the_direct_simulation() {
-    let mut s = noneq::scenes::load("paper-fig1").expect("built-in");
-    s.samples = 1000;
+    let mut s = fig1_response(
+        1000,
+        0.999,
+        0.003,
+        &[
+            Observable::StressXy,
+            Observable::StressXyTtcf,
+            Observable::StressXyTtcfLe,
+        ],
+    );
     s.seed = 7;
-    s.duration = 0.999;
-    s.output.interval = 0.003;
-    s.output.observables = vec![
-        Observable::StressXy,
-        Observable::StressXyTtcf,
-        Observable::StressXyTtcfLe,
-    ];
-    if let noneq::scene::PreparationSpec::Metropolis(m) = &mut s.start.preparation {
-        m.sweeps = 1000;
-    }
     let (times, series) = common::sample_series(&s);
     for t in [0.501, 0.999] {
         let k = index(&times, t);
