@@ -19,7 +19,7 @@
 mod common;
 
 use noneq::dynamics::{Model, PhasePoint};
-use noneq::engine::path::{run_path, FixedSteps, PathPoint, Recorder};
+use noneq::engine::path::{run_path, FixedSteps, LastPoint};
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::prepared_start::{
@@ -128,19 +128,6 @@ fn the_lyapunov_exponent_forward_and_backward() {
     );
 }
 
-struct Last(Option<PathPoint>);
-impl<M: Model> Recorder<M> for Last {
-    fn record(
-        &mut self,
-        _m: &M,
-        _s: &M::State,
-        at: &PathPoint,
-    ) -> Result<(), noneq::error::SimError> {
-        self.0 = Some(*at);
-        Ok(())
-    }
-}
-
 /// |I by the backward flow - I of the forward preparation| after t0.
 fn information_error(start: &Configuration, t0: f64) -> f64 {
     let prep: Segment = ShearSchedule {
@@ -151,7 +138,7 @@ fn information_error(start: &Configuration, t0: f64) -> f64 {
     .segments(0.0, paper::DT, 0.5)
     .remove(0);
     let mut s = start.clone();
-    let mut last = Last(None);
+    let mut last = LastPoint(None);
     run_path(
         dynamics,
         &mut Leapfrog::new(),

@@ -23,7 +23,7 @@ mod common;
 
 use noneq::dynamics::Model;
 use noneq::engine::dispatch::Observers;
-use noneq::engine::path::{run_path, FixedSteps, PathPoint, Recorder};
+use noneq::engine::path::{run_path, FixedSteps, LastPoint};
 use noneq::engine::series::Series;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
@@ -49,19 +49,6 @@ fn canonical(seed: u64, i: u64) -> Configuration {
     common::paper_canonical(seed, i)
 }
 
-struct Last(Option<PathPoint>);
-impl<M: Model> Recorder<M> for Last {
-    fn record(
-        &mut self,
-        _m: &M,
-        _s: &M::State,
-        at: &PathPoint,
-    ) -> Result<(), noneq::error::SimError> {
-        self.0 = Some(*at);
-        Ok(())
-    }
-}
-
 /// The preparation segment of the paper's schedule with t0 (output interval 0.03).
 fn preparation(t0: f64) -> Segment {
     preparation_with(t0, paper::DT)
@@ -80,7 +67,7 @@ fn preparation_with(t0: f64, dt: f64) -> Segment {
 /// Gamma(0) and the exact forward I: beta H(Gamma(-t0)) + int Lambda of the preparation.
 fn prepared(start: &Configuration, prep: &Segment) -> (Configuration, f64) {
     let mut s = start.clone();
-    let mut last = Last(None);
+    let mut last = LastPoint(None);
     run_path(
         dynamics,
         &mut Leapfrog::new(),

@@ -3,7 +3,7 @@
 //! through the one path loop and the one reducer. Physics a scene does not use is absent
 //! from the compiled step (`Elastic`, `NoShear`, a constant spring, `NoInformation`).
 
-use super::path::{run_path, FixedSteps, PathPoint, Recorder};
+use super::path::{run_path, FixedSteps, LastPoint};
 use super::reducer::{reduce_shard, ChunkHooks, Node, ShardSpec};
 use super::series::{
     BaseSeries, SampleRecord, Series, SeriesAccumulator, SeriesContext, SeriesRecorder,
@@ -334,16 +334,6 @@ where
     }
 }
 
-/// Keeps int Omega at the last output time.
-struct FinalIntegral(f64);
-
-impl<M: Model> Recorder<M> for FinalIntegral {
-    fn record(&mut self, _model: &M, _s: &M::State, at: &PathPoint) -> Result<(), SimError> {
-        self.0 = at.int_omega;
-        Ok(())
-    }
-}
-
 /// The strain-response term of the exact Lees-Edwards TTCF for the start `state` (canonical
 /// at s = 0, a single segment): W(0) and the stress along the two companion paths tilted by
 /// +-[`STRAIN_RESPONSE_TILT`] (docs/physics.md 3.6), through the one path loop.
@@ -449,7 +439,7 @@ where
                 None => None,
                 Some(r) => {
                     let mut state = (r.start)(plan.seed ^ REVERSE_SEED_SALT, i);
-                    let mut last = FinalIntegral(f64::NAN);
+                    let mut last = LastPoint(None);
                     run_path(
                         r.dynamics,
                         &mut new_integrator(),
@@ -460,7 +450,7 @@ where
                         &mut last,
                     )
                     .map_err(sim(i))?;
-                    Some(last.0)
+                    Some(last.0.map_or(f64::NAN, |p| p.int_omega))
                 }
             };
             (job.observers.sample)(i, &rec.series);

@@ -69,6 +69,18 @@ impl<M: Model> Recorder<M> for () {
     }
 }
 
+/// A recorder that keeps the last path point (for paths run for their end point: the
+/// backward flow of a prepared start, the conjugate companion run's work).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LastPoint(pub Option<PathPoint>);
+
+impl<M: Model> Recorder<M> for LastPoint {
+    fn record(&mut self, _model: &M, _state: &M::State, at: &PathPoint) -> Result<(), SimError> {
+        self.0 = Some(*at);
+        Ok(())
+    }
+}
+
 /// How the steps of a stretch are chosen.
 pub trait StepRule<S> {
     /// The next step `(t, h)` of `stretch` after `taken` steps that reached time `t_now`, or

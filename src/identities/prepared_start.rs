@@ -24,9 +24,8 @@
 //! referred to I = beta H at -t0, is int_0^t Omega from t = 0 on (and 0 before).
 
 use super::information::{BetaH, Information};
-use crate::dynamics::{derivative_along_flow, Model, PhasePoint, Split};
-use crate::engine::path::{run_path, FixedSteps, PathPoint, Recorder};
-use crate::error::SimError;
+use crate::dynamics::{derivative_along_flow, PhasePoint, Split};
+use crate::engine::path::{run_path, FixedSteps, LastPoint};
 use crate::integrators::Leapfrog;
 use crate::protocol::{Segment, Stretch};
 
@@ -85,16 +84,6 @@ pub enum PointwiseRate {
     ShearGenerator,
 }
 
-/// Keeps the last path point.
-struct Last(Option<PathPoint>);
-
-impl<M: Model> Recorder<M> for Last {
-    fn record(&mut self, _model: &M, _s: &M::State, at: &PathPoint) -> Result<(), SimError> {
-        self.0 = Some(*at);
-        Ok(())
-    }
-}
-
 /// Slack for "this stretch ends at or before t" (absorbs the round-off of stretch ends).
 const LATTICE_SLACK: f64 = 1e-9;
 
@@ -134,7 +123,7 @@ impl<M: Split + Clone> PreparedStart<M> {
             gdot: f64::NAN,
             stretches: lattice,
         }];
-        let mut last = Last(None);
+        let mut last = LastPoint(None);
         run_path(
             |_| conj.clone(),
             &mut Leapfrog::new(),
