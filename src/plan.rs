@@ -229,6 +229,7 @@ impl Plan {
         if scene.start.reflected_pairs {
             reflected_pairs_check(scene, &system)?;
         }
+        shared_chain_check(scene, &system)?;
         let verdict_times = verdict_times(&times, tracks_information);
         Ok(Plan {
             samples: scene.samples,
@@ -258,13 +259,22 @@ impl Plan {
             tracked: self.tracks_information,
             conjugate: self.conjugate,
             keep_series: self.keep_series,
-            pairs: self.reflected_pairs(),
+            unit: self.statistical_unit(),
         }
     }
 
     /// True if the starts come in reflected pairs: the accumulators then hold pair means.
     pub fn reflected_pairs(&self) -> bool {
         matches!(&self.system, SystemPlan::Granular(g) if g.reflected_pairs)
+    }
+
+    /// Samples per statistical unit, the blocks of consecutive samples whose means the
+    /// accumulators hold: 2 with reflected pairs (a pair is one draw of the symmetrised
+    /// start), the starts of one shared chain (consecutive starts of a chain are correlated,
+    /// chains are independent, so the errors are taken across chains; docs/physics.md 4),
+    /// their least common multiple with both, else 1.
+    pub fn statistical_unit(&self) -> u64 {
+        statistical_unit(&self.system)
     }
 
     /// Total integration steps of one path.
@@ -721,4 +731,58 @@ fn reflected_pairs_check(scene: &Scene, system: &SystemPlan) -> Result<(), Scene
         )),
         _ => Ok(()),
     }
+}
+
+/// [`Plan::statistical_unit`] of a system.
+fn statistical_unit(system: &SystemPlan) -> u64 {
+    let SystemPlan::Granular(g) = system else {
+        return 1;
+    };
+    let pairs = if g.reflected_pairs { 2 } else { 1 };
+    let chain = match &g.start {
+        Preparation::Metropolis(m) => m.chain.map_or(1, |c| c.starts),
+        _ => 1,
+    };
+    lcm(pairs, chain)
+}
+
+/// Starts from shared chains (`start.preparation.metropolis.chain`): the statistical units
+/// are whole chains ([`Plan::statistical_unit`]), so `samples` must be a multiple of the
+/// unit with at least two units (an error bar), and Crooks/BAR, which uses every sample's
+/// work as an independent draw, is refused.
+fn shared_chain_check(scene: &Scene, system: &SystemPlan) -> Result<(), SceneError> {
+    let SystemPlan::Granular(g) = system else {
+        return Ok(());
+    };
+    if !matches!(&g.start, Preparation::Metropolis(m) if m.chain.is_some()) {
+        return Ok(());
+    }
+    let unit = statistical_unit(system);
+    if scene.samples % unit != 0 || scene.samples < 2 * unit {
+        return Err(SceneError::new(
+            "samples",
+            format!(
+                "{} samples from shared chains: the chains ({unit} samples each{}) are the statistical units, so the count must be a multiple of {unit} and at least {}",
+                scene.samples,
+                if g.reflected_pairs { ", whole reflected pairs" } else { "" },
+                2 * unit
+            ),
+        ));
+    }
+    if scene.analysis.conjugate {
+        return Err(SceneError::new(
+            "analysis.conjugate",
+            "Crooks/BAR uses every sample's work as an independent draw: not with starts from a shared chain (start.preparation.metropolis.chain)",
+        ));
+    }
+    Ok(())
+}
+
+/// Least common multiple of two positive integers.
+fn lcm(a: u64, b: u64) -> u64 {
+    let (mut x, mut y) = (a, b);
+    while y != 0 {
+        (x, y) = (y, x % y);
+    }
+    a / x * b
 }

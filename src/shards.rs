@@ -8,7 +8,7 @@
 
 use crate::engine::dispatch::{run_nodes, Observers};
 use crate::engine::reducer::{
-    chunk_count, merge_nodes, Node, ShardError, ShardSpec, CHUNK_SAMPLES,
+    chunk_count, merge_nodes, node_samples, Node, ShardError, ShardSpec, CHUNK_SAMPLES,
 };
 use crate::engine::series::SeriesAccumulator;
 use crate::error::RunError;
@@ -195,10 +195,8 @@ pub fn merge_shards(shards: &[ShardResult]) -> Result<RunResult, ShardError> {
                     s.shard, n.level, n.index
                 ));
             }
-            let (first, last) = n.chunk_range();
-            let samples =
-                (last.saturating_mul(CHUNK_SAMPLES)).min(plan.samples) - first * CHUNK_SAMPLES;
-            n.acc.check_shape(&shape, samples).map_err(|e| {
+            let (first, last) = node_samples(n.level, n.index, plan.samples);
+            n.acc.check_shape(&shape, first, last).map_err(|e| {
                 ShardError::Mismatch(format!(
                     "shard {}: node ({}, {}): {e}",
                     s.shard, n.level, n.index

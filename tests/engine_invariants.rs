@@ -997,12 +997,12 @@ fn synthetic(sign: f64) -> (Plan, SeriesAccumulator) {
     let ctx = SeriesContext {
         samples: SYNTHETIC_SAMPLES,
         keep_series: false,
-        pairs: false,
+        unit: 1,
     };
     let noise = Normal::new(0.0, SYNTHETIC_SD).expect("sd > 0");
     let mut rng = Pcg64::seed_from_u64(5);
     let mut acc: Option<SeriesAccumulator> = None;
-    for _ in 0..SYNTHETIC_SAMPLES {
+    for index in 0..SYNTHETIC_SAMPLES {
         let mut series = Series {
             values: vec![vec![0.0; plan.times.len()]; plan.observables.len()],
             ..Series::default()
@@ -1016,6 +1016,7 @@ fn synthetic(sign: f64) -> (Plan, SeriesAccumulator) {
             series.omega.push(weighted * x.exp());
         }
         let sample = SampleRecord {
+            index,
             series,
             reverse_work: None,
         };
@@ -1087,16 +1088,17 @@ fn crooks_synthetic(delta_f: f64, seed: u64) -> (Plan, SeriesAccumulator) {
     let ctx = SeriesContext {
         samples: CROOKS_PAIRS,
         keep_series: false,
-        pairs: false,
+        unit: 1,
     };
     let mut rng = Pcg64::seed_from_u64(seed);
     let f = Normal::new(delta_f + 0.5, 1.0).expect("sd > 0");
     let r = Normal::new(-delta_f + 0.5, 1.0).expect("sd > 0");
     let mut acc: Option<SeriesAccumulator> = None;
-    for _ in 0..CROOKS_PAIRS {
+    for index in 0..CROOKS_PAIRS {
         let mut int_omega = vec![0.0; plan.times.len()];
         *int_omega.last_mut().expect("times") = f.sample(&mut rng);
         let sample = SampleRecord {
+            index,
             series: Series {
                 values: vec![vec![0.0; plan.times.len()]; plan.observables.len()],
                 omega: vec![0.0; plan.times.len()],

@@ -122,8 +122,10 @@ fn fig5(gdot1: f64, pairs: bool, samples: u64, seed: u64, duration: f64) -> Scen
     }
     if let PreparationSpec::Metropolis(m) = &mut s.start.preparation {
         m.sweeps = 1000;
+        // Two starts per chain: with reflected pairs the statistical unit is then the pair
+        // (Plan::statistical_unit, lcm(2, starts)), whose errors the tests below check.
         m.chain = Some(noneq::ensemble::granular::SharedChain {
-            starts: 20,
+            starts: 2,
             thinning: 100,
         });
     }

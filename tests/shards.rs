@@ -30,14 +30,15 @@ fn small(name: &str) -> Scene {
             s.samples = 8;
             s.duration = 0.3;
         }
-        // 24 samples (3 chunks, one per shard) from chains of 5 starts: chains cross chunk
-        // and shard boundaries, and every shard begins inside a chain.
+        // 24 samples (3 chunks, one per shard) from chains of 6 starts (the statistical
+        // units): chains cross chunk and shard boundaries, and every shard after the first
+        // begins inside a chain.
         "paper-fig1-shared-chain" => {
             let mut s = small("paper-fig1");
             s.samples = 24;
             if let PreparationSpec::Metropolis(m) = &mut s.start.preparation {
                 m.chain = Some(SharedChain {
-                    starts: 5,
+                    starts: 6,
                     thinning: 20,
                 });
             }

@@ -20,7 +20,7 @@
 use super::io::CliError;
 use noneq::engine::dispatch::ChunkStore;
 use noneq::engine::reducer::ShardSpec;
-use noneq::engine::reducer::{chunk_count, cover, CHUNK_SAMPLES};
+use noneq::engine::reducer::{chunk_count, cover, node_samples};
 use noneq::engine::series::SeriesAccumulator;
 use noneq::plan::Plan;
 use noneq::scene::Scene;
@@ -141,7 +141,10 @@ impl Checkpoint {
     pub fn restored(&self, samples: u64) -> u64 {
         self.restored
             .keys()
-            .map(|&(l, i)| node_samples(l, i, samples))
+            .map(|&(l, i)| {
+                let (first, last) = node_samples(l, i, samples);
+                last - first
+            })
             .sum()
     }
 
@@ -167,15 +170,6 @@ struct EntryRef<'a> {
     level: u32,
     index: u64,
     acc: &'a SeriesAccumulator,
-}
-
-/// Samples of tree node `(level, index)` in a run of `samples`.
-fn node_samples(level: u32, index: u64, samples: u64) -> u64 {
-    let first = (index << level).saturating_mul(CHUNK_SAMPLES);
-    ((index + 1) << level)
-        .saturating_mul(CHUNK_SAMPLES)
-        .min(samples)
-        .saturating_sub(first)
 }
 
 /// The chunks of the checkpoint at `path`, after checking that it belongs to `header`'s run.
@@ -234,11 +228,9 @@ fn restore(
             )
             .into());
         }
+        let (first, last) = node_samples(e.level, e.index, plan.samples);
         e.acc
-            .check_shape(
-                &plan.accumulator_shape(),
-                node_samples(e.level, e.index, plan.samples),
-            )
+            .check_shape(&plan.accumulator_shape(), first, last)
             .map_err(|m| format!("{}: line {}: {m}", path.display(), k + 2))?;
         nodes.insert((e.level, e.index), e.acc);
     }

@@ -410,7 +410,7 @@ where
     let ctx = SeriesContext {
         samples: plan.samples,
         keep_series: plan.keep_series,
-        pairs: plan.reflected_pairs(),
+        unit: plan.statistical_unit(),
     };
     let sim = |sample: u64| move |error: SimError| RunError::Sim { sample, error };
     reduce_shard(
@@ -455,6 +455,7 @@ where
             };
             (job.observers.sample)(i, &rec.series);
             Ok(SampleRecord {
+                index: i,
                 series: rec.series,
                 reverse_work,
             })

@@ -74,6 +74,13 @@ pub fn chunk_count(samples: u64) -> u64 {
     samples.div_ceil(CHUNK_SAMPLES)
 }
 
+/// The samples `[first, last)` of tree node `(level, index)` in a run of `samples`: chunks
+/// `[index 2^level, (index + 1) 2^level)`, cut at the run's end (empty past it).
+pub fn node_samples(level: u32, index: u64, samples: u64) -> (u64, u64) {
+    let at = |chunk: u64| (chunk << level).saturating_mul(CHUNK_SAMPLES).min(samples);
+    (at(index), at(index + 1))
+}
+
 /// Shard `index` of `count` (`noneq run --shard index/count`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ShardSpec {
@@ -262,8 +269,8 @@ where
 {
     let chunks = chunk_count(samples);
     let samples_of = |level: u32, index: u64| {
-        let (first, last) = (index << level, (index + 1) << level);
-        (last * CHUNK_SAMPLES).min(samples) - first * CHUNK_SAMPLES
+        let (first, last) = node_samples(level, index, samples);
+        last - first
     };
     let leaf = |level: u32, c: u64| -> Option<Result<A, E>> {
         if let Some(acc) = (hooks.restore)(level, c) {

@@ -239,10 +239,12 @@ fn non_finite(o: Observable, value: f64, at: &PathPoint) -> SimError {
     }
 }
 
-/// One sample of a scene: its series and, with the conjugate companion run, the work
-/// int_0^T Omega of its reverse path.
+/// One sample of a scene: its index, its series and, with the conjugate companion run, the
+/// work int_0^T Omega of its reverse path.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampleRecord {
+    /// The sample's index in the run (which statistical unit it belongs to).
+    pub index: u64,
     /// The forward path's series.
     pub series: Series,
     /// int_0^T Omega of the conjugate path started canonical at the final strain/protocol.
@@ -257,9 +259,12 @@ pub struct SeriesContext {
     pub samples: u64,
     /// Keep every sample's series.
     pub keep_series: bool,
-    /// The starts come in reflected pairs (`start.reflected_pairs`): samples 2k and 2k+1 form
-    /// one statistical unit, and every statistic is over pair means.
-    pub pairs: bool,
+    /// Samples per statistical unit ([`crate::plan::Plan::statistical_unit`]): 1 for
+    /// independent starts; 2 for reflected pairs; the starts of a shared chain (with pairs,
+    /// the least common multiple), whose consecutive starts are correlated. Samples
+    /// `[k u, (k + 1) u)` form unit k, and every statistic is over the unit means, so the
+    /// error bars are those of independent units.
+    pub unit: u64,
 }
 
 /// Forward and reverse works at the last output time, in sample order.
@@ -288,17 +293,36 @@ pub struct SeriesAccumulator {
     pub int_omega: Vec<Moments>,
     /// The works of the conjugate companion run.
     pub works: Option<Works>,
-    /// With reflected pairs, the first sample of a pair until its partner arrives (a chunk
-    /// holds whole pairs, so this is empty between chunks and never serialised).
-    #[serde(skip)]
-    pending: Option<SampleRecord>,
+    /// The statistical units this accumulator's samples only partly cover, in sample order:
+    /// at most the one it began inside of and the one it ends inside of. A merge completes
+    /// the unit where two accumulators meet.
+    #[serde(default)]
+    open: Vec<OpenUnit>,
 }
 
-/// One statistical unit: a sample, or with reflected pairs the mean of a pair. Its fields are
-/// what the streaming estimators take: the observables, int Omega and Omega (means), the
-/// exponent x of the IFT weight e^{-x} (for a pair -ln of the mean weight, so the IFT
-/// accumulator averages the pair's mean weight) and Omega e^{-int Omega}.
-struct Unit {
+/// The running sums of a statistical unit's samples so far: every field the streaming
+/// estimators take, summed in sample order, and for the IFT weight e^{-int Omega} the sum
+/// sum e^{-(x - low)} below the smallest exponent `low` (no overflow).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct OpenUnit {
+    /// Unit index (sample index / unit size).
+    unit: u64,
+    /// Samples per unit.
+    size: u64,
+    /// Samples of the unit summed so far.
+    count: u64,
+    values: Vec<Vec<f64>>,
+    int_omega: Vec<f64>,
+    omega: Vec<f64>,
+    omega_weighted: Vec<f64>,
+    ift_low: Vec<f64>,
+    ift_sum: Vec<f64>,
+}
+
+/// A closed statistical unit: the means of its samples, and the exponent x of the IFT
+/// weight e^{-x}, -ln of the unit's mean weight (so the IFT accumulator averages the units'
+/// mean weights; for one sample x = int Omega itself).
+struct UnitMean {
     values: Vec<Vec<f64>>,
     int_omega: Vec<f64>,
     omega: Vec<f64>,
@@ -306,49 +330,98 @@ struct Unit {
     omega_weighted: Vec<f64>,
 }
 
-impl Unit {
-    fn of(s: &Series) -> Self {
-        Unit {
+impl OpenUnit {
+    /// Sample `index` as the first sample so far of its unit of `size`.
+    fn of(index: u64, size: u64, s: &Series) -> Self {
+        OpenUnit {
+            unit: index / size,
+            size,
+            count: 1,
             values: s.values.clone(),
             int_omega: s.int_omega.clone(),
             omega: s.omega.clone(),
-            ift_exponent: s.int_omega.clone(),
             omega_weighted: s
                 .omega
                 .iter()
                 .zip(&s.int_omega)
                 .map(|(o, x)| o * (-x).exp())
                 .collect(),
+            ift_low: s.int_omega.clone(),
+            ift_sum: vec![1.0; s.int_omega.len()],
         }
     }
 
-    /// The mean of a reflected pair; the IFT exponent -ln((e^{-a} + e^{-b})/2), evaluated
-    /// without overflow.
-    fn pair(a: &Series, b: &Series) -> Self {
-        let mean = |x: &[f64], y: &[f64]| -> Vec<f64> {
-            x.iter().zip(y).map(|(x, y)| 0.5 * (x + y)).collect()
-        };
-        let (ua, ub) = (Unit::of(a), Unit::of(b));
-        Unit {
-            values: a
-                .values
-                .iter()
-                .zip(&b.values)
-                .map(|(x, y)| mean(x, y))
-                .collect(),
-            int_omega: mean(&a.int_omega, &b.int_omega),
-            omega: mean(&a.omega, &b.omega),
-            ift_exponent: a
-                .int_omega
-                .iter()
-                .zip(&b.int_omega)
-                .map(|(&x, &y)| {
-                    let low = x.min(y);
-                    low - (0.5 * (1.0 + (-(x - y).abs()).exp())).ln()
-                })
-                .collect(),
-            omega_weighted: mean(&ua.omega_weighted, &ub.omega_weighted),
+    /// Add the sums of the next samples of the same unit.
+    fn absorb(&mut self, next: OpenUnit) {
+        debug_assert_eq!(self.unit, next.unit);
+        let add = |a: &mut Vec<f64>, b: &[f64]| a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+        for (a, b) in self.values.iter_mut().zip(&next.values) {
+            add(a, b);
         }
+        add(&mut self.int_omega, &next.int_omega);
+        add(&mut self.omega, &next.omega);
+        add(&mut self.omega_weighted, &next.omega_weighted);
+        for k in 0..self.ift_low.len() {
+            let (low, sum) = (next.ift_low[k], next.ift_sum[k]);
+            if low < self.ift_low[k] {
+                self.ift_sum[k] = self.ift_sum[k] * (-(self.ift_low[k] - low)).exp() + sum;
+                self.ift_low[k] = low;
+            } else {
+                self.ift_sum[k] += sum * (-(low - self.ift_low[k])).exp();
+            }
+        }
+        self.count += next.count;
+    }
+
+    /// The unit's means.
+    fn close(self) -> UnitMean {
+        let n = self.count as f64;
+        let mean = |x: Vec<f64>| -> Vec<f64> { x.into_iter().map(|x| x / n).collect() };
+        UnitMean {
+            values: self.values.into_iter().map(mean).collect(),
+            int_omega: mean(self.int_omega),
+            omega: mean(self.omega),
+            ift_exponent: self
+                .ift_low
+                .iter()
+                .zip(&self.ift_sum)
+                .map(|(low, sum)| low - (sum / n).ln())
+                .collect(),
+            omega_weighted: mean(self.omega_weighted),
+        }
+    }
+}
+
+impl SeriesAccumulator {
+    /// Push a closed unit into the streaming statistics.
+    fn push_unit(&mut self, unit: UnitMean) {
+        for (m, v) in self.moments.iter_mut().zip(&unit.values) {
+            m.iter_mut().zip(v).for_each(|(m, &x)| m.push(x));
+        }
+        for k in 0..unit.int_omega.len() {
+            self.ift[k].push(unit.ift_exponent[k]);
+            self.omega_weighted[k].push(unit.omega_weighted[k]);
+            self.omega[k].push(unit.omega[k]);
+            self.int_omega[k].push(unit.int_omega[k]);
+        }
+    }
+
+    /// Append `next` (the samples that follow) to the last open unit if it is the same
+    /// unit, else open it; close the last unit once it holds all its samples.
+    fn extend_open(&mut self, next: OpenUnit) {
+        match self.open.last_mut() {
+            Some(last) if last.unit == next.unit => last.absorb(next),
+            _ => self.open.push(next),
+        }
+        if self.open.last().is_some_and(|u| u.count == u.size) {
+            let done = self.open.pop().expect("an open unit").close();
+            self.push_unit(done);
+        }
+    }
+
+    /// The statistical units this accumulator leaves open (for shape checks).
+    pub fn open_units(&self) -> usize {
+        self.open.len()
     }
 }
 
@@ -369,7 +442,7 @@ impl Accumulate for SeriesAccumulator {
             omega: vec![Moments::new(); per_time(times)],
             int_omega: vec![Moments::new(); per_time(times)],
             works: sample.reverse_work.map(|_| Works::default()),
-            pending: None,
+            open: Vec::new(),
         };
         acc.push(ctx, sample);
         acc
@@ -379,35 +452,21 @@ impl Accumulate for SeriesAccumulator {
         if ctx.keep_series {
             self.per_sample.push(sample.series.values.clone());
         }
-        let unit = match (ctx.pairs, self.pending.take()) {
-            (false, _) => Unit::of(&sample.series),
-            (true, None) => {
-                self.pending = Some(sample);
-                return;
-            }
-            (true, Some(first)) => Unit::pair(&first.series, &sample.series),
-        };
-        for (m, v) in self.moments.iter_mut().zip(&unit.values) {
-            m.iter_mut().zip(v).for_each(|(m, &x)| m.push(x));
-        }
-        for k in 0..unit.int_omega.len() {
-            self.ift[k].push(unit.ift_exponent[k]);
-            self.omega_weighted[k].push(unit.omega_weighted[k]);
-            self.omega[k].push(unit.omega[k]);
-            self.int_omega[k].push(unit.int_omega[k]);
-        }
         if let (Some(w), Some(r)) = (self.works.as_mut(), sample.reverse_work) {
             w.forward
                 .push(sample.series.int_omega.last().copied().unwrap_or(f64::NAN));
             w.reverse.push(r);
         }
+        self.extend_open(OpenUnit::of(sample.index, ctx.unit, &sample.series));
     }
 
     fn merge(mut self, next: Self) -> Self {
-        debug_assert!(
-            self.pending.is_none() && next.pending.is_none(),
-            "a chunk holds whole reflected pairs"
-        );
+        let mut rest = next.open.into_iter();
+        // The unit where the two meet is completed first: its samples precede every unit
+        // `next` closed.
+        if let Some(first) = rest.next() {
+            self.extend_open(first);
+        }
         for (a, b) in self.moments.iter_mut().zip(&next.moments) {
             a.iter_mut().zip(b).for_each(|(a, b)| *a = a.merge(b));
         }
@@ -427,6 +486,7 @@ impl Accumulate for SeriesAccumulator {
             a.reverse.extend(b.reverse);
         }
         self.per_sample.extend(next.per_sample);
+        self.open.extend(rest);
         self
     }
 }
@@ -445,14 +505,21 @@ pub struct AccumulatorShape {
     pub conjugate: bool,
     /// Every sample's series is kept.
     pub keep_series: bool,
-    /// Reflected pairs: the statistics count pairs.
-    pub pairs: bool,
+    /// Samples per statistical unit ([`SeriesContext::unit`]).
+    pub unit: u64,
 }
 
 impl SeriesAccumulator {
-    /// Check that this accumulator has `shape` and holds `samples` samples; the error names
-    /// the field that differs.
-    pub fn check_shape(&self, shape: &AccumulatorShape, samples: u64) -> Result<(), String> {
+    /// Check that this accumulator has `shape` and holds the samples `[first, last)`: the
+    /// statistical units wholly inside the range closed, the one or two it cuts open. The
+    /// error names the field that differs.
+    pub fn check_shape(
+        &self,
+        shape: &AccumulatorShape,
+        first: u64,
+        last: u64,
+    ) -> Result<(), String> {
+        let samples = last - first;
         let per_time = if shape.tracked { shape.times } else { 0 };
         let lengths = [
             ("moments", self.moments.len(), shape.observables),
@@ -477,7 +544,20 @@ impl SeriesAccumulator {
                 ));
             }
         }
-        let units = if shape.pairs { samples / 2 } else { samples };
+        let u = shape.unit;
+        let (lo, hi) = (first.div_ceil(u), last / u);
+        let units = hi.saturating_sub(lo);
+        let open = if hi < lo {
+            1
+        } else {
+            usize::from(first % u != 0) + usize::from(last % u != 0)
+        };
+        if self.open.len() != open {
+            return Err(format!(
+                "field `open` has {} partly covered units, the samples {first}..{last} cut {open}",
+                self.open.len()
+            ));
+        }
         let counts = self
             .moments
             .iter()
