@@ -12,7 +12,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use noneq::engine::dispatch::Observers;
 use noneq::engine::reducer::ShardSpec;
 use noneq::plan::Plan;
-use noneq::scene::Scene;
+use noneq::ensemble::granular::MetropolisParams;
+use noneq::scene::{PreparationSpec, Scene};
 use noneq::shards::{merge_shards, run_shard};
 use noneq::{report, scenes};
 use std::path::{Path, PathBuf};
@@ -321,9 +322,7 @@ fn run_observed(
 fn scaled_scenes(scale: Scale) -> Vec<Scene> {
     let mut all = scenes::builtin();
     if scale == Scale::Paper {
-        for s in &mut all {
-            s.samples = scenes::paper_samples(&s.name).unwrap_or(s.samples);
-        }
+        all.iter_mut().for_each(scenes::paper_scale);
     }
     all
 }
@@ -334,6 +333,14 @@ fn scaled_scenes(scale: Scale) -> Vec<Scene> {
 fn projected_seconds(scene: &Scene) -> Result<f64, CliError> {
     let mut pilot = scene.clone();
     pilot.samples = PILOT_SAMPLES.min(scene.samples);
+    // Starts from shared chains: two chains of half the pilot each (the statistical units),
+    // so the pilot amortises each anneal over 8 starts instead of the scene's count and
+    // overstates the start by (sweeps / 8 - sweeps / starts) sweeps per sample.
+    if let PreparationSpec::Metropolis(MetropolisParams { chain: Some(c), .. }) =
+        &mut pilot.start.preparation
+    {
+        c.starts = pilot.samples / 2;
+    }
     let clock = std::time::Instant::now();
     noneq::shards::run_scene(&pilot, &Observers::NONE)
         .map_err(|e| format!("scene `{}` (pilot): {e}", scene.name))?;

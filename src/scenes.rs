@@ -1,7 +1,8 @@
 //! The built-in scenes (the JSON files under `scenes/`, compiled into the binary).
 
 use crate::error::SceneError;
-use crate::scene::Scene;
+use crate::ensemble::granular::SharedChain;
+use crate::scene::{PreparationSpec, Scene};
 
 /// (name, JSON text) of every built-in scene.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -62,6 +63,32 @@ pub fn paper_samples(name: &str) -> Option<u64> {
         "paper-fig1" | "paper-fig5-t0" | "paper-fig5-t5" => Some(800_000),
         "paper-fig2" => Some(24_000),
         _ => None,
+    }
+}
+
+/// The shared Metropolis chains the paper-scale runs draw their canonical starts from:
+/// 200 starts per chain (800,000 and 24,000 are multiples: 4000 and 120 chains, the
+/// statistical units), 100 sweeps apart. At 100 sweeps the starts' statistical inefficiency
+/// for H(1) and int_0^1 Omega is 0.93 +- 0.17 and 1.00 +- 0.18 (tests/start_correlation.rs),
+/// so each path is an effectively independent sample; a thinning of 10 would make the
+/// start 10x cheaper but cost 2.4-3x more paths per independent sample, and a path
+/// (1667-5000 steps) costs far more than 90 sweeps. The anneal (4000 sweeps) is amortised
+/// over the chain: 120 sweeps per start instead of 4000.
+pub const PAPER_CHAIN: SharedChain = SharedChain {
+    starts: 200,
+    thinning: 100,
+};
+
+/// A built-in scene at the paper's scale: the paper's sample count ([`paper_samples`]) with
+/// its canonical starts from [`PAPER_CHAIN`]; a scene that is not one of the paper's is
+/// left as it is.
+pub fn paper_scale(scene: &mut Scene) {
+    let Some(samples) = paper_samples(&scene.name) else {
+        return;
+    };
+    scene.samples = samples;
+    if let PreparationSpec::Metropolis(m) = &mut scene.start.preparation {
+        m.chain = Some(PAPER_CHAIN);
     }
 }
 

@@ -185,6 +185,18 @@ fn every_builtin_scene_is_valid() {
 // omega dt = 2 exactly (k = 4e6, dt = 0.001 = 2/2000): the leapfrog's marginal mode grows
 // linearly, so the limit itself is refused.
 #[case::leapfrog_at_stability_limit(OSC, "\"k\": 1.0", "\"k\": 4e6", "integrator.dt")]
+#[case::shared_chain_samples_not_whole_chains(
+    PAPER,
+    "\"anneal_from_beta\": 10.0",
+    "\"anneal_from_beta\": 10.0, \"chain\": { \"starts\": 20, \"thinning\": 10 }",
+    "samples"
+)]
+#[case::shared_chain_with_conjugate(
+    GRANULAR_RAMP,
+    "\"anneal_from_beta\": 10.0",
+    "\"anneal_from_beta\": 10.0, \"chain\": { \"starts\": 16, \"thinning\": 10 }",
+    "analysis.conjugate"
+)]
 #[case::kt_1e300(PAPER, "\"beta\": 250.0", "\"beta\": 1e-300", "start.beta")]
 #[case::trailing_text(OSC, "\"seed\": 11\n}", "\"seed\": 11\n}}", "(top level)")]
 fn bad_scene_is_refused_naming_the_field(

@@ -199,3 +199,20 @@ fn the_inefficiency_of_chain_starts_per_thinning() {
         }
     }
 }
+
+/// The paper-scale runs (`noneq reproduce --scale paper`) plan with their starts from
+/// `scenes::PAPER_CHAIN`: each paper scene's sample count is whole chains, and the chain is
+/// its statistical unit; a scene that is not the paper's keeps its own starts (unit 1 or 2).
+#[test]
+fn the_paper_scale_runs_take_chains_as_their_units() {
+    for mut s in noneq::scenes::builtin() {
+        let paper = noneq::scenes::paper_samples(&s.name).is_some();
+        noneq::scenes::paper_scale(&mut s);
+        let plan = noneq::plan::Plan::from_scene(&s).unwrap_or_else(|e| panic!("{}: {e}", s.name));
+        if paper {
+            assert_eq!(plan.statistical_unit(), noneq::scenes::PAPER_CHAIN.starts, "{}", s.name);
+        } else {
+            assert!(plan.statistical_unit() <= 2, "{}", s.name);
+        }
+    }
+}
