@@ -758,7 +758,7 @@ fn shared_chain_check(scene: &Scene, system: &SystemPlan) -> Result<(), SceneErr
         return Ok(());
     }
     let unit = statistical_unit(system);
-    if scene.samples % unit != 0 || scene.samples < 2 * unit {
+    if !scene.samples.is_multiple_of(unit) || scene.samples < 2 * unit {
         return Err(SceneError::new(
             "samples",
             format!(

@@ -1,7 +1,7 @@
 //! The built-in scenes (the JSON files under `scenes/`, compiled into the binary).
 
-use crate::error::SceneError;
 use crate::ensemble::granular::SharedChain;
+use crate::error::SceneError;
 use crate::scene::{PreparationSpec, Scene};
 
 /// (name, JSON text) of every built-in scene.

@@ -143,7 +143,10 @@ fn chain_mean_errors_predict_the_scatter_of_replicate_runs() {
         DEFAULT_ALPHA,
     );
     for (k, name) in ["energy", "int_omega"].into_iter().enumerate() {
-        let means: Vec<f64> = runs.iter().map(|r| r.0.observables[name].mean[last]).collect();
+        let means: Vec<f64> = runs
+            .iter()
+            .map(|r| r.0.observables[name].mean[last])
+            .collect();
         let reported: Vec<f64> = runs
             .iter()
             .map(|r| r.0.observables[name].std_error[last].expect("an error bar"))
@@ -192,9 +195,12 @@ fn the_inefficiency_of_chain_starts_per_thinning() {
                 g * thinning as f64
             );
             if thinning == CORRELATED_THINNING {
-                Gate::new("starts 10 sweeps apart are independent: g <= 1", DEFAULT_ALPHA)
-                    .check_at_most(&Estimate::new(g, error, chains.len() as f64), 1.0)
-                    .assert_fail();
+                Gate::new(
+                    "starts 10 sweeps apart are independent: g <= 1",
+                    DEFAULT_ALPHA,
+                )
+                .check_at_most(&Estimate::new(g, error, chains.len() as f64), 1.0)
+                .assert_fail();
             }
         }
     }
@@ -210,7 +216,12 @@ fn the_paper_scale_runs_take_chains_as_their_units() {
         noneq::scenes::paper_scale(&mut s);
         let plan = noneq::plan::Plan::from_scene(&s).unwrap_or_else(|e| panic!("{}: {e}", s.name));
         if paper {
-            assert_eq!(plan.statistical_unit(), noneq::scenes::PAPER_CHAIN.starts, "{}", s.name);
+            assert_eq!(
+                plan.statistical_unit(),
+                noneq::scenes::PAPER_CHAIN.starts,
+                "{}",
+                s.name
+            );
         } else {
             assert!(plan.statistical_unit() <= 2, "{}", s.name);
         }

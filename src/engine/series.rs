@@ -550,7 +550,7 @@ impl SeriesAccumulator {
         let open = if hi < lo {
             1
         } else {
-            usize::from(first % u != 0) + usize::from(last % u != 0)
+            usize::from(!first.is_multiple_of(u)) + usize::from(!last.is_multiple_of(u))
         };
         if self.open.len() != open {
             return Err(format!(
