@@ -9,8 +9,16 @@
 //! [`LeesEdwards::displacement`]), and the sums run in partner order with exact zeros for
 //! the non-touching pairs, so the chain is bitwise the chain of the uncached sweep that
 //! evaluated both energies against all partners (tests/ensemble_canonical.rs).
+//!
+//! A cell that holds [`CellGrid::fits`] cells of edge d per side (N >~ 100 at the paper's
+//! volume fraction) keeps no N x N cache: both energies of a move are summed over the
+//! candidates of a [`CellGrid`], O(1) per move, so a sweep is O(N). The sums then run over
+//! fewer exact zeros in another order, so dU agrees with the all-partner sum to round-off,
+//! and the chain is the same chain unless a draw falls within round-off of an acceptance
+//! threshold (tests/metropolis_cells.rs).
 
 use crate::granular::lees_edwards::LeesEdwards;
+use crate::granular::neighbors::CellGrid;
 use crate::granular::options::{Dashpot, Shear, SpringLaw};
 use crate::granular::{Configuration, Granular};
 use nalgebra::Vector3;
@@ -34,49 +42,86 @@ fn pair_energy_or_zero(rij: &Vector3<f64>, d: f64, k: f64) -> f64 {
 }
 
 /// A configuration under Metropolis moves with its pair energies u_ij cached (row-major
-/// N x N, zero diagonal). Build it from a configuration, sweep, and take the
-/// configuration back with [`MetropolisChain::into_config`] or read it with
-/// [`MetropolisChain::config`].
+/// N x N, zero diagonal), or for a large cell with a [`CellGrid`] of partner candidates.
+/// Build it from a configuration, sweep, and take the configuration back with
+/// [`MetropolisChain::into_config`] or read it with [`MetropolisChain::config`].
 #[derive(Debug, Clone)]
 pub struct MetropolisChain {
     config: Configuration,
     le: LeesEdwards,
     diameter: f64,
     stiffness: f64,
-    pair: Vec<f64>,
-    trial_row: Vec<f64>,
-    /// The positions structure-of-arrays (x, y, z), so the partner loop vectorises.
-    columns: [Vec<f64>; 3],
+    partners: Partners,
+}
+
+/// How a move finds the energies of the moved particle.
+#[derive(Debug, Clone)]
+enum Partners {
+    /// Every partner, with the current pair energies cached.
+    Cached {
+        pair: Vec<f64>,
+        trial_row: Vec<f64>,
+        /// The positions structure-of-arrays (x, y, z), so the partner loop vectorises.
+        columns: [Vec<f64>; 3],
+    },
+    /// The candidates of a cell grid (no cache).
+    Cells(CellGrid),
 }
 
 impl MetropolisChain {
-    /// The chain of `sys` (diameter, k(0), cell at `config.strain`) from `config`.
+    /// The chain of `sys` (diameter, k(0), cell at `config.strain`) from `config`: with a
+    /// [`CellGrid`] where it fits, else with the cached pair energies.
     pub fn new<D: Dashpot, S: Shear, K: SpringLaw>(
         sys: &Granular<D, S, K>,
         config: Configuration,
     ) -> Self {
+        Self::build(sys, config, true)
+    }
+
+    fn build<D: Dashpot, S: Shear, K: SpringLaw>(
+        sys: &Granular<D, S, K>,
+        config: Configuration,
+        grid: bool,
+    ) -> Self {
         let n = config.r.len();
         let le = sys.cell(config.strain);
         let (d, k) = (sys.diameter(), sys.stiffness(0.0));
-        let mut pair = vec![0.0; n * n];
-        for i in 0..n {
-            for j in 0..n {
-                if i != j {
-                    pair[i * n + j] =
-                        pair_energy_or_zero(&le.displacement(&config.r[i], &config.r[j]), d, k);
+        let partners = if grid && CellGrid::fits(&le, d) {
+            let mut wrapped = config.r.clone();
+            wrapped.iter_mut().for_each(|r| le.shift(r));
+            Partners::Cells(CellGrid::new(&le, &wrapped, d))
+        } else {
+            let mut pair = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    if i != j {
+                        pair[i * n + j] =
+                            pair_energy_or_zero(&le.displacement(&config.r[i], &config.r[j]), d, k);
+                    }
                 }
             }
-        }
-        let columns = [0, 1, 2].map(|a| config.r.iter().map(|r| r[a]).collect());
+            Partners::Cached {
+                pair,
+                trial_row: vec![0.0; n],
+                columns: [0, 1, 2].map(|a| config.r.iter().map(|r| r[a]).collect()),
+            }
+        };
         MetropolisChain {
             config,
             le,
             diameter: d,
             stiffness: k,
-            pair,
-            trial_row: vec![0.0; n],
-            columns,
+            partners,
         }
+    }
+
+    /// The chain of [`MetropolisChain::new`] with the cached all-partner energies whatever
+    /// the cell size: the O(N^2)-per-sweep reference of the grid's O(N) sweep.
+    pub fn with_all_partners<D: Dashpot, S: Shear, K: SpringLaw>(
+        sys: &Granular<D, S, K>,
+        config: Configuration,
+    ) -> Self {
+        Self::build(sys, config, false)
     }
 
     /// The current configuration.
@@ -94,23 +139,96 @@ impl MetropolisChain {
         self.config.p = p;
     }
 
-    /// U = sum_{i<j} u_ij from the cache.
+    /// U = sum_{i<j} u_ij (from the cache, or summed over the grid's candidates).
     pub fn potential(&self) -> f64 {
         let n = self.config.r.len();
-        (0..n)
-            .map(|i| self.pair[i * n + i + 1..(i + 1) * n].iter().sum::<f64>())
-            .sum()
+        match &self.partners {
+            Partners::Cached { pair, .. } => (0..n)
+                .map(|i| pair[i * n + i + 1..(i + 1) * n].iter().sum::<f64>())
+                .sum(),
+            Partners::Cells(_) => (0..n)
+                .map(|i| self.energy_with_candidates(i, &self.config.r[i], |j| j > i))
+                .sum(),
+        }
     }
 
-    /// u_ij(trial) for all j (0 at j = i) into the scratch row.
+    /// sum_j u_ij over the grid candidates j of position `at` that pass `keep` (j != i).
     #[inline]
-    fn trial_energies(&mut self, i: usize, trial: &Vector3<f64>) {
+    fn energy_with_candidates(
+        &self,
+        i: usize,
+        at: &Vector3<f64>,
+        keep: impl Fn(usize) -> bool,
+    ) -> f64 {
+        let Partners::Cells(grid) = &self.partners else {
+            unreachable!("only the grid has candidates")
+        };
         let (d, k, le) = (self.diameter, self.stiffness, &self.le);
-        let [x, y, z] = &self.columns;
-        let partners = x.iter().zip(y).zip(z);
-        for (j, (e, ((&xj, &yj), &zj))) in self.trial_row.iter_mut().zip(partners).enumerate() {
-            let u = pair_energy_or_zero(&le.displacement(trial, &Vector3::new(xj, yj, zj)), d, k);
-            *e = if j == i { 0.0 } else { u };
+        let mut e = 0.0;
+        grid.for_each_candidate(le, at, |j| {
+            if j != i && keep(j) {
+                e += pair_energy_or_zero(&le.displacement(at, &self.config.r[j]), d, k);
+            }
+        });
+        e
+    }
+
+    /// dU of moving particle i to `trial`. With the cache, u_ij(trial) for all j (0 at
+    /// j = i) is left in the scratch row, both sums in partner order, interleaved so their
+    /// latency chains overlap.
+    #[inline]
+    fn energy_change(&mut self, i: usize, trial: &Vector3<f64>) -> f64 {
+        let n = self.config.r.len();
+        let (d, k, le) = (self.diameter, self.stiffness, &self.le);
+        match &mut self.partners {
+            Partners::Cached {
+                pair,
+                trial_row,
+                columns: [x, y, z],
+            } => {
+                let partners = x.iter().zip(y.iter()).zip(z.iter());
+                for (j, (e, ((&xj, &yj), &zj))) in trial_row.iter_mut().zip(partners).enumerate() {
+                    let u = pair_energy_or_zero(
+                        &le.displacement(trial, &Vector3::new(xj, yj, zj)),
+                        d,
+                        k,
+                    );
+                    *e = if j == i { 0.0 } else { u };
+                }
+                let (e_old, e_new) = pair[i * n..(i + 1) * n]
+                    .iter()
+                    .zip(trial_row.iter())
+                    .fold((0.0, 0.0), |(a, b), (u, v)| (a + u, b + v));
+                e_new - e_old
+            }
+            Partners::Cells(_) => {
+                let old = self.config.r[i];
+                self.energy_with_candidates(i, trial, |_| true)
+                    - self.energy_with_candidates(i, &old, |_| true)
+            }
+        }
+    }
+
+    /// Accept the move of particle i to `trial`: its position, and the cached row and
+    /// column or its grid cell.
+    fn accept(&mut self, i: usize, trial: Vector3<f64>) {
+        let n = self.config.r.len();
+        self.config.r[i] = trial;
+        match &mut self.partners {
+            Partners::Cached {
+                pair,
+                trial_row,
+                columns,
+            } => {
+                for (column, &t) in columns.iter_mut().zip(trial.iter()) {
+                    column[i] = t;
+                }
+                pair[i * n..(i + 1) * n].copy_from_slice(trial_row);
+                for (j, &u) in trial_row.iter().enumerate() {
+                    pair[j * n + i] = u;
+                }
+            }
+            Partners::Cells(grid) => grid.moved(i, &trial),
         }
     }
 
@@ -130,23 +248,9 @@ impl MetropolisChain {
                     step * (2.0 * rng.random::<f64>() - 1.0),
                 );
             self.le.shift(&mut trial);
-            self.trial_energies(i, &trial);
-            let row = &mut self.pair[i * n..(i + 1) * n];
-            // Both sums in partner order, interleaved so their latency chains overlap.
-            let (e_old, e_new) = row
-                .iter()
-                .zip(&self.trial_row)
-                .fold((0.0, 0.0), |(a, b), (u, v)| (a + u, b + v));
-            let du = e_new - e_old;
+            let du = self.energy_change(i, &trial);
             if du <= 0.0 || rng.random::<f64>() < (-beta * du).exp() {
-                self.config.r[i] = trial;
-                for (column, &t) in self.columns.iter_mut().zip(trial.iter()) {
-                    column[i] = t;
-                }
-                row.copy_from_slice(&self.trial_row);
-                for (j, &u) in self.trial_row.iter().enumerate() {
-                    self.pair[j * n + i] = u;
-                }
+                self.accept(i, trial);
                 accepted += 1;
             }
         }

@@ -170,48 +170,133 @@ impl CellList {
         c2: f64,
         mut visit: impl FnMut(usize, usize, Vector3<f64>),
     ) {
-        let n = self.cells as i64;
-        let wrap = |k: i64| k.rem_euclid(n) as usize;
-        let offset_cells = le.offset() / self.width;
         for i in 0..r.len() {
-            let [cx, cy, cz] = self.home[i].map(|c| c as i64);
-            for dy in -1..=1 {
-                let y = cy + dy;
-                // Across the bottom boundary the neighbour row is the top row shifted by
-                // +offset; across the top, the bottom row shifted by -offset.
-                let shift = if y < 0 {
-                    offset_cells
-                } else if y >= n {
-                    -offset_cells
-                } else {
-                    0.0
-                };
-                let lo = ((cx - 1) as f64 + shift).floor() as i64;
-                let hi = if shift == 0.0 { cx + 1 } else { lo + 3 };
-                let mut xs = [0usize; 4];
-                let mut count = 0;
-                for x in lo..=hi {
-                    let w = wrap(x);
-                    if !xs[..count].contains(&w) {
-                        xs[count] = w;
-                        count += 1;
+            neighbour_cells(le, self.cells, self.width, self.home[i], |cell| {
+                for &j in &self.members[self.starts[cell]..self.starts[cell + 1]] {
+                    if j <= i {
+                        continue;
+                    }
+                    let rij = le.displacement(&r[i], &r[j]);
+                    if rij.norm_squared() < c2 {
+                        visit(i, j, rij);
                     }
                 }
-                for &x in &xs[..count] {
-                    for dz in -1..=1 {
-                        let cell = (x * self.cells + wrap(y)) * self.cells + wrap(cz + dz);
-                        for &j in &self.members[self.starts[cell]..self.starts[cell + 1]] {
-                            if j <= i {
-                                continue;
-                            }
-                            let rij = le.displacement(&r[i], &r[j]);
-                            if rij.norm_squared() < c2 {
-                                visit(i, j, rij);
-                            }
-                        }
-                    }
-                }
+            });
+        }
+    }
+}
+
+/// Call `f(cell)` for each distinct cell (flat index) of a grid of `cells`^3 cells of edge
+/// `width` that can hold a partner within one cell edge of a particle in cell `home`: the
+/// 3 x 3 x 3 block around it, with the row across the sheared y boundary shifted by the
+/// Lees-Edwards offset (4 x cells there).
+fn neighbour_cells(
+    le: &LeesEdwards,
+    cells: usize,
+    width: f64,
+    home: [usize; 3],
+    mut f: impl FnMut(usize),
+) {
+    let n = cells as i64;
+    let wrap = |k: i64| k.rem_euclid(n) as usize;
+    let offset_cells = le.offset() / width;
+    let [cx, cy, cz] = home.map(|c| c as i64);
+    for dy in -1..=1 {
+        let y = cy + dy;
+        // Across the bottom boundary the neighbour row is the top row shifted by
+        // +offset; across the top, the bottom row shifted by -offset.
+        let shift = if y < 0 {
+            offset_cells
+        } else if y >= n {
+            -offset_cells
+        } else {
+            0.0
+        };
+        let lo = ((cx - 1) as f64 + shift).floor() as i64;
+        let hi = if shift == 0.0 { cx + 1 } else { lo + 3 };
+        let mut xs = [0usize; 4];
+        let mut count = 0;
+        for x in lo..=hi {
+            let w = wrap(x);
+            if !xs[..count].contains(&w) {
+                xs[count] = w;
+                count += 1;
             }
+        }
+        for &x in &xs[..count] {
+            for dz in -1..=1 {
+                f((x * cells + wrap(y)) * cells + wrap(cz + dz));
+            }
+        }
+    }
+}
+
+/// Cells of edge >= `cutoff` whose members change one particle at a time: the partner
+/// search of single-particle moves (the Metropolis sweep of a large system, O(1) per move
+/// instead of O(N)). A particle's partners within `cutoff` are among the members of its
+/// [`neighbour_cells`], as for the cell list.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellGrid {
+    cells: usize,
+    width: f64,
+    members: Vec<Vec<u32>>,
+    home: Vec<usize>,
+}
+
+impl CellGrid {
+    /// True if the cell holds at least [`CELL_LIST_MIN_CELLS`] cells of edge `cutoff` per
+    /// side (else all partners are as cheap and the grid would visit cells twice).
+    pub fn fits(le: &LeesEdwards, cutoff: f64) -> bool {
+        CellList::fits(le, cutoff)
+    }
+
+    /// The grid of the positions `r` (wrapped into the primary cell).
+    pub fn new(le: &LeesEdwards, r: &[Vector3<f64>], cutoff: f64) -> Self {
+        let cells = ((le.length / cutoff).floor() as usize).max(1);
+        let mut grid = CellGrid {
+            cells,
+            width: le.length / cells as f64,
+            members: vec![Vec::new(); cells * cells * cells],
+            home: Vec::with_capacity(r.len()),
+        };
+        for (i, ri) in r.iter().enumerate() {
+            let c = grid.flat(grid.cell_of(ri));
+            grid.members[c].push(i as u32);
+            grid.home.push(c);
+        }
+        grid
+    }
+
+    fn cell_of(&self, p: &Vector3<f64>) -> [usize; 3] {
+        p.map(|x| ((x / self.width) as usize).min(self.cells - 1))
+            .into()
+    }
+
+    fn flat(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.cells + c[1]) * self.cells + c[2]
+    }
+
+    /// Call `f(j)` for every particle j that may lie within the cutoff of the position `p`
+    /// (wrapped into the primary cell), p's own particle included.
+    #[inline]
+    pub fn for_each_candidate(&self, le: &LeesEdwards, p: &Vector3<f64>, mut f: impl FnMut(usize)) {
+        neighbour_cells(le, self.cells, self.width, self.cell_of(p), |cell| {
+            self.members[cell].iter().for_each(|&j| f(j as usize));
+        });
+    }
+
+    /// Particle `i` moved to `p` (wrapped into the primary cell).
+    pub fn moved(&mut self, i: usize, p: &Vector3<f64>) {
+        let to = self.flat(self.cell_of(p));
+        let from = self.home[i];
+        if to != from {
+            let at = self.members[from]
+                .iter()
+                .position(|&j| j as usize == i)
+                .expect("a particle is a member of its home cell");
+            self.members[from].swap_remove(at);
+            self.members[to].push(i as u32);
+            self.home[i] = to;
         }
     }
 }
