@@ -406,6 +406,29 @@ fn main() {
             continued_block(verlet, state, *steps, &counters[2 * k + 1]),
         ));
     }
+    // The Metropolis sweep at large N (one sweep per block, per move): the cell grid's
+    // O(1) move against the cached all-partner move (O(N), and an N x N cache) at N = 1000.
+    let first_sweep = cases.len();
+    let mut sweep_cases: Vec<(usize, &'static str, MetropolisChain)> = Vec::new();
+    for (n, _, cells, _, state) in &large_systems {
+        let name: &'static str = Box::leak(format!("N = {n}: Metropolis move, cell grid").into());
+        sweep_cases.push((*n, name, MetropolisChain::new(cells, state.clone())));
+        if *n == 1000 {
+            let name: &'static str =
+                Box::leak(format!("N = {n}: Metropolis move, all partners (cached)").into());
+            sweep_cases.push((
+                *n,
+                name,
+                MetropolisChain::with_all_partners(cells, state.clone()),
+            ));
+        }
+    }
+    for (k, (n, name, mut chain)) in sweep_cases.into_iter().enumerate() {
+        let mut rng = sample_rng(7, k as u64);
+        cases.push(Case::new(name, n as f64, None, move || {
+            black_box(chain.sweep(paper::BETA, 0.02, &mut rng));
+        }));
+    }
     time_all(&mut cases);
     let yardstick = cases[0].median();
     print(&cases, yardstick);
@@ -437,6 +460,10 @@ fn main() {
             "  N = {n}: Verlet list built {builds} times in {} steps",
             steps * ROUNDS
         );
+    }
+    println!("large N Metropolis (per trial move; a sweep is N moves):");
+    for c in &cases[first_sweep..] {
+        println!("  {:<50} {:>9.3} us", c.name, c.median() * 1e6);
     }
     // How long the paper system's Verlet list lives along a continued run.
     let mut c = start.clone();
