@@ -227,3 +227,48 @@ fn the_paper_scale_runs_take_chains_as_their_units() {
         }
     }
 }
+
+/// The IFT average over units: a unit's weight is the mean of its samples' e^{-int Omega},
+/// summed below the unit's smallest exponent, so exponents 1000 apart (e^{1000} overflows)
+/// give -ln <e^{-int Omega}> = ln 2 exactly whichever sample comes first, within one
+/// accumulator or joined across a merge of two (two such units). A sum pivoted at the larger
+/// exponent, e^{1000} + 1, overflows: the cargo-mutants variants that pick the wrong pivot
+/// in `OpenUnit::absorb` fail here.
+#[test]
+fn unit_weights_far_apart_neither_overflow_nor_depend_on_order() {
+    use noneq::engine::reducer::Accumulate;
+    use noneq::engine::series::{SampleRecord, SeriesAccumulator, SeriesContext};
+    let ctx = SeriesContext {
+        samples: 4,
+        keep_series: false,
+        unit: 2,
+    };
+    let sample = |index: u64, x: f64| SampleRecord {
+        index,
+        series: Series {
+            values: vec![vec![0.0]],
+            int_omega: vec![x],
+            omega: vec![0.0],
+        },
+        reverse_work: None,
+    };
+    let unit = |first: u64, a: f64, b: f64, joined: bool| {
+        if joined {
+            SeriesAccumulator::first(&ctx, sample(first, a))
+                .merge(SeriesAccumulator::first(&ctx, sample(first + 1, b)))
+        } else {
+            let mut acc = SeriesAccumulator::first(&ctx, sample(first, a));
+            acc.push(&ctx, sample(first + 1, b));
+            acc
+        }
+    };
+    let ln2 = std::f64::consts::LN_2;
+    for (a, b) in [(1000.0, 0.0), (0.0, 1000.0)] {
+        for joined in [false, true] {
+            let acc = unit(0, a, b, joined).merge(unit(2, a, b, joined));
+            assert_eq!(acc.open_units(), 0, "both units are closed");
+            let df = acc.ift[0].finish().free_energy_estimate().value;
+            assert!((df - ln2).abs() < 1e-12, "({a}, {b}): Delta F = {df}");
+        }
+    }
+}
