@@ -66,6 +66,12 @@ pub enum Observable {
     /// gdot1 (beta W(0) sigma_xy(tau) + d sigma_xy(tau)/ds)] dtau, the last term from two
     /// companion paths whose start is tilted affinely by +-[`STRAIN_RESPONSE_TILT`].
     StressXyTtcfLe,
+    /// The Green-Kubo integral of the stress autocorrelation (paper Eq. (38) up to t,
+    /// docs/physics.md 3.6, "The zero-shear viscosity (38)"): per sample
+    /// beta V sigma_xy(0) int_0^t sigma_xy(tau) dtau (trapezoid on the output grid, 0 before
+    /// and at t = 0), whose mean is eta_GK(t) = beta V int_0^t <sigma_xy(0) sigma_xy(tau)> dtau
+    /// for the scene's dynamics; with gdot = 0 and a canonical start, the equilibrium one.
+    GreenKuboViscosity,
 }
 
 /// The affine tilt of the companion paths of [`Observable::StressXyTtcfLe`]: positions move by
@@ -128,7 +134,8 @@ impl Observable {
             | Observable::TiltDerivative
             | Observable::KineticTemperature
             | Observable::Contacts
-            | Observable::Strain => kind == SystemKind::Granular,
+            | Observable::Strain
+            | Observable::GreenKuboViscosity => kind == SystemKind::Granular,
             _ => self.ttcf_of().is_none_or(|a| a.defined_for(kind)),
         }
     }
@@ -156,6 +163,12 @@ pub trait Observe {
     /// at s + eps, momenta kept: the affine coordinates of docs/physics.md 3.1), or `None` for
     /// a model without a strain.
     fn tilted(&self, _s: &Self::Point, _eps: f64) -> Option<Self::Point> {
+        None
+    }
+
+    /// The volume V of the cell (the factor beta V of the Green-Kubo integral (38)), or
+    /// `None` for a model without one.
+    fn volume(&self) -> Option<f64> {
         None
     }
 }
@@ -191,6 +204,10 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Observe for Granular<D, S, K> {
         c.strain += eps;
         self.wrap(&mut c);
         Some(c)
+    }
+
+    fn volume(&self) -> Option<f64> {
+        Some(Granular::volume(self))
     }
 }
 

@@ -10,8 +10,9 @@
 //! as [`crate::stats::exp_average::ExpAverage::from_samples`]), the tail-checked mean of
 //! Omega e^{-int Omega} ([`TailMoments`], as [`crate::identities::omega_weighted`]), and for
 //! the conjugate companion run the final-time work values of both directions (BAR needs
-//! them all). The TTCF observables (Eq. (28), docs/physics.md 3.6) are per-sample running
-//! integrals kept by the recorder, so their means and errors are ordinary moments.
+//! them all). The TTCF observables (Eq. (28), docs/physics.md 3.6) and the Green-Kubo
+//! integral (38) are per-sample running integrals kept by the recorder, so their means and
+//! errors are ordinary moments.
 
 use super::path::{PathPoint, Recorder};
 use super::reducer::Accumulate;
@@ -39,12 +40,13 @@ pub struct Series {
 /// round-off of the preparation's stretch ends).
 const SWITCH_SLACK: f64 = 1e-9;
 
-/// The running per-sample TTCF estimate A(0) + int_0^t [Omega(0) A + extra] dtau of Eq. (28)
-/// (extra: the strain-response term of the exact Lees-Edwards form, else 0), by the trapezoid
+/// The running per-sample TTCF estimate A(0) + int_0^t [w(0) A + extra] dtau of Eq. (28)
+/// (w(0) = Omega(0); extra: the strain-response term of the exact Lees-Edwards form, else 0),
+/// and with w(0) = beta V sigma_xy(0) the Green-Kubo integral of Eq. (38), by the trapezoid
 /// rule on the output grid (quadrature error O(interval^2 |A''|) per unit time).
 #[derive(Debug, Clone, Copy, Default)]
 struct Ttcf {
-    /// A(0) and Omega(0) at the switch, once reached.
+    /// A(0) and w(0) at the switch, once reached.
     origin: Option<(f64, f64)>,
     /// The integral so far.
     integral: f64,
@@ -53,26 +55,33 @@ struct Ttcf {
 }
 
 impl Ttcf {
-    /// The estimate at time t with A(t) = a, Omega(t) = omega and the extra integrand: A
-    /// itself before the switch (the response starts at t = 0), A(0) at the switch, then
-    /// A(0) + int_0^t [Omega(0) A + extra].
-    fn record(&mut self, t: f64, a: f64, omega: f64, extra: f64) -> f64 {
+    /// The integral int_0^t [w(0) A + extra] at time t with A(t) = a, w(t) = weight and the
+    /// extra integrand: `None` before the switch (the response starts at t = 0), 0 at it.
+    fn integrate(&mut self, t: f64, a: f64, weight: f64, extra: f64) -> Option<f64> {
         if t < -SWITCH_SLACK {
-            return a;
+            return None;
         }
         match self.origin {
             None => {
-                self.origin = Some((a, omega));
-                self.last = (t, omega * a + extra);
-                a
+                self.origin = Some((a, weight));
+                self.last = (t, weight * a + extra);
             }
-            Some((a0, omega0)) => {
-                let rate = omega0 * a + extra;
+            Some((_, weight0)) => {
+                let rate = weight0 * a + extra;
                 let (t_last, rate_last) = self.last;
                 self.integral += 0.5 * (t - t_last) * (rate_last + rate);
                 self.last = (t, rate);
-                a0 + self.integral
             }
+        }
+        Some(self.integral)
+    }
+
+    /// The TTCF estimate (28) at time t: A itself before the switch, then
+    /// A(0) + int_0^t [Omega(0) A + extra] with Omega(t) = omega.
+    fn record(&mut self, t: f64, a: f64, omega: f64, extra: f64) -> f64 {
+        match self.integrate(t, a, omega, extra) {
+            None => a,
+            Some(integral) => self.origin.map_or(a, |(a0, _)| a0) + integral,
         }
     }
 }
@@ -202,6 +211,14 @@ where
                         (_, false) => 0.0,
                     };
                     self.ttcf[k].record(at.t, a[0], omega, extra)
+                }
+                Observable::GreenKuboViscosity => {
+                    let mut sigma = Vec::with_capacity(1);
+                    model.observe(s, at.t, &[Observable::StressXy], &mut sigma);
+                    let beta_v = self.beta * model.volume().unwrap_or(f64::NAN);
+                    self.ttcf[k]
+                        .integrate(at.t, sigma[0], beta_v * sigma[0], 0.0)
+                        .unwrap_or(0.0)
                 }
                 _ => self.row[k],
             };
