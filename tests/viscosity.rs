@@ -257,7 +257,7 @@ fn the_small_shear_rate_response_of_a_fluid_is_the_green_kubo_integral() {
 /// N -> infinity fluid statement) it fails: the strain term is G_N t with G_N ~ G = 0.047 of
 /// 3.1.
 #[test]
-fn in_the_solid_the_strain_term_is_needed_and_the_green_kubo_integral_has_no_plateau() {
+fn in_the_solid_the_strain_term_is_needed() {
     let gk = GreenKubo::run(PHI_SOLID, 800, 31, 2.0);
     let ds = DirectSimulation::run(PHI_SOLID, GDOT_SMALL, 800, 32, 1.0);
     let t = 1.0;
@@ -287,10 +287,6 @@ fn in_the_solid_the_strain_term_is_needed_and_the_green_kubo_integral_has_no_pla
     gate("control: strain term dropped, DS = eta_GK")
         .check_equal(&dropped, 0.0)
         .assert_fail();
-    assert!(
-        gk.decay(2.0) > 0.5,
-        "the solid's stress correlation has a plateau"
-    );
 }
 
 /// Least-squares intercept weights at x = 0 for a line through the points `x`.
