@@ -10,7 +10,8 @@
 //!
 //! with G_N = -c/(beta V) the static shear modulus of the finite cell (3.1). In a fluid G_N is
 //! O(kT/V) and vanishes as N -> infinity, and eta_GK(t) reaches a plateau, the zero-shear
-//! viscosity (38); in a solid G_N is finite and eta_GK(t) grows without bound.
+//! viscosity (38); in the paper's dense glassy cell G_N is finite (its static shear modulus,
+//! 3.1) and the response keeps an elastic drift G_N t.
 //!
 //! Estimators, all through the scene runner (the one path loop, reducer and sigma_xy):
 //! - eta_GK(t): the per-sample observable `green_kubo_viscosity`,
@@ -31,6 +32,8 @@
 //! 2. Solid, the paper's phi = 0.66 (zeta = 0): the same exact statement passes at t = 1,
 //!    and with the strain term dropped (DS = eta_GK, the N -> infinity fluid statement) it
 //!    fails (the strain term is the finite cell's shear modulus times t).
+//! 3. Fluidity: at phi = 0.4 the particles leave their cages (mean-square displacement at
+//!    t = 20 at least 0.5 d^2, one-sided); the same gate fails at phi = 0.66 (control).
 //!
 //! The gdot -> 0 extrapolation over gdot = 0.02, 0.01, 0.005 (a linear fit in gdot per
 //! pair), the plateau at t = 5 and G_N of the fluid are the ignored test below (command in
@@ -49,7 +52,8 @@ use noneq::stats::tolerances::DEFAULT_ALPHA;
 /// freezing (0.494); the stress autocorrelation decays within t ~ 2 (C(2)/C(0) ~ 0.15,
 /// C(5)/C(0) ~ 0.03).
 const PHI_FLUID: f64 = 0.4;
-/// The paper's volume fraction, above random close packing: a glassy solid (3.1, G = 0.047).
+/// The paper's volume fraction, above random close packing: a glassy cell with the static
+/// shear modulus G = 0.047 (3.1), whose particles still creep (MSD ~0.2 d^2 by t = 20).
 const PHI_SOLID: f64 = 0.66;
 /// The small shear rate of the CI gates: heating eta gdot^2 t V ~ 1e-4 of H over t = 2.
 const GDOT_SMALL: f64 = 0.01;
@@ -352,4 +356,86 @@ fn the_zero_shear_viscosity_of_the_fluid_extrapolated_to_zero_shear_rate() {
         .check_equal(&gap, 0.0)
         .assert_pass();
     }
+}
+
+/// Starts of the mean-square displacement check (MIN_N_EFF = 50 for the gate's normal
+/// approximation).
+const STARTS: u64 = 64;
+
+/// A particle that has moved half a diameter (MSD 0.5 d^2) has left its first shell of
+/// neighbours: the cage size of a dense packing is ~0.1 d (MSD ~0.01 d^2).
+const LEFT_CAGE_MSD: f64 = 0.5;
+
+/// The mean-square displacement per particle at t = 5 and 20 (centre-of-mass motion
+/// removed; mean and error over STARTS canonical starts at `phi` without shear).
+fn msd(phi: f64) -> (Estimate, Estimate) {
+    use noneq::ensemble::granular::{prepare_sample, MetropolisParams, Preparation};
+    use noneq::granular::neighbors::PairSearch;
+    use noneq::granular::options::{Elastic, NoShear};
+    use noneq::integrators::Leapfrog;
+    let sys = common::model(18, phi, Elastic, NoShear, PairSearch::AllPairs);
+    let prep = Preparation::Metropolis(MetropolisParams {
+        sweeps: 1000,
+        anneal_from_beta: 10.0,
+        chain: None,
+    });
+    let le = sys.cell(0.0);
+    let (steps_5, steps_20) = (500, 2000);
+    let (mut at_5, mut at_20) = (Vec::new(), Vec::new());
+    for i in 0..STARTS {
+        let mut state = prepare_sample(&sys, &prep, 250.0, 0.0, 51, i).config;
+        let mut last = state.r.clone();
+        let mut moved = vec![nalgebra::Vector3::zeros(); 18];
+        common::run_observed(
+            &sys,
+            &mut Leapfrog::new(),
+            &mut state,
+            DT,
+            steps_20,
+            |k, _, s| {
+                for ((m, r), r0) in moved.iter_mut().zip(&s.r).zip(&mut last) {
+                    *m += le.displacement(r, r0);
+                    *r0 = *r;
+                }
+                if k == steps_5 || k == steps_20 {
+                    let centre = moved.iter().sum::<nalgebra::Vector3<f64>>() / 18.0;
+                    let v = moved
+                        .iter()
+                        .map(|m| (m - centre).norm_squared())
+                        .sum::<f64>()
+                        / 18.0;
+                    if k == steps_5 {
+                        at_5.push(v)
+                    } else {
+                        at_20.push(v)
+                    }
+                }
+            },
+        )
+        .expect("runs");
+    }
+    (common::mean_estimate(&at_5), common::mean_estimate(&at_20))
+}
+
+/// The fluid's particles leave their cages (64 canonical starts each, no shear, centre of
+/// mass removed): at phi = 0.4 the mean-square displacement at t = 20 is at least
+/// LEFT_CAGE_MSD = 0.5 d^2 (DEFAULT_ALPHA, one-sided, error over starts). Control: the
+/// paper's phi = 0.66, whose particles move far less by t = 20, fails the same gate.
+#[test]
+fn the_fluid_particles_leave_their_cages() {
+    let (fluid_5, fluid_20) = msd(PHI_FLUID);
+    let (dense_5, dense_20) = msd(PHI_SOLID);
+    println!(
+        "MSD per particle (d^2) at t = 5, 20: phi = {PHI_FLUID}: {}, {}; phi = {PHI_SOLID}: {}, {}",
+        show(&fluid_5),
+        show(&fluid_20),
+        show(&dense_5),
+        show(&dense_20)
+    );
+    Gate::new("fluid: MSD(20) >= 0.5 d^2", DEFAULT_ALPHA)
+        .check_at_least(&fluid_20, LEFT_CAGE_MSD)
+        .assert_pass();
+    Gate::new("control: phi = 0.66, MSD(20) >= 0.5 d^2", DEFAULT_ALPHA)
+        .check_at_least(&dense_20, LEFT_CAGE_MSD)
+        .assert_fail();
 }
