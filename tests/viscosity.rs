@@ -62,10 +62,52 @@ const GDOT_SMALL: f64 = 0.01;
 const DT: f64 = 0.01;
 /// Power of the detectable sizes printed beside the gates.
 const POWER: f64 = 0.9;
+/// Consecutive samples drawn from one shared Metropolis chain in the fluid's CI runs
+/// (`metropolis.chain` {starts, thinning 100}: 150 sweeps per start instead of 1000). The
+/// chain's states are 100 sweeps apart, several times its autocorrelation time
+/// (src/ensemble/shared_chain.rs), but no independence is assumed: every error of a chained
+/// run is over the means of whole chains, which are independent.
+const CHAIN_STARTS: usize = 20;
+
+/// How the starts are prepared: `Independent` (1000 Metropolis sweeps each) or `Chained`
+/// (CHAIN_STARTS consecutive starts from one shared chain).
+#[derive(Clone, Copy)]
+enum Starts {
+    Independent,
+    Chained,
+}
+
+impl Starts {
+    /// Samples per independent block.
+    fn block(self) -> usize {
+        match self {
+            Starts::Independent => 1,
+            Starts::Chained => CHAIN_STARTS,
+        }
+    }
+}
+
+/// The mean of `x` with its error over the means of consecutive blocks of `block` values
+/// (the independent units; `block` divides the length).
+fn blocked(x: &[f64], block: usize) -> Estimate {
+    let means: Vec<f64> = x
+        .chunks(block)
+        .map(|c| c.iter().sum::<f64>() / c.len() as f64)
+        .collect();
+    common::mean_estimate(&means)
+}
 
 /// The elastic spheres (N = 18, beta = 250, zeta = 0) at `phi`, sheared at `gdot1` from a
-/// canonical start at s = 0 (1000 Metropolis sweeps each), recorded every step.
-fn spheres(phi: f64, gdot1: f64, pairs: bool, samples: u64, seed: u64, duration: f64) -> Scene {
+/// canonical start at s = 0 (1000 Metropolis sweeps, or a shared chain), recorded every step.
+fn spheres(
+    phi: f64,
+    gdot1: f64,
+    pairs: bool,
+    starts: Starts,
+    samples: u64,
+    seed: u64,
+    duration: f64,
+) -> Scene {
     let mut s = noneq::scenes::load("elastic-spheres").expect("built-in");
     if let SystemSpec::Granular(g) = &mut s.system {
         g.volume_fraction = Some(phi);
@@ -74,6 +116,12 @@ fn spheres(phi: f64, gdot1: f64, pairs: bool, samples: u64, seed: u64, duration:
     }
     if let PreparationSpec::Metropolis(m) = &mut s.start.preparation {
         m.sweeps = 1000;
+        if let Starts::Chained = starts {
+            m.chain = Some(noneq::ensemble::granular::SharedChain {
+                starts: CHAIN_STARTS as u64,
+                thinning: 100,
+            });
+        }
     }
     s.start.reflected_pairs = pairs;
     s.integrator.dt = DT;
@@ -118,11 +166,12 @@ struct GreenKubo {
     times: Vec<f64>,
     series: Vec<Series>,
     volume: f64,
+    block: usize,
 }
 
 impl GreenKubo {
-    fn run(phi: f64, samples: u64, seed: u64, duration: f64) -> Self {
-        let scene = spheres(phi, 0.0, false, samples, seed, duration);
+    fn run(phi: f64, starts: Starts, samples: u64, seed: u64, duration: f64) -> Self {
+        let scene = spheres(phi, 0.0, false, starts, samples, seed, duration);
         let plan = noneq::plan::Plan::from_scene(&scene).expect("valid");
         let volume = match &plan.system {
             noneq::plan::SystemPlan::Granular(g) => g.system.volume(),
@@ -133,19 +182,25 @@ impl GreenKubo {
             times,
             series,
             volume,
+            block: starts.block(),
         }
     }
 
-    /// eta_GK(t), the mean of `green_kubo_viscosity`.
+    /// eta_GK(t), the mean of `green_kubo_viscosity`, with its error over blocks.
     fn eta(&self, t: f64) -> Estimate {
+        blocked(&self.values(t), self.block)
+    }
+
+    /// The statistical inefficiency of the blocks, (se over blocks / se over samples)^2:
+    /// about 1 when the samples within a block are independent.
+    fn inefficiency(&self, t: f64) -> f64 {
+        let v = self.values(t);
+        (blocked(&v, self.block).std_error / common::mean_estimate(&v).std_error).powi(2)
+    }
+
+    fn values(&self, t: f64) -> Vec<f64> {
         let k = index(&self.times, t);
-        common::mean_estimate(
-            &self
-                .series
-                .iter()
-                .map(|x| x.values[1][k])
-                .collect::<Vec<_>>(),
-        )
+        self.series.iter().map(|x| x.values[1][k]).collect()
     }
 
     /// C(t)/C(0), per-sample sigma(0) sigma(t) over sigma(0)^2.
@@ -167,17 +222,24 @@ struct DirectSimulation {
     times: Vec<f64>,
     series: Vec<Series>,
     gdot: f64,
+    block: usize,
 }
 
 impl DirectSimulation {
-    fn run(phi: f64, gdot: f64, samples: u64, seed: u64, duration: f64) -> Self {
-        let (times, series) =
-            common::sample_series(&spheres(phi, gdot, true, samples, seed, duration));
+    fn run(phi: f64, gdot: f64, starts: Starts, samples: u64, seed: u64, duration: f64) -> Self {
+        let scene = spheres(phi, gdot, true, starts, samples, seed, duration);
+        let (times, series) = common::sample_series(&scene);
         DirectSimulation {
             times,
             series,
             gdot,
+            block: starts.block(),
         }
+    }
+
+    /// The mean of per-pair values with its error over independent blocks (whole chains).
+    fn estimate(&self, pairs: &[f64]) -> Estimate {
+        blocked(pairs, self.block.div_ceil(2))
     }
 
     /// Pair means of f(sample, output index) at t.
@@ -208,20 +270,21 @@ impl DirectSimulation {
     }
 }
 
-/// Claim 1 of the file doc (fluid, phi = 0.4): DS at gdot = 0.01 (1000 samples in reflected
-/// pairs) minus the strain term equals the equilibrium Green-Kubo integral eta_GK(t) (1500
-/// starts) at t = 1, 2 (DEFAULT_ALPHA, independent errors in quadrature), and so does DS
-/// alone (the fluid's strain term G_N t is below the resolution). Controls: the printed
+/// Claim 1 of the file doc (fluid, phi = 0.4): DS at gdot = 0.01 (2000 samples in reflected
+/// pairs) minus the strain term equals the equilibrium Green-Kubo integral eta_GK(t) (4000
+/// starts) at t = 1, 2 (DEFAULT_ALPHA, independent errors in quadrature, each over whole
+/// shared chains of CHAIN_STARTS starts), and so does DS alone (the fluid's strain term G_N t
+/// is below the resolution). Controls: the printed
 /// eta = +<sigma_xy>/gdot and eta_GK without the factor V fail.
 #[test]
 fn the_small_shear_rate_response_of_a_fluid_is_the_green_kubo_integral() {
-    let gk = GreenKubo::run(PHI_FLUID, 1500, 21, 2.0);
-    let ds = DirectSimulation::run(PHI_FLUID, GDOT_SMALL, 1000, 22, 2.0);
+    let gk = GreenKubo::run(PHI_FLUID, Starts::Chained, 4000, 21, 2.0);
+    let ds = DirectSimulation::run(PHI_FLUID, GDOT_SMALL, Starts::Chained, 2000, 22, 2.0);
     for t in [1.0, 2.0] {
         let eta_gk = gk.eta(t);
-        let eta_ds = common::mean_estimate(&ds.eta(t));
-        let strain = common::mean_estimate(&ds.strain_term(t));
-        let exact = common::mean_estimate(&ds.eta_without_strain_term(t));
+        let eta_ds = ds.estimate(&ds.eta(t));
+        let strain = ds.estimate(&ds.strain_term(t));
+        let exact = ds.estimate(&ds.eta_without_strain_term(t));
         let gap = difference(&exact, &eta_gk);
         let printed = Estimate::new(-eta_ds.value, eta_ds.std_error, eta_ds.n_eff);
         let no_volume = Estimate::new(
@@ -230,14 +293,15 @@ fn the_small_shear_rate_response_of_a_fluid_is_the_green_kubo_integral() {
             eta_gk.n_eff,
         );
         println!(
-            "phi = {PHI_FLUID}, t = {t}: eta_GK {}, DS -<sigma>/gdot {}, strain term G_N t {}, DS - strain {}; DS - strain - eta_GK {} (detects {:.5}); C(t)/C(0) = {:.3}",
+            "phi = {PHI_FLUID}, t = {t}: eta_GK {}, DS -<sigma>/gdot {}, strain term G_N t {}, DS - strain {}; DS - strain - eta_GK {} (detects {:.5}); C(t)/C(0) = {:.3}; chain inefficiency of eta_GK {:.2}",
             show(&eta_gk),
             show(&eta_ds),
             show(&strain),
             show(&exact),
             show(&gap),
             min_detectable_violation(gap.std_error, DEFAULT_ALPHA, POWER),
-            gk.decay(t)
+            gk.decay(t),
+            gk.inefficiency(t)
         );
         let gate = |what: &str| Gate::new(format!("fluid, t = {t}: {what}"), DEFAULT_ALPHA);
         gate("DS - strain term = eta_GK")
@@ -262,13 +326,13 @@ fn the_small_shear_rate_response_of_a_fluid_is_the_green_kubo_integral() {
 /// 3.1.
 #[test]
 fn in_the_solid_the_strain_term_is_needed() {
-    let gk = GreenKubo::run(PHI_SOLID, 800, 31, 2.0);
-    let ds = DirectSimulation::run(PHI_SOLID, GDOT_SMALL, 800, 32, 1.0);
+    let gk = GreenKubo::run(PHI_SOLID, Starts::Independent, 800, 31, 2.0);
+    let ds = DirectSimulation::run(PHI_SOLID, GDOT_SMALL, Starts::Independent, 800, 32, 1.0);
     let t = 1.0;
     let eta_gk = gk.eta(t);
-    let eta_ds = common::mean_estimate(&ds.eta(t));
-    let strain = common::mean_estimate(&ds.strain_term(t));
-    let exact = common::mean_estimate(&ds.eta_without_strain_term(t));
+    let eta_ds = ds.estimate(&ds.eta(t));
+    let strain = ds.estimate(&ds.strain_term(t));
+    let exact = ds.estimate(&ds.eta_without_strain_term(t));
     let gap = difference(&exact, &eta_gk);
     let dropped = difference(&eta_ds, &eta_gk);
     let growth = difference(&gk.eta(2.0), &eta_gk);
@@ -311,11 +375,11 @@ fn intercept_weights(x: &[f64]) -> Vec<f64> {
 #[test]
 #[ignore = "paper-scale: 8000 + 3 x 4000 samples to t = 5, about 3 min"]
 fn the_zero_shear_viscosity_of_the_fluid_extrapolated_to_zero_shear_rate() {
-    let gk = GreenKubo::run(PHI_FLUID, 8000, 41, 5.0);
+    let gk = GreenKubo::run(PHI_FLUID, Starts::Independent, 8000, 41, 5.0);
     let rates = [0.02, 0.01, 0.005];
     let runs: Vec<DirectSimulation> = rates
         .iter()
-        .map(|&g| DirectSimulation::run(PHI_FLUID, g, 4000, 42, 5.0))
+        .map(|&g| DirectSimulation::run(PHI_FLUID, g, Starts::Independent, 4000, 42, 5.0))
         .collect();
     let w = intercept_weights(&rates);
     for t in [1.0, 2.0, 5.0] {
