@@ -15,8 +15,8 @@
 //!
 //! Estimators, all through the scene runner (the one path loop, reducer and sigma_xy):
 //! - eta_GK(t): the per-sample observable `green_kubo_viscosity`,
-//!   beta V sigma(0) int_0^t sigma(tau) dtau, at gdot = 0 from independent canonical starts
-//!   (Moments error).
+//!   beta V sigma(0) int_0^t sigma(tau) dtau, at gdot = 0 from canonical starts (error over
+//!   independent starts, or over whole shared Metropolis chains, `CHAIN_STARTS`).
 //! - DS: -sigma_xy(t)/gdot at a small gdot from reflected pairs (`start.reflected_pairs`: the
 //!   pair mean is the part of the response odd in gdot, so its noise scales like gdot and
 //!   -sigma/gdot has a gdot-independent error), error over pair means.
