@@ -143,3 +143,28 @@ pub trait ExactFlow: Model {
     /// Gamma(t0 + dt) from Gamma(t0), exactly.
     fn exact_flow(&self, state: &Self::State, t0: f64, dt: f64) -> Self::State;
 }
+
+/// A split model whose leapfrog path can carry a tangent vector delta Gamma: the
+/// forward-mode linearisation of each step's map, with (`EVENTS = true`) or without the
+/// contact on/off events of the path timed (docs/physics.md 3.7(f)).
+pub trait LeapfrogTangent: Split + Sized {
+    /// The leapfrog that steps the state as [`crate::integrators::Leapfrog`] does, bit for
+    /// bit, and carries the tangent along.
+    type Tangent<const EVENTS: bool>: TangentIntegrator<Self>;
+
+    /// A tangent leapfrog whose tangent starts at `delta`.
+    fn tangent_leapfrog<const EVENTS: bool>(&self, delta: Self::State) -> Self::Tangent<EVENTS>;
+
+    /// dH(Gamma, t) . delta, the derivative of [`Model::energy`] along `delta`.
+    fn energy_derivative(&self, s: &Self::State, delta: &Self::State, t: f64) -> f64;
+}
+
+/// An integrator that carries a tangent vector along the path it steps.
+pub trait TangentIntegrator<M: Model>: crate::integrators::Integrator<M> {
+    /// The tangent at the current point of the path.
+    fn tangent(&self) -> &M::State;
+
+    /// d/deps of int Lambda along the path so far (the path loop's trapezoid sum): 0 without
+    /// events, since Lambda is piecewise constant in Gamma.
+    fn contraction_derivative(&self) -> f64;
+}

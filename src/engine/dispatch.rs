@@ -186,7 +186,7 @@ fn prepared_start<M: Model + Clone>(
         second: dynamics(second.gdot),
         preparation: first.stretches.clone(),
         drop_contraction: false,
-        rate: PointwiseRate::ShearGenerator,
+        rate: PointwiseRate::EventTangent,
     })
 }
 

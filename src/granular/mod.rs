@@ -18,6 +18,7 @@ pub mod neighbors;
 pub mod options;
 pub mod paper;
 pub mod phase_functions;
+pub mod tangent;
 
 use crate::dynamics::{Model, PhasePoint, Split};
 use crate::error::SimError;

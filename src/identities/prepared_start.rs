@@ -24,9 +24,11 @@
 //! referred to I = beta H at -t0, is int_0^t Omega from t = 0 on (and 0 before).
 
 use super::information::{BetaH, Information};
-use crate::dynamics::{derivative_along_flow, PhasePoint, Split};
+use crate::dynamics::{
+    derivative_along_flow, LeapfrogTangent, PhasePoint, Split, TangentIntegrator,
+};
 use crate::engine::path::{run_path, FixedSteps, LastPoint};
-use crate::integrators::Leapfrog;
+use crate::integrators::{Integrator, Leapfrog};
 use crate::protocol::{Segment, Stretch};
 
 /// Largest Lyapunov exponent (per unit time) assumed for the paper's system along the
@@ -70,7 +72,11 @@ pub struct PreparedStart<M> {
     pub rate: PointwiseRate,
 }
 
-/// How dI/dt along the second dynamics is evaluated for t >= 0 (docs/physics.md 3.7(b)).
+/// How dI/dt along the second dynamics is evaluated for t >= 0 (docs/physics.md 3.7(b), (e),
+/// (f)). All but `PaperDifference` use the exact iL1 I = iL0 I + (iL1 - iL0) I with
+/// iL0 I(Gamma) = beta Hdot_0(Gamma_0(-t0)) + Lambda(Gamma) - Lambda(Gamma_0(-t0)), so
+/// Omega = Omega_eq(Gamma_0(-t0)) + d/deps I(Gamma + eps w), w = v1 - v0 ((gdot1 - gdot0) G);
+/// they differ in how that last derivative is taken (none at all when gdot1 = gdot0).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PointwiseRate {
     /// The paper's finite difference (Sec. IV B) of I along the second dynamics, dtau = 1e-5.
@@ -78,10 +84,18 @@ pub enum PointwiseRate {
     /// sampled at the step lattice of the backward path), so this misses the continuous rate
     /// by O(dt) per contact event, erratically in dtau (tests/prepared_start.rs).
     PaperDifference,
-    /// iL1 I = iL0 I + (iL1 - iL0) I with the exact iL0 I(Gamma) = beta Hdot_0(Gamma_0(-t0)) +
-    /// Lambda(Gamma) - Lambda(Gamma_0(-t0)), so Omega = Omega_eq(Gamma_0(-t0)) + (gdot1 - gdot0) G I;
-    /// only the shear-generator part is a difference (none at all when gdot1 = gdot0).
+    /// d/deps I(Gamma + eps w) by the central difference with step
+    /// [`crate::dynamics::FLOW_DIFF_STEP`] of the discrete-map I (three backward runs).
     ShearGenerator,
+    /// d/deps I(Gamma + eps w) by the naive tangent of the backward flow (the linearised
+    /// step maps, no events): d int Lambda = 0 and no dashpot saltation, so it misses the
+    /// contact on/off events (a negative control, tests/pointwise_omega.rs).
+    NaiveTangent,
+    /// d/deps I(Gamma + eps w) by the event-timed tangent of the backward flow (3.7(f)):
+    /// one backward run with its tangent. The default: it converges to the continuous rate
+    /// with the step of the backward path, while the differences of the discrete-map I do not
+    /// (measured in docs/physics.md 3.7(f), tests/pointwise_omega.rs).
+    EventTangent,
 }
 
 /// Slack for "this stretch ends at or before t" (absorbs the round-off of stretch ends).
@@ -114,11 +128,23 @@ impl<M: Split + Clone> PreparedStart<M> {
     /// dynamics from `s` over the stretches `lattice` (tau their total length), or `None` if
     /// the conjugate flow failed (a blow-up).
     pub fn backward(&self, s: &M::State, lattice: Vec<Stretch>) -> Option<(M::State, f64)> {
+        let (x, int_lambda) = self.conjugate_path(s, lattice, &mut Leapfrog::new())?;
+        Some((self.first.time_reversal(&x), int_lambda))
+    }
+
+    /// The end of the conjugate path from the time-reversed `s` over `lattice` (still time
+    /// reversed) run by `integrator`, and int_{-tau}^0 Lambda of the backward flow.
+    fn conjugate_path<G: Integrator<M>>(
+        &self,
+        s: &M::State,
+        lattice: Vec<Stretch>,
+        integrator: &mut G,
+    ) -> Option<(M::State, f64)> {
+        let mut x = self.first.time_reversal(s);
         if lattice.is_empty() {
-            return Some((s.clone(), 0.0));
+            return Some((x, 0.0));
         }
         let conj = self.first.conjugate();
-        let mut x = self.first.time_reversal(s);
         let segments = [Segment {
             gdot: f64::NAN,
             stretches: lattice,
@@ -126,7 +152,7 @@ impl<M: Split + Clone> PreparedStart<M> {
         let mut last = LastPoint(None);
         run_path(
             |_| conj.clone(),
-            &mut Leapfrog::new(),
+            integrator,
             &BetaH(self.beta),
             &FixedSteps,
             &segments,
@@ -135,8 +161,7 @@ impl<M: Split + Clone> PreparedStart<M> {
         )
         .ok()?;
         // int Lambda^c along the conjugate path is minus int Lambda along the backward flow.
-        let int_lambda = -last.0?.int_lambda;
-        Some((self.first.time_reversal(&x), int_lambda))
+        Some((x, -last.0?.int_lambda))
     }
 
     /// Gamma_0(-t0) and int_{-t0}^0 Lambda of the full backward flow from `s`.
@@ -146,14 +171,12 @@ impl<M: Split + Clone> PreparedStart<M> {
 
     /// I(Gamma) of Eq. (40) at t = 0: the full backward flow over t0.
     pub fn at_switch(&self, s: &M::State) -> f64 {
-        Information::<M>::value(self, &self.first, s, 0.0)
+        self.information(&self.first, s, 0.0)
     }
-}
 
-impl<M: Split + Clone> Information<M> for PreparedStart<M> {
     /// I_t(Gamma): beta H at the end of the backward flow plus int Lambda over it (NaN if the
     /// backward flow blows up).
-    fn value(&self, model: &M, s: &M::State, t: f64) -> f64 {
+    pub fn information(&self, model: &M, s: &M::State, t: f64) -> f64 {
         let lattice = self.backward_lattice(t);
         match self.backward(s, lattice) {
             Some((past, int_lambda)) => {
@@ -166,6 +189,13 @@ impl<M: Split + Clone> Information<M> for PreparedStart<M> {
             }
             None => f64::NAN,
         }
+    }
+}
+
+impl<M: LeapfrogTangent + Clone> Information<M> for PreparedStart<M> {
+    /// I_t(Gamma) ([`PreparedStart::information`]).
+    fn value(&self, model: &M, s: &M::State, t: f64) -> f64 {
+        self.information(model, s, t)
     }
 
     /// dI/dt: during the preparation Lambda (Omega = 0, the ensemble's own information);
@@ -181,37 +211,93 @@ impl<M: Split + Clone> Information<M> for PreparedStart<M> {
                 derivative_along_flow(&self.second, s, t, |x, _| value(x))
             }
             PointwiseRate::ShearGenerator => {
-                let Some((past, _)) = self.past(s) else {
-                    return f64::NAN;
+                let shear = match self.shear_direction(s) {
+                    Some(w) => self.central_difference(s, &w, value),
+                    None => 0.0,
                 };
-                let t0 = self.t0();
-                let along_first = self.beta * self.first.energy_rate(&past, -t0)
-                    - self.first.contraction(&past, -t0)
-                    + self.first.contraction(s, 0.0);
-                along_first + self.shear_generator_rate(s, value)
+                self.along_first(s, self.past(s)) + shear
             }
+            PointwiseRate::NaiveTangent => self.tangent_rate::<false>(s),
+            PointwiseRate::EventTangent => self.tangent_rate::<true>(s),
         }
     }
 }
 
+impl<M: LeapfrogTangent + Clone> PreparedStart<M> {
+    /// iL0 I(Gamma) = beta Hdot_0(Gamma_0(-t0)) - Lambda(Gamma_0(-t0)) + Lambda(Gamma)
+    /// (3.7(b)) from the backward flow's end `past` (NaN if it failed).
+    fn along_first(&self, s: &M::State, past: Option<(M::State, f64)>) -> f64 {
+        let Some((past, _)) = past else {
+            return f64::NAN;
+        };
+        let t0 = self.t0();
+        self.beta * self.first.energy_rate(&past, -t0) - self.first.contraction(&past, -t0)
+            + self.first.contraction(s, 0.0)
+    }
+
+    /// iL0 I + d/deps I(Gamma + eps w) with the tangent of the backward flow along w.
+    fn tangent_rate<const EVENTS: bool>(&self, s: &M::State) -> f64 {
+        match self.shear_direction(s) {
+            Some(w) => match self.information_tangent::<EVENTS>(s, &w) {
+                Some((past, int_lambda, d_info)) => {
+                    self.along_first(s, Some((past, int_lambda))) + d_info
+                }
+                None => f64::NAN,
+            },
+            None => self.along_first(s, self.past(s)),
+        }
+    }
+
+    /// Gamma_0(-t0), int_{-t0}^0 Lambda and d/deps I(Gamma + eps delta) by the tangent of the
+    /// full backward flow (naive or event-timed, docs/physics.md 3.7(f)):
+    /// dI = beta dH(Gamma_0(-t0)) . delta_past + d int Lambda, along the same discrete path as
+    /// [`PreparedStart::backward`] (`None` if it failed).
+    pub fn information_tangent<const EVENTS: bool>(
+        &self,
+        s: &M::State,
+        delta: &M::State,
+    ) -> Option<(M::State, f64, f64)> {
+        let conj = self.first.conjugate();
+        let mut tangent = conj.tangent_leapfrog::<EVENTS>(self.first.time_reversal(delta));
+        let (x, int_lambda) = self.conjugate_path(s, self.backward_lattice(0.0), &mut tangent)?;
+        // H is even in the momenta: dH(T x) . T delta = dH(x) . delta, so the conjugate frame
+        // serves; int Lambda = -int Lambda^c.
+        let d_int_lambda = if self.drop_contraction {
+            0.0
+        } else {
+            -tangent.contraction_derivative()
+        };
+        let d_info =
+            self.beta * self.first.energy_derivative(&x, tangent.tangent(), 0.0) + d_int_lambda;
+        Some((self.first.time_reversal(&x), int_lambda, d_info))
+    }
+}
+
 impl<M: Split + Clone> PreparedStart<M> {
-    /// (iL1 - iL0) I(Gamma): the central difference of I along w = v1(Gamma) - v0(Gamma), the
-    /// difference of the phase-space velocities of the two dynamics ((gdot1 - gdot0) times the
-    /// shear generator G of docs/physics.md 3.7(b)), with step
-    /// [`crate::dynamics::FLOW_DIFF_STEP`]; exactly 0 when the rates agree.
-    fn shear_generator_rate(&self, s: &M::State, value: impl Fn(&M::State) -> f64) -> f64 {
+    /// w = v1(Gamma) - v0(Gamma), the difference of the phase-space velocities of the two
+    /// dynamics ((gdot1 - gdot0) times the shear generator G of docs/physics.md 3.7(b)), or
+    /// `None` when the rates agree (w = 0 exactly).
+    pub fn shear_direction(&self, s: &M::State) -> Option<M::State> {
         let (mut v1, mut v0) = (s.clone(), s.clone());
         self.second.velocity(s, 0.0, &mut v1);
         self.first.velocity(s, 0.0, &mut v0);
         let mut w = v1;
         w.axpy(-1.0, &v0);
-        if w.coordinates().iter().all(|&x| x == 0.0) {
-            return 0.0;
-        }
+        (!w.coordinates().iter().all(|&x| x == 0.0)).then_some(w)
+    }
+
+    /// The central difference of `value` along `w` with step
+    /// [`crate::dynamics::FLOW_DIFF_STEP`].
+    fn central_difference(
+        &self,
+        s: &M::State,
+        w: &M::State,
+        value: impl Fn(&M::State) -> f64,
+    ) -> f64 {
         let h = crate::dynamics::FLOW_DIFF_STEP;
         let (mut a, mut b) = (s.clone(), s.clone());
-        a.axpy(h, &w);
-        b.axpy(-h, &w);
+        a.axpy(h, w);
+        b.axpy(-h, w);
         (value(&a) - value(&b)) / (2.0 * h)
     }
 }

@@ -1,0 +1,359 @@
+//! The tangent of the granular leapfrog: the forward-mode linearisation of each step's map,
+//! carried along the same discrete path, with or without the contact on/off events timed
+//! (docs/physics.md 3.7(f)).
+//!
+//! One leapfrog step (kick, drift, wrap, implicit kick; `crate::integrators::Leapfrog`) maps
+//! Gamma_n to Gamma_{n+1}; its tangent maps delta_n to delta_{n+1} by
+//!
+//! ```text
+//! dp_{1/2} = dp_n + h J(Gamma_n) delta_n                       (explicit half kick)
+//! dr'      = dr + dt (dp_{1/2}/m + gdot (dr_y + dt dp_{1/2,y}/2m) xhat), ds' = ds   (drift)
+//! dr'_x   -= n_y L ds   for a particle wrapped n_y cells in y    (the LE offset s L moves)
+//! dp'      = dp_{1/2} + h J(Gamma_{n+1}) (dr', dp', ds')          (implicit half kick, by the
+//!                                                                 same fixed point)
+//! ```
+//!
+//! with J the Jacobian of the momentum rate F_el + F_vis - gdot p_y xhat (Eqs. (29)-(33)),
+//! d r_ij = dr_i - dr_j - n_y L ds xhat for a pair whose minimum image is n_y cells up.
+//! Between lattice points Lambda = -(2 zeta/m) n_c (Eq. (36)) is piecewise constant and the
+//! dashpot force jumps where a pair's gap g = r_ij - d crosses 0, so the linearised map alone
+//! (the naive tangent) has d int Lambda = 0 and misses both. The event-timed tangent
+//! interpolates g within each step where a pair's contact status changes, shifts the event by
+//! dt_e = -dg / gdot_g, and adds the jump of int Lambda and the dashpot saltation (3.7(f)).
+
+use super::contact::{normal_velocity, viscous_force, ContactGeometry};
+use super::options::{Dashpot, Shear, SpringLaw};
+use super::{Configuration, Contact, Granular, GranularRate, IMPLICIT_MAX_SWEEPS};
+use crate::dynamics::{LeapfrogTangent, Split, TangentIntegrator};
+use crate::error::SimError;
+use crate::integrators::Integrator;
+use nalgebra::Vector3;
+
+/// The linearisation of the elastic force k (d - r) rhat (Eq. (31); `contact::elastic_force`)
+/// along a change `drij` of the separation: k [-(rhat . dr) rhat + ((d - r)/r) (dr - (rhat . dr) rhat)].
+#[inline]
+pub fn linearised_elastic_force(
+    c: &ContactGeometry,
+    stiffness: f64,
+    diameter: f64,
+    drij: &Vector3<f64>,
+) -> Vector3<f64> {
+    let r = diameter - c.overlap;
+    let radial = c.normal.dot(drij);
+    let transverse = drij - c.normal * radial;
+    if r > 0.0 {
+        (transverse * (c.overlap / r) - c.normal * radial) * stiffness
+    } else {
+        Vector3::zeros()
+    }
+}
+
+/// The linearisation of the dashpot force -zeta (g . rhat) rhat (Eq. (32);
+/// `contact::viscous_force`) along (`drij`, `dgij`):
+/// -zeta [(dg . rhat + g . drhat) rhat + (g . rhat) drhat], drhat = (dr - (rhat . dr) rhat)/r.
+#[inline]
+pub fn linearised_viscous_force(
+    c: &ContactGeometry,
+    diameter: f64,
+    gij: &Vector3<f64>,
+    dgij: &Vector3<f64>,
+    drij: &Vector3<f64>,
+    zeta: f64,
+) -> Vector3<f64> {
+    let r = diameter - c.overlap;
+    if r <= 0.0 {
+        return Vector3::zeros();
+    }
+    let dn = (drij - c.normal * c.normal.dot(drij)) / r;
+    let dgn = normal_velocity(c, dgij) + gij.dot(&dn);
+    (c.normal * dgn + dn * normal_velocity(c, gij)) * (-zeta)
+}
+
+impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
+    /// The change of the minimum-image separation r_i - r_j (positions `r`, strain `strain`)
+    /// along `delta`, and the separation itself: dr_i - dr_j - n_y L ds xhat, n_y the pair's
+    /// image index in y (the image offset s L moves with the strain).
+    fn separation_tangent(
+        &self,
+        r: &[Vector3<f64>],
+        strain: f64,
+        delta: &Configuration,
+        i: usize,
+        j: usize,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let rij = self.cell(strain).displacement(&r[i], &r[j]);
+        let ny = ((r[i].y - r[j].y - rij.y) / self.length).round();
+        let mut d = delta.r[i] - delta.r[j];
+        d.x -= ny * self.length * delta.strain;
+        (rij, d)
+    }
+
+    /// J(Gamma) delta: the linearised momentum rate F_el + F_vis - gdot p_y xhat at `s` over
+    /// its touching pairs `contacts`, stiffness k(t), into `out`.
+    fn linearised_momentum_rate(
+        &self,
+        s: &Configuration,
+        contacts: &[Contact],
+        t: f64,
+        delta: &Configuration,
+        out: &mut Vec<Vector3<f64>>,
+    ) {
+        out.clear();
+        out.resize(self.n, Vector3::zeros());
+        let (k, d, gdot) = (self.stiffness(t), self.diameter(), self.shear.gdot());
+        let inv_m = 1.0 / self.mass();
+        for c in contacts {
+            let (_, dr) = self.separation_tangent(&s.r, s.strain, delta, c.i, c.j);
+            let mut f = linearised_elastic_force(&c.geometry, k, d, &dr);
+            if D::ACTIVE {
+                let g = self.relative_velocity(c, &s.p);
+                let mut dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
+                dg.x += gdot * dr.y;
+                f += linearised_viscous_force(&c.geometry, d, &g, &dg, &dr, self.dashpot.zeta());
+            }
+            out[c.i] += f;
+            out[c.j] -= f;
+        }
+        for (o, dp) in out.iter_mut().zip(&delta.p) {
+            o.x -= gdot * dp.y;
+        }
+    }
+
+    /// The tangent of the exact drift over `dt` (`Split::drift`, linear in (r, p)).
+    fn linearised_drift(&self, delta: &mut Configuration, dt: f64) {
+        let gdot = self.shear.gdot();
+        let inv_m = 1.0 / self.mass();
+        for (r, p) in delta.r.iter_mut().zip(&delta.p) {
+            let vy = p.y * inv_m;
+            r.x += dt * (p.x * inv_m + gdot * (r.y + 0.5 * dt * vy));
+            r.y += dt * vy;
+            r.z += dt * p.z * inv_m;
+        }
+    }
+
+    /// The tangent of the implicit half kick p' = p + h rate(r', p'): the linear equation
+    /// dp' = dp + h J(Gamma') (dr', dp', ds) solved by the fixed point of the kick itself
+    /// (contraction h (zeta z/m + |gdot|) ~ 2e-4 per sweep at the paper's parameters).
+    fn linearised_implicit_kick(
+        &self,
+        s: &Configuration,
+        contacts: &[Contact],
+        t: f64,
+        h: f64,
+        delta: &mut Configuration,
+        scratch: &mut Vec<Vector3<f64>>,
+    ) -> Result<(), SimError> {
+        let start = delta.p.clone();
+        for _ in 0..IMPLICIT_MAX_SWEEPS {
+            self.linearised_momentum_rate(s, contacts, t, delta, scratch);
+            let (mut change, mut scale) = (0.0f64, f64::MIN_POSITIVE);
+            for ((dp, p0), j) in delta.p.iter_mut().zip(&start).zip(scratch.iter()) {
+                let new = p0 + h * j;
+                change = change.max((new - *dp).amax());
+                scale = scale.max(new.amax());
+                *dp = new;
+            }
+            if change <= 4.0 * f64::EPSILON * scale {
+                return Ok(());
+            }
+        }
+        Err(SimError::BlowUp {
+            step: 0,
+            time: t,
+            particle: 0,
+            cause: format!(
+                "the tangent of the implicit dashpot kick did not converge in {IMPLICIT_MAX_SWEEPS} sweeps"
+            ),
+        })
+    }
+
+    /// The contact events of one step from `before` (contacts `was`, tangent `delta_before`)
+    /// to `after` (contacts `now`, tangent `delta`, step `dt`): for each pair whose status
+    /// changed, the event's time shift dt_e = -dg_e / gdot_g (g linear in time within the
+    /// step, dg_e interpolated alike), the dashpot saltation added to `delta`'s momenta,
+    /// dp_i += -/+ F_vis dt_e for on/off (F_vis at the lattice point in contact), and the jump
+    /// of int Lambda returned, -/+ lambda_1 dt_e, lambda_1 = -2 zeta/m the contraction of one
+    /// contact ([`Granular::phase_contraction`]) (docs/physics.md 3.7(f)).
+    fn contact_events(
+        &self,
+        before: &Configuration,
+        was: &[Contact],
+        delta_before: &Configuration,
+        after: &Configuration,
+        now: &[Contact],
+        delta: &mut Configuration,
+        t: f64,
+        dt: f64,
+    ) -> f64 {
+        let k = self.stiffness(t);
+        let key = |c: &Contact| (c.i, c.j);
+        if was.len() == now.len() && was.iter().zip(now).all(|(a, b)| key(a) == key(b)) {
+            return 0.0;
+        }
+        let lambda_1 = self.phase_contraction(1);
+        let zeta = self.dashpot.zeta();
+        let mut jump = 0.0;
+        // (contact, the lattice point in contact, +1 for on / -1 for off)
+        let mut changed = Vec::new();
+        for c in now {
+            if !was.iter().any(|b| key(b) == key(c)) {
+                changed.push((c, after, 1.0));
+            }
+        }
+        for c in was {
+            if !now.iter().any(|b| key(b) == key(c)) {
+                changed.push((c, before, -1.0));
+            }
+        }
+        let d = self.diameter();
+        for (c, at, sign) in changed {
+            let (r0, dr0) =
+                self.separation_tangent(&before.r, before.strain, delta_before, c.i, c.j);
+            let (r1, dr1) = self.separation_tangent(&after.r, after.strain, delta, c.i, c.j);
+            let (g0, g1) = (r0.norm() - d, r1.norm() - d);
+            let (dg0, dg1) = (r0.dot(&dr0) / r0.norm(), r1.dot(&dr1) / r1.norm());
+            let theta = g0 / (g0 - g1);
+            let dg = (1.0 - theta) * dg0 + theta * dg1;
+            let rate = (g1 - g0) / dt;
+            let shift = -dg / rate;
+            let force = viscous_force(&c.geometry, &self.relative_velocity(c, &at.p), zeta);
+            // The spring's Jacobian switches at t_e, the lattice's at the half step: the
+            // tangent of the force it missed (on) or added (off) over the difference.
+            let dr = if sign > 0.0 { dr1 } else { dr0 };
+            let stiffening =
+                linearised_elastic_force(&c.geometry, k, d, &dr) * (sign * (0.5 - theta) * dt);
+            delta.p[c.i] += stiffening - force * (sign * shift);
+            delta.p[c.j] -= stiffening - force * (sign * shift);
+            jump -= sign * lambda_1 * shift;
+        }
+        jump
+    }
+}
+
+/// The leapfrog of `crate::integrators::Leapfrog`, step for step the same operations on the
+/// state (so the same path, bit for bit), carrying a tangent: naive (`EVENTS = false`, the
+/// linearised step maps only) or event-timed (`EVENTS = true`).
+#[derive(Debug, Clone)]
+pub struct TangentLeapfrog<const EVENTS: bool> {
+    cached: Option<GranularRate>,
+    delta: Configuration,
+    d_int_lambda: f64,
+    scratch: Vec<Vector3<f64>>,
+    y_before: Vec<f64>,
+}
+
+impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular<D, S, K>>
+    for TangentLeapfrog<EVENTS>
+{
+    fn step(
+        &mut self,
+        model: &Granular<D, S, K>,
+        state: &mut Configuration,
+        t: f64,
+        dt: f64,
+    ) -> Result<(), SimError> {
+        let h = 0.5 * dt;
+        let rate = self.cached.get_or_insert_with(|| {
+            let mut r = model.new_momentum_rate(state);
+            model.momentum_rate(state, t, &mut r);
+            r
+        });
+        let before = EVENTS.then(|| (state.clone(), rate.contacts.clone(), self.delta.clone()));
+        model.linearised_momentum_rate(state, &rate.contacts, t, &self.delta, &mut self.scratch);
+        model.kick(state, rate, h);
+        for (dp, j) in self.delta.p.iter_mut().zip(&self.scratch) {
+            *dp += h * j;
+        }
+        model.drift(state, t, dt);
+        model.linearised_drift(&mut self.delta, dt);
+        self.y_before.clear();
+        self.y_before.extend(state.r.iter().map(|r| r.y));
+        crate::dynamics::Model::wrap(model, state);
+        for ((dr, r), y) in self.delta.r.iter_mut().zip(&state.r).zip(&self.y_before) {
+            let ny = ((y - r.y) / model.length).round();
+            dr.x -= ny * model.length * self.delta.strain;
+        }
+        model.implicit_kick(state, t + dt, h, rate)?;
+        model.linearised_implicit_kick(
+            state,
+            &rate.contacts,
+            t + dt,
+            h,
+            &mut self.delta,
+            &mut self.scratch,
+        )?;
+        if let Some((b, was, delta_before)) = before {
+            self.d_int_lambda += model.contact_events(
+                &b,
+                &was,
+                &delta_before,
+                state,
+                &rate.contacts,
+                &mut self.delta,
+                t + dt,
+                dt,
+            );
+        }
+        Ok(())
+    }
+
+    fn contraction(&self, model: &Granular<D, S, K>, state: &Configuration, t: f64) -> f64 {
+        self.cached
+            .as_ref()
+            .and_then(|r| model.rate_contraction(r, t))
+            .unwrap_or_else(|| crate::dynamics::Model::contraction(model, state, t))
+    }
+
+    fn reset(&mut self) {
+        self.cached = None;
+    }
+}
+
+impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> TangentIntegrator<Granular<D, S, K>>
+    for TangentLeapfrog<EVENTS>
+{
+    fn tangent(&self) -> &Configuration {
+        &self.delta
+    }
+
+    fn contraction_derivative(&self) -> f64 {
+        self.d_int_lambda
+    }
+}
+
+impl<D: Dashpot, S: Shear, K: SpringLaw> LeapfrogTangent for Granular<D, S, K> {
+    type Tangent<const EVENTS: bool> = TangentLeapfrog<EVENTS>;
+
+    fn tangent_leapfrog<const EVENTS: bool>(
+        &self,
+        delta: Configuration,
+    ) -> TangentLeapfrog<EVENTS> {
+        TangentLeapfrog {
+            cached: None,
+            delta,
+            d_int_lambda: 0.0,
+            scratch: Vec::with_capacity(self.n),
+            y_before: Vec::with_capacity(self.n),
+        }
+    }
+
+    /// dH . delta = sum_i p_i . dp_i / m - sum_pairs F_el,ij . dr_ij (H = K + U, U = sum k (d - r)^2 / 2).
+    fn energy_derivative(&self, s: &Configuration, delta: &Configuration, t: f64) -> f64 {
+        let k = self.stiffness(t);
+        let kinetic: f64 =
+            s.p.iter()
+                .zip(&delta.p)
+                .map(|(p, dp)| p.dot(dp))
+                .sum::<f64>()
+                / self.mass();
+        let potential: f64 = self
+            .contacts(s)
+            .iter()
+            .map(|c| {
+                let (_, dr) = self.separation_tangent(&s.r, s.strain, delta, c.i, c.j);
+                -super::contact::elastic_force(&c.geometry, k).dot(&dr)
+            })
+            .sum();
+        kinetic + potential
+    }
+}
