@@ -90,7 +90,7 @@ fn info(prep: &Segment) -> PreparedStart<Paper> {
         second: dynamics(0.2),
         preparation: prep.stretches.clone(),
         drop_contraction: false,
-        rate: PointwiseRate::ShearGenerator,
+        rate: PointwiseRate::EventTangent,
     }
 }
 
@@ -186,13 +186,13 @@ fn the_scene_runner_refers_int_omega_to_the_switch() {
 }
 
 /// Absolute tolerance of the pointwise Omega against Omega_eq(Gamma_0(-t0)) when the two
-/// dynamics agree: the `ShearGenerator` rate then has no difference at all, only the same
+/// dynamics agree: the default rate (`EventTangent`) then has no difference at all, only the same
 /// phase functions at the same backward end point, so round-off (1e-12 of Omega ~ 2).
 const POINTWISE_TOL: f64 = 1e-10;
 
 /// docs/physics.md 3.7(b) with gdot1 = gdot0: the rate of I along the first dynamics minus
 /// Lambda is Omega_eq (41) at gdot0 evaluated where the backward path ends,
-/// iL0 I(Gamma) - Lambda(Gamma) = Omega_eq(Gamma_0(-t0)). The default rate (`ShearGenerator`)
+/// iL0 I(Gamma) - Lambda(Gamma) = Omega_eq(Gamma_0(-t0)). The default rate (`EventTangent`)
 /// must give it; the paper's difference of the discrete-map I (dtau = 1e-5) is measured
 /// against it and misses (I of the discrete backward map is only piecewise smooth), and
 /// Omega_eq at the current point (the t0 = 0 formula) misses by O(1).
@@ -250,6 +250,7 @@ fn the_pointwise_omega_integrates_to_the_end_point_int_omega() {
     let mut control = f64::MAX;
     let mut rows = Vec::new();
     for rate in [
+        PointwiseRate::EventTangent,
         PointwiseRate::ShearGenerator,
         PointwiseRate::PaperDifference,
     ] {

@@ -88,31 +88,64 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         (rij, d)
     }
 
-    /// J(Gamma) delta: the linearised momentum rate F_el + F_vis - gdot p_y xhat at `s` over
-    /// its touching pairs `contacts`, stiffness k(t), into `out`.
-    fn linearised_momentum_rate(
+    /// d r_ij of each touching pair (its separation `c.rij` known) along `delta`, into `out`.
+    fn contact_separation_tangents(
         &self,
-        s: &Configuration,
+        r: &[Vector3<f64>],
         contacts: &[Contact],
-        t: f64,
         delta: &Configuration,
         out: &mut Vec<Vector3<f64>>,
     ) {
         out.clear();
+        out.extend(contacts.iter().map(|c| {
+            let ny = ((r[c.i].y - r[c.j].y - c.rij.y) / self.length).round();
+            let mut d = delta.r[c.i] - delta.r[c.j];
+            d.x -= ny * self.length * delta.strain;
+            d
+        }));
+    }
+
+    /// The elastic part of J(Gamma) delta, sum_j of [`linearised_elastic_force`] over the
+    /// touching pairs `contacts` with separation tangents `drs`, stiffness k(t), into `out`.
+    fn linearised_elastic_rate(
+        &self,
+        contacts: &[Contact],
+        drs: &[Vector3<f64>],
+        t: f64,
+        out: &mut Vec<Vector3<f64>>,
+    ) {
+        out.clear();
         out.resize(self.n, Vector3::zeros());
-        let (k, d, gdot) = (self.stiffness(t), self.diameter(), self.shear.gdot());
-        let inv_m = 1.0 / self.mass();
-        for c in contacts {
-            let (_, dr) = self.separation_tangent(&s.r, s.strain, delta, c.i, c.j);
-            let mut f = linearised_elastic_force(&c.geometry, k, d, &dr);
-            if D::ACTIVE {
+        let (k, d) = (self.stiffness(t), self.diameter());
+        for (c, dr) in contacts.iter().zip(drs) {
+            let f = linearised_elastic_force(&c.geometry, k, d, dr);
+            out[c.i] += f;
+            out[c.j] -= f;
+        }
+    }
+
+    /// Adds the dashpot and shear parts of J(Gamma) delta to `out`: sum_j of
+    /// [`linearised_viscous_force`] with dg_ij = (dp_i - dp_j)/m + gdot dy_ij xhat, and
+    /// -gdot dp_y xhat.
+    fn add_linearised_viscous_rate(
+        &self,
+        s: &Configuration,
+        contacts: &[Contact],
+        drs: &[Vector3<f64>],
+        delta: &Configuration,
+        out: &mut [Vector3<f64>],
+    ) {
+        let (d, gdot) = (self.diameter(), self.shear.gdot());
+        if D::ACTIVE {
+            let (inv_m, zeta) = (1.0 / self.mass(), self.dashpot.zeta());
+            for (c, dr) in contacts.iter().zip(drs) {
                 let g = self.relative_velocity(c, &s.p);
                 let mut dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
                 dg.x += gdot * dr.y;
-                f += linearised_viscous_force(&c.geometry, d, &g, &dg, &dr, self.dashpot.zeta());
+                let f = linearised_viscous_force(&c.geometry, d, &g, &dg, dr, zeta);
+                out[c.i] += f;
+                out[c.j] -= f;
             }
-            out[c.i] += f;
-            out[c.j] -= f;
         }
         for (o, dp) in out.iter_mut().zip(&delta.p) {
             o.x -= gdot * dp.y;
@@ -131,9 +164,30 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         }
     }
 
+    /// The tangent of the explicit half kick: dp += h J(Gamma) delta. Leaves J(Gamma) delta
+    /// in `jv` (the implicit kick's starting guess).
+    fn linearised_kick(
+        &self,
+        s: &Configuration,
+        contacts: &[Contact],
+        t: f64,
+        h: f64,
+        delta: &mut Configuration,
+        scratch: &mut TangentScratch,
+    ) {
+        self.contact_separation_tangents(&s.r, contacts, delta, &mut scratch.drs);
+        self.linearised_elastic_rate(contacts, &scratch.drs, t, &mut scratch.jv);
+        self.add_linearised_viscous_rate(s, contacts, &scratch.drs, delta, &mut scratch.jv);
+        for (dp, j) in delta.p.iter_mut().zip(&scratch.jv) {
+            *dp += h * j;
+        }
+    }
+
     /// The tangent of the implicit half kick p' = p + h rate(r', p'): the linear equation
-    /// dp' = dp + h J(Gamma') (dr', dp', ds) solved by the fixed point of the kick itself
-    /// (contraction h (zeta z/m + |gdot|) ~ 2e-4 per sweep at the paper's parameters).
+    /// dp' = dp + h J(Gamma') (dr', dp', ds) solved by the fixed point of the kick itself,
+    /// from dp + h J(Gamma) delta of the explicit half kick (contraction
+    /// h (zeta z/m + |gdot|) ~ 2e-4 per sweep at the paper's parameters); the elastic part,
+    /// independent of dp', is summed once.
     fn linearised_implicit_kick(
         &self,
         s: &Configuration,
@@ -141,13 +195,19 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         t: f64,
         h: f64,
         delta: &mut Configuration,
-        scratch: &mut Vec<Vector3<f64>>,
+        scratch: &mut TangentScratch,
     ) -> Result<(), SimError> {
-        let start = delta.p.clone();
+        scratch.start.clone_from(&delta.p);
+        for (dp, j) in delta.p.iter_mut().zip(&scratch.jv) {
+            *dp += h * j;
+        }
+        self.contact_separation_tangents(&s.r, contacts, delta, &mut scratch.drs);
+        self.linearised_elastic_rate(contacts, &scratch.drs, t, &mut scratch.elastic);
         for _ in 0..IMPLICIT_MAX_SWEEPS {
-            self.linearised_momentum_rate(s, contacts, t, delta, scratch);
+            scratch.jv.clone_from(&scratch.elastic);
+            self.add_linearised_viscous_rate(s, contacts, &scratch.drs, delta, &mut scratch.jv);
             let (mut change, mut scale) = (0.0f64, f64::MIN_POSITIVE);
-            for ((dp, p0), j) in delta.p.iter_mut().zip(&start).zip(scratch.iter()) {
+            for ((dp, p0), j) in delta.p.iter_mut().zip(&scratch.start).zip(&scratch.jv) {
                 let new = p0 + h * j;
                 change = change.max((new - *dp).amax());
                 scale = scale.max(new.amax());
@@ -217,11 +277,21 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             let rate = (g1 - g0) / dt;
             let shift = -dg / rate;
             let force = viscous_force(&c.geometry, &self.relative_velocity(c, &at.p), zeta);
-            // The spring's Jacobian switches at t_e, the lattice's at the half step: the
+            // The contact's Jacobian switches at t_e, the lattice's at the half step: the
             // tangent of the force it missed (on) or added (off) over the difference.
-            let dr = if sign > 0.0 { dr1 } else { dr0 };
-            let stiffening =
-                linearised_elastic_force(&c.geometry, k, d, &dr) * (sign * (0.5 - theta) * dt);
+            let (dr, dp) = if sign > 0.0 {
+                (dr1, delta.p[c.i] - delta.p[c.j])
+            } else {
+                (dr0, delta_before.p[c.i] - delta_before.p[c.j])
+            };
+            let mut linearised = linearised_elastic_force(&c.geometry, k, d, &dr);
+            if D::ACTIVE {
+                let g = self.relative_velocity(c, &at.p);
+                let mut dg = dp * (1.0 / self.mass());
+                dg.x += self.shear.gdot() * dr.y;
+                linearised += linearised_viscous_force(&c.geometry, d, &g, &dg, &dr, zeta);
+            }
+            let stiffening = linearised * (sign * (0.5 - theta) * dt);
             delta.p[c.i] += stiffening - force * (sign * shift);
             delta.p[c.j] -= stiffening - force * (sign * shift);
             jump -= sign * lambda_1 * shift;
@@ -238,7 +308,21 @@ pub struct TangentLeapfrog<const EVENTS: bool> {
     cached: Option<GranularRate>,
     delta: Configuration,
     d_int_lambda: f64,
-    scratch: Vec<Vector3<f64>>,
+    scratch: TangentScratch,
+}
+
+/// Buffers of the tangent step (kept between steps: no allocation per step).
+#[derive(Debug, Clone, Default)]
+struct TangentScratch {
+    /// d r_ij of the touching pairs.
+    drs: Vec<Vector3<f64>>,
+    /// J(Gamma) delta.
+    jv: Vec<Vector3<f64>>,
+    /// Its elastic part at the implicit kick.
+    elastic: Vec<Vector3<f64>>,
+    /// dp after the explicit half kick and the drift.
+    start: Vec<Vector3<f64>>,
+    /// y before the wrap.
     y_before: Vec<f64>,
 }
 
@@ -259,17 +343,28 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             r
         });
         let before = EVENTS.then(|| (state.clone(), rate.contacts.clone(), self.delta.clone()));
-        model.linearised_momentum_rate(state, &rate.contacts, t, &self.delta, &mut self.scratch);
+        model.linearised_kick(
+            state,
+            &rate.contacts,
+            t,
+            h,
+            &mut self.delta,
+            &mut self.scratch,
+        );
         model.kick(state, rate, h);
-        for (dp, j) in self.delta.p.iter_mut().zip(&self.scratch) {
-            *dp += h * j;
-        }
         model.drift(state, t, dt);
         model.linearised_drift(&mut self.delta, dt);
-        self.y_before.clear();
-        self.y_before.extend(state.r.iter().map(|r| r.y));
+        let y_before = &mut self.scratch.y_before;
+        y_before.clear();
+        y_before.extend(state.r.iter().map(|r| r.y));
         crate::dynamics::Model::wrap(model, state);
-        for ((dr, r), y) in self.delta.r.iter_mut().zip(&state.r).zip(&self.y_before) {
+        for ((dr, r), y) in self
+            .delta
+            .r
+            .iter_mut()
+            .zip(&state.r)
+            .zip(&self.scratch.y_before)
+        {
             let ny = ((y - r.y) / model.length).round();
             dr.x -= ny * model.length * self.delta.strain;
         }
@@ -332,8 +427,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> LeapfrogTangent for Granular<D, S, K> {
             cached: None,
             delta,
             d_int_lambda: 0.0,
-            scratch: Vec::with_capacity(self.n),
-            y_before: Vec::with_capacity(self.n),
+            scratch: TangentScratch::default(),
         }
     }
 
