@@ -302,6 +302,13 @@ fn pointwise_omega_accuracy_and_cost_table() {
             "| {t0} | smoothed difference at dt/8 (cross-check) | {:.1e} | - | - |",
             misses.iter().copied().fold(0.0, f64::max)
         );
+        let own = starts
+            .iter()
+            .map(|s| {
+                (event_tangent(&prep, 16, s) - event_tangent(&prep, REFERENCE_REFINEMENT, s)).abs()
+            })
+            .fold(0.0, f64::max);
+        println!("| {t0} | reference's own change dt/8 -> dt/16 | {own:.1e} | - | - |");
         for rate in rates {
             let inf = info(&prep, 1, rate);
             let mut errors = Vec::new();

@@ -238,9 +238,10 @@ fn the_pointwise_omega_along_the_first_dynamics_is_omega_eq_at_the_start_of_the_
 
 /// Along a path of the second dynamics (gdot1 = 0.2, t in [0, 0.3], 100 steps) from four
 /// prepared starts: the trapezoid sum of the pointwise Omega against the end-point int Omega
-/// (exact for the discrete map, 3.7(a)), for both rates. Measured, and bounded for the
-/// default: PATH_TOL. Negative control: the trapezoid of Omega_eq at the current point (the
-/// t0 = 0 formula) misses the same end-point integral by O(1).
+/// (exact for the discrete map, 3.7(a)), for the three rates. Measured, and bounded for the
+/// default (`EventTangent`): PATH_TOL. Negative controls: the difference of the discrete-map I
+/// along w (`ShearGenerator`, the previous default) exceeds PATH_TOL; the trapezoid of Omega_eq
+/// at the current point (the t0 = 0 formula) misses the same end-point integral by O(1).
 #[test]
 fn the_pointwise_omega_integrates_to_the_end_point_int_omega() {
     let prep = preparation(1.0);
@@ -280,10 +281,17 @@ fn the_pointwise_omega_integrates_to_the_end_point_int_omega() {
     }
     println!("control, Omega_eq(Gamma): misses by >= {control:.3}");
     assert!(rows[0] <= PATH_TOL, "{}", rows[0]);
+    assert!(
+        rows[1] > PATH_TOL,
+        "the difference along w is not caught: {}",
+        rows[1]
+    );
     assert!(control > 10.0 * PATH_TOL, "control not caught: {control}");
 }
 
 /// Bound on |trapezoid of the default pointwise Omega - end-point int Omega| over t = 0.3:
-/// measured 3.1e-3 at four starts (the trapezoid's O(dt^2) error is ~1e-6; the rest is the
-/// difference along the shear generator of the piecewise-smooth discrete-map I), times 3.
-const PATH_TOL: f64 = 1e-2;
+/// measured 7.9e-5 at four starts with the event-timed tangent (the trapezoid's O(dt^2) error
+/// is ~1e-6; the rest is the discrete-map I's jumps at the end points against the continuous
+/// rate), times ~4. The previous default, the difference of the discrete-map I along w,
+/// misses by 3.1e-3 and must fail it (docs/physics.md 3.7(f)).
+const PATH_TOL: f64 = 3e-4;

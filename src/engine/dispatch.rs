@@ -186,6 +186,8 @@ fn prepared_start<M: Model + Clone>(
         second: dynamics(second.gdot),
         preparation: first.stretches.clone(),
         drop_contraction: false,
+        // The event-timed tangent: second order in the backward step and ~2 backward runs per
+        // evaluation (docs/physics.md 3.7(f)).
         rate: PointwiseRate::EventTangent,
     })
 }
