@@ -227,8 +227,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         })
     }
 
-    /// The contact events of one step from `before` (contacts `was`, tangent `delta_before`)
-    /// to `after` (contacts `now`, tangent `delta`, step `dt`): for each pair whose status
+    /// The contact events of one step from `before` to `after` (contacts `now`, tangent
+    /// `delta`, step `dt` ending at `t`): for each pair whose status
     /// changed, the event's time shift dt_e = -dg_e / gdot_g (g linear in time within the
     /// step, dg_e interpolated alike), the dashpot saltation added to `delta`'s momenta,
     /// dp_i += -/+ F_vis dt_e for on/off (F_vis at the lattice point in contact), and the jump
@@ -236,15 +236,15 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// contact ([`Granular::phase_contraction`]) (docs/physics.md 3.7(f)).
     fn contact_events(
         &self,
-        before: &Configuration,
-        was: &[Contact],
-        delta_before: &Configuration,
+        before: &LatticePoint,
         after: &Configuration,
         now: &[Contact],
         delta: &mut Configuration,
         t: f64,
         dt: f64,
     ) -> f64 {
+        let (was, delta_before) = (&before.contacts, &before.delta);
+        let before = &before.state;
         let k = self.stiffness(t);
         let key = |c: &Contact| (c.i, c.j);
         if was.len() == now.len() && was.iter().zip(now).all(|(a, b)| key(a) == key(b)) {
@@ -311,6 +311,14 @@ pub struct TangentLeapfrog<const EVENTS: bool> {
     scratch: TangentScratch,
 }
 
+/// A lattice point of the path: the state, its touching pairs and the tangent there.
+#[derive(Debug, Clone)]
+struct LatticePoint {
+    state: Configuration,
+    contacts: Vec<Contact>,
+    delta: Configuration,
+}
+
 /// Buffers of the tangent step (kept between steps: no allocation per step).
 #[derive(Debug, Clone, Default)]
 struct TangentScratch {
@@ -342,7 +350,11 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             model.momentum_rate(state, t, &mut r);
             r
         });
-        let before = EVENTS.then(|| (state.clone(), rate.contacts.clone(), self.delta.clone()));
+        let before = EVENTS.then(|| LatticePoint {
+            state: state.clone(),
+            contacts: rate.contacts.clone(),
+            delta: self.delta.clone(),
+        });
         model.linearised_kick(
             state,
             &rate.contacts,
@@ -377,17 +389,9 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             &mut self.delta,
             &mut self.scratch,
         )?;
-        if let Some((b, was, delta_before)) = before {
-            self.d_int_lambda += model.contact_events(
-                &b,
-                &was,
-                &delta_before,
-                state,
-                &rate.contacts,
-                &mut self.delta,
-                t + dt,
-                dt,
-            );
+        if let Some(before) = before {
+            self.d_int_lambda +=
+                model.contact_events(&before, state, &rate.contacts, &mut self.delta, t + dt, dt);
         }
         Ok(())
     }
