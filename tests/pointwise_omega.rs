@@ -19,6 +19,15 @@
 //! - along w = v0 the event tangent gives the exact iL0 I = beta Hdot_0(Gamma_0(-t0)) +
 //!   Lambda(Gamma) - Lambda(Gamma_0(-t0)) (3.7(b)); the naive tangent misses it.
 //!
+//! Planted bugs (each run once against these tests, all caught): the sign of the int Lambda
+//! jump flipped (the iL0 gate misses by 5.4e-3, the smoothed cross-check by 4.8e-3); the
+//! saltation's sign flipped (2.1e-2, 4.7e-3); the spring Jacobian's switch within the step
+//! dropped (all three gates; the default misses the dt/8 reference by 4.4e-3); the LE strain
+//! term of a pair's separation dropped (all three; 9.2 along v0); the strain term of the
+//! wrap dropped (the default gate, 1.9e-3). The default gate alone shares its code with the
+//! reference, so the sign bugs pass it: the cross-checks against independent formulas (iL0 I,
+//! the smoothed difference) are what catch them.
+//!
 //! The accuracy-and-cost table of docs/physics.md 3.7(f) is the ignored test
 //! `pointwise_omega_accuracy_and_cost_table`:
 //! `cargo test --test pointwise_omega -- --ignored --nocapture --test-threads=1` (alone, so
