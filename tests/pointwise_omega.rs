@@ -257,6 +257,42 @@ fn the_event_tangent_along_the_first_dynamics_is_the_il0_identity() {
     );
 }
 
+/// The naive tangent is the exact derivative of the discrete-map I wherever that has one: it
+/// agrees with the central difference of I along w with h = 1e-6 (no contact change at a
+/// lattice point within +-h at these starts; difference error: truncation ~h^2 d^3 I and
+/// round-off eps |I| / h ~ 1e-8) within LINEARISATION_TOL. This checks the linearised step
+/// maps (kicks, drift, LE offset and wrap, implicit kick) against the map itself. The
+/// event-timed tangent is not that derivative: it differs from the difference by more than
+/// CONTROL_FACTOR EVENT_TANGENT_TOL at some start.
+#[test]
+fn the_naive_tangent_is_the_derivative_of_the_discrete_map() {
+    /// Measured 2.2e-7 (four starts, t0 = 1; h = 1e-5 and 1e-7 differ by 1e-6), times ~50.
+    const LINEARISATION_TOL: f64 = 1e-5;
+    let prep = preparation(1.0);
+    let info = info(&prep, 1, PointwiseRate::NaiveTangent);
+    let (mut worst, mut event_gap) = (0.0f64, 0.0f64);
+    for i in 0..4 {
+        let s = prepared(89, i, &prep);
+        let w = info.shear_direction(&s).expect("gdot1 != gdot0");
+        let h = 1e-6;
+        let (mut a, mut b) = (s.clone(), s.clone());
+        a.axpy(h, &w);
+        b.axpy(-h, &w);
+        let difference = (info.at_switch(&a) - info.at_switch(&b)) / (2.0 * h);
+        let naive = info.information_tangent::<false>(&s, &w).expect("runs").2;
+        let event = info.information_tangent::<true>(&s, &w).expect("runs").2;
+        println!("start {i}: difference {difference:.9}, naive {naive:.9}, event {event:.9}");
+        worst = worst.max((naive - difference).abs());
+        event_gap = event_gap.max((event - difference).abs());
+    }
+    println!("|naive - difference| <= {worst:.2e}; the event-timed tangent differs by up to {event_gap:.2e}");
+    assert!(worst <= LINEARISATION_TOL, "{worst:e}");
+    assert!(
+        event_gap > CONTROL_FACTOR * EVENT_TANGENT_TOL,
+        "the event terms vanish? {event_gap:e}"
+    );
+}
+
 /// Median wall time of `f` over `n` calls, and its last value.
 fn timed(n: usize, mut f: impl FnMut() -> f64) -> (f64, f64) {
     let mut times = Vec::with_capacity(n);
