@@ -24,7 +24,8 @@
 //! saltation's sign flipped (2.1e-2, 4.7e-3); the spring Jacobian's switch within the step
 //! dropped (all three gates; the default misses the dt/8 reference by 4.4e-3); the LE strain
 //! term of a pair's separation dropped (all three; 9.2 along v0); the strain term of the
-//! wrap dropped (the default gate, 1.9e-3). The default gate alone shares its code with the
+//! wrap dropped (the default gate, 1.9e-3; the linearisation gate, 4.0); the drift's shear
+//! term dropped (the linearisation, iL0 and convergence gates, 0.16-0.31). The default gate alone shares its code with the
 //! reference, so the sign bugs pass it: the cross-checks against independent formulas (iL0 I,
 //! the smoothed difference) are what catch them.
 //!
