@@ -312,7 +312,7 @@ pub struct TangentLeapfrog<const EVENTS: bool> {
 }
 
 /// A lattice point of the path: the state, its touching pairs and the tangent there.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 struct LatticePoint {
     state: Configuration,
     contacts: Vec<Contact>,
@@ -332,6 +332,8 @@ struct TangentScratch {
     start: Vec<Vector3<f64>>,
     /// y before the wrap.
     y_before: Vec<f64>,
+    /// The lattice point the step starts from (events only).
+    before: LatticePoint,
 }
 
 impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular<D, S, K>>
@@ -350,11 +352,12 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             model.momentum_rate(state, t, &mut r);
             r
         });
-        let before = EVENTS.then(|| LatticePoint {
-            state: state.clone(),
-            contacts: rate.contacts.clone(),
-            delta: self.delta.clone(),
-        });
+        if EVENTS {
+            let before = &mut self.scratch.before;
+            before.state.clone_from(state);
+            before.contacts.clone_from(&rate.contacts);
+            before.delta.clone_from(&self.delta);
+        }
         model.linearised_kick(
             state,
             &rate.contacts,
@@ -389,9 +392,15 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             &mut self.delta,
             &mut self.scratch,
         )?;
-        if let Some(before) = before {
-            self.d_int_lambda +=
-                model.contact_events(&before, state, &rate.contacts, &mut self.delta, t + dt, dt);
+        if EVENTS {
+            self.d_int_lambda += model.contact_events(
+                &self.scratch.before,
+                state,
+                &rate.contacts,
+                &mut self.delta,
+                t + dt,
+                dt,
+            );
         }
         Ok(())
     }
