@@ -1,23 +1,44 @@
 //! Speed of one integration step: the paper's N = 18 system, the damped oscillator, and
-//! all pairs against the cell list and the Verlet list at larger N. Run:
-//! `cargo bench --bench step`.
+//! all pairs against the cell list and the Verlet list at larger N; then the ensemble
+//! stepped as a batch (`granular::batch`) per replica-step for each lane width and
+//! instruction set, beside the plain all-pairs step and the scalar step measured in the
+//! same run (interleaved rounds, medians). Run: `cargo bench --bench step`.
 
-use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
+use criterion::{criterion_group, BatchSize, BenchmarkId, Criterion};
+use nalgebra::Vector3;
 use noneq::dynamics::{Model, Split};
 use noneq::ensemble::granular::{maxwell_boltzmann, uniform_positions};
 use noneq::ensemble::seeded;
+use noneq::granular::batch::{Batch, InstructionSet};
+use noneq::granular::lanes::Lanes;
 use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{LinearDashpot, Sheared};
+use noneq::granular::paper;
 use noneq::granular::{box_length, Configuration, Granular, Material};
 use noneq::integrators::{Integrator, Leapfrog};
 use noneq::toy::{DampedOscillator, Phase1};
+use simba::simd::{AutoF64x2, AutoF64x4, AutoF64x8};
 use std::hint::black_box;
+use std::time::Instant;
+
+mod common;
+use common::PlainStep;
 
 /// The paper's system (Sec. IV B) with `n` particles at volume fraction `phi`.
 fn paper_system(
     n: usize,
     phi: f64,
     search: PairSearch,
+) -> (Granular<LinearDashpot, Sheared>, Configuration) {
+    paper_system_from(n, phi, search, 18)
+}
+
+/// [`paper_system`] relaxed from the random start of seed `seed`.
+fn paper_system_from(
+    n: usize,
+    phi: f64,
+    search: PairSearch,
+    seed: u64,
 ) -> (Granular<LinearDashpot, Sheared>, Configuration) {
     let length = box_length(n, phi, 1.0);
     let material = Material {
@@ -29,7 +50,7 @@ fn paper_system(
         .with_search(search)
         .with_dashpot(LinearDashpot { zeta: 0.00045 })
         .with_shear(Sheared { gdot: 0.2 });
-    let mut rng = seeded(18);
+    let mut rng = seeded(seed);
     let mut c = Configuration {
         r: uniform_positions(&mut rng, n, length),
         p: maxwell_boltzmann(&mut rng, n, 1.0, 250.0),
@@ -102,4 +123,144 @@ fn pair_search(c: &mut Criterion) {
 }
 
 criterion_group!(benches, granular_step, oscillator_step, pair_search);
-criterion_main!(benches);
+
+/// Interleaved rounds of the batch table.
+const ROUNDS: usize = 31;
+/// Steps per timed block of the batch table (each block from the same starts).
+const STEPS: u64 = 200;
+
+/// A timed case of the batch table: one block, and the replica-steps it holds.
+struct Case<'a> {
+    name: String,
+    replica_steps: f64,
+    run: Box<dyn FnMut() + 'a>,
+    samples: Vec<f64>,
+}
+
+impl Case<'_> {
+    fn median(&self) -> f64 {
+        let mut s = self.samples.clone();
+        s.sort_by(f64::total_cmp);
+        s[s.len() / 2]
+    }
+}
+
+/// A block of [`STEPS`] batch steps of `L` replicas from `starts` with `isa`.
+fn batch_case<'a, T: Lanes>(
+    sys: &'a Granular<LinearDashpot, Sheared>,
+    starts: &[Configuration],
+    isa: InstructionSet,
+) -> Case<'a> {
+    let start = Batch::<T>::load(&starts[..T::LANES]);
+    Case {
+        name: format!("batch {} lanes, {isa:?}", T::LANES),
+        replica_steps: (STEPS as usize * T::LANES) as f64,
+        run: Box::new(move || {
+            let mut b = start.clone();
+            b.run(sys, 0.0, paper::DT, STEPS, isa).expect("stable");
+            black_box(&b);
+        }),
+        samples: Vec::new(),
+    }
+}
+
+/// A block of [`STEPS`] scalar leapfrog steps from `start`.
+fn scalar_case<'a>(
+    name: &str,
+    sys: &'a Granular<LinearDashpot, Sheared>,
+    start: &Configuration,
+) -> Case<'a> {
+    let start = start.clone();
+    Case {
+        name: name.into(),
+        replica_steps: STEPS as f64,
+        run: Box::new(move || {
+            let (mut c, mut lf) = (start.clone(), Leapfrog::new());
+            for k in 0..STEPS {
+                lf.step(sys, black_box(&mut c), k as f64 * paper::DT, paper::DT)
+                    .expect("stable");
+            }
+            black_box(&c);
+        }),
+        samples: Vec::new(),
+    }
+}
+
+/// The batch per replica-step against the plain all-pairs step and the scalar leapfrog
+/// (all pairs and the default Verlet list) of the paper's system, same run.
+fn batch_table() {
+    let starts: Vec<Configuration> = (0..8)
+        .map(|k| paper_system_from(18, 0.66, PairSearch::AllPairs, 18 + k).1)
+        .collect();
+    let (sys, _) = paper_system_from(18, 0.66, PairSearch::AllPairs, 18);
+    let verlet = sys.with_search(PairSearch::VerletList);
+    let mut plain = PlainStep {
+        length: sys.length,
+        force: vec![Vector3::zeros(); paper::N],
+    };
+    let plain_start = starts[0].clone();
+    let mut cases = vec![
+        Case {
+            name: "plain all-pairs step (yardstick)".into(),
+            replica_steps: STEPS as f64,
+            run: Box::new(move || {
+                let mut c = plain_start.clone();
+                plain.forces(&c.r, &c.p);
+                for _ in 0..STEPS {
+                    plain.step(black_box(&mut c), paper::DT);
+                }
+                black_box(&c);
+            }),
+            samples: Vec::new(),
+        },
+        scalar_case("scalar leapfrog, all pairs", &sys, &starts[0]),
+        scalar_case("scalar leapfrog, Verlet list", &verlet, &starts[0]),
+    ];
+    for isa in [
+        InstructionSet::Baseline,
+        InstructionSet::Avx2,
+        InstructionSet::Avx512,
+    ] {
+        if !isa.available() {
+            continue;
+        }
+        cases.push(batch_case::<AutoF64x2>(&sys, &starts, isa));
+        cases.push(batch_case::<AutoF64x4>(&sys, &starts, isa));
+        cases.push(batch_case::<AutoF64x8>(&sys, &starts, isa));
+    }
+    for _ in 0..ROUNDS {
+        for case in cases.iter_mut() {
+            let t = Instant::now();
+            (case.run)();
+            case.samples
+                .push(t.elapsed().as_secs_f64() / case.replica_steps);
+        }
+    }
+    let (plain, scalar) = (cases[0].median(), cases[1].median());
+    println!(
+        "\nN = 18, phi = 0.66, paper's contact law and shear; medians of {ROUNDS} interleaved rounds of {STEPS} steps"
+    );
+    println!(
+        "{:<36} {:>16} {:>14} {:>16}",
+        "case", "per replica-step", "/ plain step", "/ scalar (all p.)"
+    );
+    for c in &cases {
+        let m = c.median();
+        println!(
+            "{:<36} {:>13.1} ns {:>14.3} {:>16.3}",
+            c.name,
+            m * 1e9,
+            m / plain,
+            m / scalar
+        );
+    }
+}
+
+fn main() {
+    benches();
+    // `cargo test --benches` runs this binary without `--bench`: no table there.
+    if std::env::args().any(|a| a == "--bench") {
+        batch_table();
+    }
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -6,18 +6,21 @@
 //! ```
 //!
 //! The kernel is a pure function of one pair's separation and relative velocity with no
-//! shared state, so an ensemble can later evaluate it with replicas in SIMD lanes (the
-//! contact test `r < d` becomes a lane mask) without touching the physics.
+//! shared state, generic over the lane type ([`super::lanes::Lanes`]): `f64` for one
+//! trajectory, or replicas in SIMD lanes ([`super::batch`]), where the contact test `r < d`
+//! is a lane mask ([`touching`]).
 
+use super::lanes::{extract3, replace3, Lanes};
 use nalgebra::Vector3;
+use simba::simd::SimdBool;
 
-/// Geometry of one touching pair.
+/// Geometry of one touching pair (`T = f64`), or of one pair in each of a batch's lanes.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ContactGeometry {
+pub struct ContactGeometry<T = f64> {
     /// Unit normal rhat = r_ij / r (the zero vector if r = 0 exactly).
-    pub normal: Vector3<f64>,
+    pub normal: Vector3<T>,
     /// Overlap d - r > 0.
-    pub overlap: f64,
+    pub overlap: T,
 }
 
 /// The contact geometry of a pair at minimum-image separation `rij`, or `None` if the
@@ -31,17 +34,35 @@ pub fn contact_geometry(rij: &Vector3<f64>, diameter: f64) -> Option<ContactGeom
     if r2 >= diameter * diameter {
         return None;
     }
-    let r = r2.sqrt();
-    // One division instead of three.
-    let normal = if r2 >= f64::MIN_POSITIVE {
-        rij * (1.0 / r)
-    } else {
-        tiny_normal(rij)
-    };
-    Some(ContactGeometry {
+    Some(pair_geometry(rij, r2, diameter))
+}
+
+/// The contact test r^2 < d^2 of [`contact_geometry`] as a lane mask (NaN: no contact).
+#[inline]
+pub fn touching<T: Lanes>(r2: T, diameter: f64) -> T::SimdBool {
+    r2.simd_lt(T::splat(diameter * diameter))
+}
+
+/// Normal and overlap d - r of a pair at separation `rij` with r^2 = `r2` (computed in
+/// every lane; a lane that does not touch is masked by [`touching`]). One division instead
+/// of three; lanes with r^2 below the smallest normal float (or NaN) take `tiny_normal`, one
+/// lane at a time (rare).
+#[inline]
+pub fn pair_geometry<T: Lanes>(rij: &Vector3<T>, r2: T, diameter: f64) -> ContactGeometry<T> {
+    let r = r2.simd_sqrt();
+    let mut normal = rij * (T::one() / r);
+    let tiny = !r2.simd_ge(T::splat(f64::MIN_POSITIVE));
+    if tiny.any() {
+        for k in 0..T::LANES {
+            if tiny.bitmask() & (1 << k) != 0 {
+                replace3(&mut normal, k, tiny_normal(&extract3(rij, k)));
+            }
+        }
+    }
+    ContactGeometry {
         normal,
-        overlap: diameter - r,
-    })
+        overlap: T::splat(diameter) - r,
+    }
 }
 
 /// The unit normal of a separation too small for r^2: below 1.5e-154 r^2 is subnormal or 0
@@ -61,20 +82,20 @@ fn tiny_normal(rij: &Vector3<f64>) -> Vector3<f64> {
 
 /// Elastic force on i from j: k (d - r) rhat (Eq. (31) with f(x) = k x).
 #[inline]
-pub fn elastic_force(c: &ContactGeometry, stiffness: f64) -> Vector3<f64> {
-    c.normal * (stiffness * c.overlap)
+pub fn elastic_force<T: Lanes>(c: &ContactGeometry<T>, stiffness: f64) -> Vector3<T> {
+    c.normal * (T::splat(stiffness) * c.overlap)
 }
 
 /// Normal relative velocity g_ij . rhat.
 #[inline]
-pub fn normal_velocity(c: &ContactGeometry, gij: &Vector3<f64>) -> f64 {
+pub fn normal_velocity<T: Lanes>(c: &ContactGeometry<T>, gij: &Vector3<T>) -> T {
     gij.dot(&c.normal)
 }
 
 /// Viscous force on i from j: -zeta (g_ij . rhat) rhat (Eq. (32)).
 #[inline]
-pub fn viscous_force(c: &ContactGeometry, gij: &Vector3<f64>, zeta: f64) -> Vector3<f64> {
-    c.normal * (-zeta * normal_velocity(c, gij))
+pub fn viscous_force<T: Lanes>(c: &ContactGeometry<T>, gij: &Vector3<T>, zeta: f64) -> Vector3<T> {
+    c.normal * (T::splat(-zeta) * normal_velocity(c, gij))
 }
 
 /// Pair potential k (d - r)^2 / 2.

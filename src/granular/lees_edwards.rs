@@ -6,6 +6,7 @@
 //! (s(t) = int gdot dt, periodic with period 1). The peculiar momentum is continuous across
 //! the boundary, so the shift changes positions only.
 
+use super::lanes::Lanes;
 use nalgebra::Vector3;
 
 /// The Lees-Edwards cell: edge length and current strain.
@@ -33,8 +34,32 @@ const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 /// other, which is never a contact for L >= 2d. Exact for |y| < 2^51, i.e. for positions
 /// unwrapped by fewer than ~10^15 cells; NaN stays NaN.
 #[inline(always)]
-pub(crate) fn image_index(x_over_l: f64) -> f64 {
-    (x_over_l + ROUND_MAGIC) - ROUND_MAGIC
+pub(crate) fn image_index<T: Lanes>(x_over_l: T) -> T {
+    let magic = T::splat(ROUND_MAGIC);
+    (x_over_l + magic) - magic
+}
+
+/// The minimum image of a separation `d` = r_i - r_j in a cell of edge `length`
+/// (`inverse_length` = 1/L) whose image above is displaced by `offset` in x, in every lane
+/// (each lane its own offset, i.e. its own strain): first the y image (which carries the
+/// x offset), then x and z. The one formula of [`LeesEdwards::displacement`] and of the
+/// batch ([`super::batch`]).
+#[inline(always)]
+pub fn minimum_image<T: Lanes>(
+    mut d: Vector3<T>,
+    length: f64,
+    inverse_length: f64,
+    offset: T,
+) -> Vector3<T> {
+    let (l, inv) = (T::splat(length), T::splat(inverse_length));
+    let ny = image_index(d.y * inv);
+    d.y -= ny * l;
+    d.x -= ny * offset;
+    let nx = image_index(d.x * inv);
+    d.x -= nx * l;
+    let nz = image_index(d.z * inv);
+    d.z -= nz * l;
+    d
 }
 
 impl LeesEdwards {
@@ -53,14 +78,13 @@ impl LeesEdwards {
     /// [-L/2, L/2]^3, so with L >= 2d at most one image of a pair is within contact.
     #[inline]
     pub fn displacement(&self, ri: &Vector3<f64>, rj: &Vector3<f64>) -> Vector3<f64> {
-        let (l, inv) = (self.length, self.inverse_length);
-        let mut d = ri - rj;
-        let ny = image_index(d.y * inv);
-        d.y -= ny * l;
-        d.x -= ny * self.offset;
-        d.x -= image_index(d.x * inv) * l;
-        d.z -= image_index(d.z * inv) * l;
-        d
+        minimum_image(ri - rj, self.length, self.inverse_length, self.offset)
+    }
+
+    /// 1 / L.
+    #[inline]
+    pub fn inverse_length(&self) -> f64 {
+        self.inverse_length
     }
 
     /// x offset of the image of the cell above: s L reduced to [0, L).

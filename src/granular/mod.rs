@@ -12,7 +12,9 @@
 //! [`options::SpringRamp`] the elastic force, the potential and H use k(t) at the time of
 //! each kick (the leapfrog passes t to the first half kick and t + dt to the implicit one).
 
+pub mod batch;
 pub mod contact;
+pub mod lanes;
 pub mod lees_edwards;
 pub mod neighbors;
 pub mod options;
@@ -22,6 +24,7 @@ pub mod phase_functions;
 use crate::dynamics::{Model, PhasePoint, Split};
 use crate::error::SimError;
 use contact::{contact_geometry, elastic_force, viscous_force, ContactGeometry};
+use lanes::{select3, Lanes};
 use lees_edwards::LeesEdwards;
 use nalgebra::Vector3;
 use neighbors::{PairSearch, VerletList};
@@ -249,9 +252,21 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// Relative velocity g_ij = (p_i - p_j)/m + gdot y_ij xhat (Eq. (32)), y_ij minimum image.
     #[inline]
     pub fn relative_velocity(&self, c: &Contact, p: &[Vector3<f64>]) -> Vector3<f64> {
+        self.pair_relative_velocity(&p[c.i], &p[c.j], &c.rij)
+    }
+
+    /// g_ij = (p_i - p_j)/m + gdot y_ij xhat (Eq. (32)) of a pair at minimum-image
+    /// separation `rij`, in every lane.
+    #[inline(always)]
+    pub fn pair_relative_velocity<T: Lanes>(
+        &self,
+        pi: &Vector3<T>,
+        pj: &Vector3<T>,
+        rij: &Vector3<T>,
+    ) -> Vector3<T> {
         // Times 1/m (hoisted out of the contact loops): no division per contact.
-        let mut g = (p[c.i] - p[c.j]) * (1.0 / self.mass());
-        g.x += self.shear.gdot() * c.rij.y;
+        let mut g = (pi - pj) * T::splat(1.0 / self.mass());
+        g.x += T::splat(self.shear.gdot()) * rij.y;
         g
     }
 
@@ -379,55 +394,105 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             per_particle[c.j] += 1;
         }
         let z_max = per_particle.iter().copied().max().unwrap_or(0) as f64;
-        h * (self.dashpot.zeta().abs() / self.mass())
-            * 2.0
-            * 3f64.sqrt()
+        self.implicit_contraction_bound(z_max, h)
+    }
+
+    /// q = h (|zeta|/m) 2 sqrt(3) z_max (1 + h |gdot|) of [`Granular::implicit_contraction`]
+    /// from the largest coordination `z_max`, in every lane.
+    #[inline]
+    fn implicit_contraction_bound<T: Lanes>(&self, z_max: T, h: f64) -> T {
+        T::splat(h * (self.dashpot.zeta().abs() / self.mass()) * 2.0 * 3f64.sqrt())
             * z_max
-            * (1.0 + h * self.shear.gdot().abs())
+            * T::splat(1.0 + h * self.shear.gdot().abs())
+    }
+
+    /// The implicit kick's stopping rule after sweep `sweep` with largest change `change`
+    /// (the previous sweep's `previous`) and largest momentum component `scale`: the
+    /// a-priori error bound q/(1-q) * change of a contraction with constant q is at
+    /// round-off; or the change itself is; or it stalled there. Per lane.
+    #[inline]
+    fn implicit_converged<T: Lanes>(
+        q: T,
+        change: T,
+        previous: T,
+        scale: T,
+        sweep: usize,
+    ) -> T::SimdBool {
+        let eps = T::splat(f64::EPSILON);
+        let bound = q.simd_lt(T::splat(0.5))
+            & (change * q / (T::one() - q)).simd_le(T::splat(2.0) * eps * scale);
+        let at_round_off = change.simd_le(T::splat(4.0) * eps * scale);
+        let stalled = T::splat(sweep as f64).simd_ge(T::splat(2.0))
+            & change.simd_ge(previous)
+            & change.simd_lt(T::splat(1e-9) * scale);
+        bound | at_round_off | stalled
     }
 
     /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
     /// p'_z = p_z + h F_z. Exact for the shear term, which is triangular in (p_x, p_y).
     /// Returns the largest change of any component, the particle it belongs to, and the
-    /// largest component of p' (at least the smallest normal float).
-    fn triangular_update(
+    /// largest component of p' (at least the smallest normal float), per lane; lanes outside
+    /// `active` keep their p (a converged replica of a batch does not move while its
+    /// lane-mates iterate on).
+    #[inline]
+    fn triangular_update<T: Lanes>(
         &self,
-        start: &[Vector3<f64>],
-        f: &[Vector3<f64>],
+        start: &[Vector3<T>],
+        f: &[Vector3<T>],
         h: f64,
-        p: &mut [Vector3<f64>],
-    ) -> (f64, usize, f64) {
-        let gdot = self.shear.gdot();
-        let mut change = (0.0, 0);
-        let mut scale = f64::MIN_POSITIVE;
+        active: T::SimdBool,
+        p: &mut [Vector3<T>],
+    ) -> (T, T, T) {
+        let (gdot, h) = (T::splat(self.shear.gdot()), T::splat(h));
+        let (mut change, mut worst) = (T::zero(), T::zero());
+        let mut scale = T::splat(f64::MIN_POSITIVE);
         for (i, ((pi, s), fi)) in p.iter_mut().zip(start).zip(f).enumerate() {
             let y = s.y + h * fi.y;
             let new = Vector3::new(s.x + h * (fi.x - gdot * y), y, s.z + h * fi.z);
             let c = (new - *pi).amax();
-            if c > change.0 || c.is_nan() {
-                change = (c, i);
-            }
-            scale = scale.max(new.amax());
-            *pi = new;
+            let worse = c.simd_gt(change) | c.simd_ne(c);
+            change = c.select(worse, change);
+            worst = T::splat(i as f64).select(worse, worst);
+            let a = new.amax();
+            scale = a.select(a.simd_gt(scale), scale);
+            *pi = select3(active, new, *pi);
         }
-        (change.0, change.1, scale)
+        (change, worst, scale)
     }
 
     /// Leave in `rate` the dashpot part F - F_el of the forces `forces` (the next implicit
     /// kick's starting guess) and turn `forces` into the momentum rate F - gdot p_y xhat.
-    fn keep_viscous(
+    #[inline]
+    fn keep_viscous<T: Lanes>(
         &self,
-        forces: &mut [Vector3<f64>],
-        viscous: &mut [Vector3<f64>],
-        elastic: &[Vector3<f64>],
-        p: &[Vector3<f64>],
+        forces: &mut [Vector3<T>],
+        viscous: &mut [Vector3<T>],
+        elastic: &[Vector3<T>],
+        p: &[Vector3<T>],
     ) {
-        let gdot = self.shear.gdot();
+        let gdot = T::splat(self.shear.gdot());
         for (((f, v), e), p) in forces.iter_mut().zip(viscous).zip(elastic).zip(p) {
             if D::ACTIVE {
                 *v = *f - e;
             }
             f.x -= gdot * p.y;
+        }
+    }
+}
+
+impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
+    /// The exact SLLOD drift of the positions with frozen momenta over `dt`, in every lane:
+    /// y += dt p_y/m, z += dt p_z/m, x += dt (p_x/m + gdot (y + dt p_y / 2m)).
+    #[inline]
+    fn sllod_drift<T: Lanes>(&self, r: &mut [Vector3<T>], p: &[Vector3<T>], dt: f64) {
+        let gdot = T::splat(self.shear.gdot());
+        let inv_m = T::splat(1.0 / self.mass());
+        let (dt, half_dt) = (T::splat(dt), T::splat(0.5 * dt));
+        for (r, p) in r.iter_mut().zip(p) {
+            let (vy, y) = (p.y * inv_m, r.y);
+            r.x += dt * (p.x * inv_m + gdot * (y + half_dt * vy));
+            r.y += dt * vy;
+            r.z += dt * p.z * inv_m;
         }
     }
 }
@@ -569,15 +634,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
     /// Exact drift with frozen momenta: y += dt p_y/m, z += dt p_z/m,
     /// x += dt (p_x/m + gdot (y + dt p_y / 2m)), strain += gdot dt.
     fn drift(&self, s: &mut Configuration, _t: f64, dt: f64) {
-        let gdot = self.shear.gdot();
-        let inv_m = 1.0 / self.mass();
-        for (r, p) in s.r.iter_mut().zip(&s.p) {
-            let vy = p.y * inv_m;
-            r.x += dt * (p.x * inv_m + gdot * (r.y + 0.5 * dt * vy));
-            r.y += dt * vy;
-            r.z += dt * p.z * inv_m;
-        }
-        s.strain += gdot * dt;
+        self.sllod_drift(&mut s.r, &s.p, dt);
+        s.strain += self.shear.gdot() * dt;
     }
 
     fn momentum_rate(&self, s: &Configuration, t: f64, out: &mut GranularRate) {
@@ -636,7 +694,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             for ((f, e), v) in forces.iter_mut().zip(&rate.elastic).zip(&rate.viscous) {
                 *f = e + v;
             }
-            self.triangular_update(&rate.start, &forces, h, &mut s.p);
+            self.triangular_update(&rate.start, &forces, h, true, &mut s.p);
         }
         let mut previous = f64::INFINITY;
         let mut converged = false;
@@ -644,18 +702,13 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         for sweep in 0..IMPLICIT_MAX_SWEEPS {
             self.total_forces(&rate.contacts, &rate.elastic, &s.p, &mut forces);
             let (change, particle, scale) =
-                self.triangular_update(&rate.start, &forces, h, &mut s.p);
-            worst = particle;
+                self.triangular_update(&rate.start, &forces, h, true, &mut s.p);
+            worst = particle as usize;
             if !D::ACTIVE {
                 converged = true;
                 break;
             }
-            // Converged: the a-priori error bound q/(1-q) * change of a contraction with
-            // constant q is at round-off; or the change itself is; or it stalled there.
-            if (q < 0.5 && change * q / (1.0 - q) <= 2.0 * f64::EPSILON * scale)
-                || change <= 4.0 * f64::EPSILON * scale
-                || (sweep >= 2 && change >= previous && change < 1e-9 * scale)
-            {
+            if Self::implicit_converged(q, change, previous, scale, sweep) {
                 converged = true;
                 break;
             }
