@@ -14,6 +14,7 @@
 //! (c) Negative controls: the same comparison fails for a replica whose Lees-Edwards image
 //!     shift is wrong (strain off by 1/2, i.e. the image above displaced by L/2) and for a
 //!     start one ulp away (the comparison is exact and the dynamics chaotic, so it can fail).
+//! (d) The instruction set (baseline SSE2, AVX2, AVX-512 by runtime dispatch) changes no bit.
 //!
 //! Two systems: the paper's (N = 18, phi = 0.66, zeta = 0.00045, gdot = 0.2) from canonical
 //! starts of their own seeds (`ensemble::granular::prepare`), and a strongly damped
@@ -31,7 +32,7 @@
 
 mod common;
 
-use noneq::granular::batch::Batch;
+use noneq::granular::batch::{Batch, InstructionSet};
 use noneq::granular::lanes::Lanes;
 use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{LinearDashpot, Sheared};
@@ -247,12 +248,15 @@ fn b_every_lane_is_the_scalar_path(#[case] strong: bool, #[case] search: PairSea
 }
 
 /// (c) The comparison of (b) fails for a wrong image shift (one lane's strain off by 1/2,
-/// the image above displaced by L/2) and for a start one ulp away in one momentum.
+/// the image above displaced by L/2; the strongly damped system, whose particles cross the
+/// boundaries) and for a start one ulp away in one momentum (the paper's weakly damped,
+/// chaotic system: the difference grows; in the strongly damped one it is absorbed by
+/// round-off within 4 steps).
 #[rstest]
 #[case::wrong_image_shift(false)]
 #[case::one_ulp(true)]
 fn c_the_comparison_fails_for_a_wrong_batch(#[case] ulp: bool) {
-    let (sys, starts) = system(true, PairSearch::AllPairs);
+    let (sys, starts) = system(!ulp, PairSearch::AllPairs);
     let starts = &starts[..4];
     let mut wrong = starts.to_vec();
     if ulp {
@@ -261,9 +265,41 @@ fn c_the_comparison_fails_for_a_wrong_batch(#[case] ulp: bool) {
         wrong[1].strain += 0.5;
     }
     let d = batch_against_scalar::<AutoF64x4>(&sys, starts, &wrong);
+    eprintln!("{} of {STEPS} steps differ", d.phase);
     assert!(
         d.phase > STEPS / 2,
         "only {} of {STEPS} steps differ",
         d.phase
     );
+}
+
+/// (d) The instruction set does not change a bit: the batch run compiled for AVX2 and for
+/// AVX-512 (runtime dispatch, `Batch::run`) equals the baseline (SSE2) run, every lane, at
+/// widths 4 and 8. Where the CPU lacks a set, `Batch::run` falls back to the baseline and
+/// the case compares the baseline with itself (the test prints which sets ran).
+#[test]
+fn d_the_instruction_set_does_not_change_a_bit() {
+    let (sys, starts) = system(true, PairSearch::AllPairs);
+    fn lanes_after<T: Lanes>(
+        sys: &M,
+        starts: &[Configuration],
+        isa: InstructionSet,
+    ) -> Vec<Vec<u64>> {
+        let mut batch = Batch::<T>::load(&starts[..T::LANES]);
+        batch.run(sys, 0.0, paper::DT, STEPS, isa).expect("stable");
+        (0..T::LANES).map(|k| bits(&batch.replica(k))).collect()
+    }
+    for isa in [InstructionSet::Avx2, InstructionSet::Avx512] {
+        eprintln!("{isa:?} available: {}", isa.available());
+        assert!(
+            lanes_after::<AutoF64x4>(&sys, &starts, isa)
+                == lanes_after::<AutoF64x4>(&sys, &starts, InstructionSet::Baseline),
+            "{isa:?}, 4 lanes"
+        );
+        assert!(
+            lanes_after::<AutoF64x8>(&sys, &starts, isa)
+                == lanes_after::<AutoF64x8>(&sys, &starts, InstructionSet::Baseline),
+            "{isa:?}, 8 lanes"
+        );
+    }
 }

@@ -283,7 +283,7 @@ impl<T: Lanes> Batch<T> {
                 let e = &mut rate.elastic;
                 e[i] = select3(touching, e[i] + f, e[i]);
                 e[j] = select3(touching, e[j] - f, e[j]);
-                let z = one.select(touching, zero);
+                let z = T::blend(touching, one, zero);
                 rate.coordination[i] += z;
                 rate.coordination[j] += z;
                 count += z;
@@ -315,7 +315,7 @@ impl<T: Lanes> Batch<T> {
         let z_max = rate
             .coordination
             .iter()
-            .fold(T::zero(), |a, &z| z.select(z.simd_gt(a), a));
+            .fold(T::zero(), |a, &z| T::blend(z.simd_gt(a), z, a));
         let q = sys.implicit_contraction_bound(z_max, h);
         let all = T::zero().simd_eq(T::zero());
         let mut forces = std::mem::take(&mut rate.pdot);
@@ -336,7 +336,7 @@ impl<T: Lanes> Batch<T> {
             }
             let (change, particle, scale) =
                 sys.triangular_update(&rate.start, &forces, h, active, &mut self.p);
-            worst = particle.select(active, worst);
+            worst = T::blend(active, particle, worst);
             if !D::ACTIVE {
                 active = !all;
                 break;

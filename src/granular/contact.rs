@@ -38,7 +38,7 @@ pub fn contact_geometry(rij: &Vector3<f64>, diameter: f64) -> Option<ContactGeom
 }
 
 /// The contact test r^2 < d^2 of [`contact_geometry`] as a lane mask (NaN: no contact).
-#[inline]
+#[inline(always)]
 pub fn touching<T: Lanes>(r2: T, diameter: f64) -> T::SimdBool {
     r2.simd_lt(T::splat(diameter * diameter))
 }
@@ -47,7 +47,7 @@ pub fn touching<T: Lanes>(r2: T, diameter: f64) -> T::SimdBool {
 /// every lane; a lane that does not touch is masked by [`touching`]). One division instead
 /// of three; lanes with r^2 below the smallest normal float (or NaN) take `tiny_normal`, one
 /// lane at a time (rare).
-#[inline]
+#[inline(always)]
 pub fn pair_geometry<T: Lanes>(rij: &Vector3<T>, r2: T, diameter: f64) -> ContactGeometry<T> {
     let r = r2.simd_sqrt();
     let mut normal = rij * (T::one() / r);
@@ -81,19 +81,19 @@ fn tiny_normal(rij: &Vector3<f64>) -> Vector3<f64> {
 }
 
 /// Elastic force on i from j: k (d - r) rhat (Eq. (31) with f(x) = k x).
-#[inline]
+#[inline(always)]
 pub fn elastic_force<T: Lanes>(c: &ContactGeometry<T>, stiffness: f64) -> Vector3<T> {
     c.normal * (T::splat(stiffness) * c.overlap)
 }
 
 /// Normal relative velocity g_ij . rhat.
-#[inline]
+#[inline(always)]
 pub fn normal_velocity<T: Lanes>(c: &ContactGeometry<T>, gij: &Vector3<T>) -> T {
     gij.dot(&c.normal)
 }
 
 /// Viscous force on i from j: -zeta (g_ij . rhat) rhat (Eq. (32)).
-#[inline]
+#[inline(always)]
 pub fn viscous_force<T: Lanes>(c: &ContactGeometry<T>, gij: &Vector3<T>, zeta: f64) -> Vector3<T> {
     c.normal * (T::splat(-zeta) * normal_velocity(c, gij))
 }

@@ -3,25 +3,57 @@
 //! operations that the compiler turns into SSE2/AVX2/AVX-512 instructions). The kernel
 //! (contact.rs, the minimum image in lees_edwards.rs, the drift and the implicit kick in
 //! mod.rs) is written once over [`Lanes`]; with `f64` it is the scalar path itself. A test
-//! such as `r < d` is a lane mask (`T::SimdBool`, `bool` for `f64`), applied by [`select3`]
-//! and `SimdValue::select`, so every lane sees exactly the operations of the scalar path and
+//! such as `r < d` is a lane mask (`T::SimdBool`, `bool` for `f64`), applied by
+//! [`Lanes::blend`] and [`select3`], so every lane sees exactly the operations of the scalar path and
 //! none depends on its lane-mates.
 
 use nalgebra::Vector3;
-use simba::simd::SimdRealField;
+use simba::simd::{AutoSimd, SimdRealField};
 
 /// A lane type of the kernel: f64 itself or a SIMD vector of f64 lanes.
-pub trait Lanes: SimdRealField<Element = f64> + Copy {}
+pub trait Lanes: SimdRealField<Element = f64> + Copy {
+    /// Lane-wise `if mask { a } else { b }`, without a branch per lane (simba's `select`
+    /// on `AutoSimd` is a branch per lane, where the measured batch step spent a fifth of
+    /// its time).
+    fn blend(mask: Self::SimdBool, a: Self, b: Self) -> Self;
+}
 
-impl<T: SimdRealField<Element = f64> + Copy> Lanes for T {}
+impl Lanes for f64 {
+    #[inline(always)]
+    fn blend(mask: bool, a: f64, b: f64) -> f64 {
+        if mask {
+            a
+        } else {
+            b
+        }
+    }
+}
+
+/// [`Lanes`] for `AutoSimd<[f64; L]>`: the blend by bit masks (all ones where the lane's
+/// mask is true), which compiles to vector and/andnot/or or a blend instruction.
+macro_rules! auto_lanes {
+    ($($lanes:literal),*) => {$(
+        impl Lanes for AutoSimd<[f64; $lanes]> {
+            #[inline(always)]
+            fn blend(mask: AutoSimd<[bool; $lanes]>, a: Self, b: Self) -> Self {
+                AutoSimd(std::array::from_fn(|k| {
+                    let m = u64::from(mask.0[k]).wrapping_neg();
+                    f64::from_bits((a.0[k].to_bits() & m) | (b.0[k].to_bits() & !m))
+                }))
+            }
+        }
+    )*};
+}
+
+auto_lanes!(2, 4, 8);
 
 /// Lane-wise `if mask { a } else { b }` of a vector.
 #[inline(always)]
 pub fn select3<T: Lanes>(mask: T::SimdBool, a: Vector3<T>, b: Vector3<T>) -> Vector3<T> {
     Vector3::new(
-        a.x.select(mask, b.x),
-        a.y.select(mask, b.y),
-        a.z.select(mask, b.z),
+        T::blend(mask, a.x, b.x),
+        T::blend(mask, a.y, b.y),
+        T::blend(mask, a.z, b.z),
     )
 }
 

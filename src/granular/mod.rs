@@ -399,7 +399,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// q = h (|zeta|/m) 2 sqrt(3) z_max (1 + h |gdot|) of [`Granular::implicit_contraction`]
     /// from the largest coordination `z_max`, in every lane.
-    #[inline]
+    #[inline(always)]
     fn implicit_contraction_bound<T: Lanes>(&self, z_max: T, h: f64) -> T {
         T::splat(h * (self.dashpot.zeta().abs() / self.mass()) * 2.0 * 3f64.sqrt())
             * z_max
@@ -410,7 +410,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// (the previous sweep's `previous`) and largest momentum component `scale`: the
     /// a-priori error bound q/(1-q) * change of a contraction with constant q is at
     /// round-off; or the change itself is; or it stalled there. Per lane.
-    #[inline]
+    #[inline(always)]
     fn implicit_converged<T: Lanes>(
         q: T,
         change: T,
@@ -434,7 +434,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// largest component of p' (at least the smallest normal float), per lane; lanes outside
     /// `active` keep their p (a converged replica of a batch does not move while its
     /// lane-mates iterate on).
-    #[inline]
+    #[inline(always)]
     fn triangular_update<T: Lanes>(
         &self,
         start: &[Vector3<T>],
@@ -451,10 +451,10 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             let new = Vector3::new(s.x + h * (fi.x - gdot * y), y, s.z + h * fi.z);
             let c = (new - *pi).amax();
             let worse = c.simd_gt(change) | c.simd_ne(c);
-            change = c.select(worse, change);
-            worst = T::splat(i as f64).select(worse, worst);
+            change = T::blend(worse, c, change);
+            worst = T::blend(worse, T::splat(i as f64), worst);
             let a = new.amax();
-            scale = a.select(a.simd_gt(scale), scale);
+            scale = T::blend(a.simd_gt(scale), a, scale);
             *pi = select3(active, new, *pi);
         }
         (change, worst, scale)
@@ -462,7 +462,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// Leave in `rate` the dashpot part F - F_el of the forces `forces` (the next implicit
     /// kick's starting guess) and turn `forces` into the momentum rate F - gdot p_y xhat.
-    #[inline]
+    #[inline(always)]
     fn keep_viscous<T: Lanes>(
         &self,
         forces: &mut [Vector3<T>],
@@ -483,7 +483,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// The exact SLLOD drift of the positions with frozen momenta over `dt`, in every lane:
     /// y += dt p_y/m, z += dt p_z/m, x += dt (p_x/m + gdot (y + dt p_y / 2m)).
-    #[inline]
+    #[inline(always)]
     fn sllod_drift<T: Lanes>(&self, r: &mut [Vector3<T>], p: &[Vector3<T>], dt: f64) {
         let gdot = T::splat(self.shear.gdot());
         let inv_m = T::splat(1.0 / self.mass());
