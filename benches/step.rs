@@ -8,7 +8,8 @@ use criterion::{criterion_group, BatchSize, BenchmarkId, Criterion};
 use nalgebra::Vector3;
 use noneq::dynamics::{Model, Split};
 use noneq::ensemble::granular::{maxwell_boltzmann, uniform_positions};
-use noneq::ensemble::seeded;
+use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
+use noneq::ensemble::{sample_rng, seeded};
 use noneq::granular::batch::{Batch, InstructionSet};
 use noneq::granular::lanes::Lanes;
 use noneq::granular::neighbors::PairSearch;
@@ -19,7 +20,6 @@ use noneq::integrators::{Integrator, Leapfrog};
 use noneq::toy::{DampedOscillator, Phase1};
 use simba::simd::{AutoF64x2, AutoF64x4, AutoF64x8};
 use std::hint::black_box;
-use std::time::Instant;
 
 mod common;
 use common::PlainStep;
@@ -29,16 +29,6 @@ fn paper_system(
     n: usize,
     phi: f64,
     search: PairSearch,
-) -> (Granular<LinearDashpot, Sheared>, Configuration) {
-    paper_system_from(n, phi, search, 18)
-}
-
-/// [`paper_system`] relaxed from the random start of seed `seed`.
-fn paper_system_from(
-    n: usize,
-    phi: f64,
-    search: PairSearch,
-    seed: u64,
 ) -> (Granular<LinearDashpot, Sheared>, Configuration) {
     let length = box_length(n, phi, 1.0);
     let material = Material {
@@ -50,7 +40,7 @@ fn paper_system_from(
         .with_search(search)
         .with_dashpot(LinearDashpot { zeta: 0.00045 })
         .with_shear(Sheared { gdot: 0.2 });
-    let mut rng = seeded(seed);
+    let mut rng = seeded(18);
     let mut c = Configuration {
         r: uniform_positions(&mut rng, n, length),
         p: maxwell_boltzmann(&mut rng, n, 1.0, 250.0),
@@ -164,35 +154,64 @@ fn batch_case<'a, T: Lanes>(
     }
 }
 
-/// A block of [`STEPS`] scalar leapfrog steps from `start`.
+/// A block of [`STEPS`] scalar leapfrog steps from each of `starts`.
 fn scalar_case<'a>(
     name: &str,
     sys: &'a Granular<LinearDashpot, Sheared>,
-    start: &Configuration,
+    starts: &[Configuration],
 ) -> Case<'a> {
-    let start = start.clone();
+    let starts = starts.to_vec();
     Case {
         name: name.into(),
-        replica_steps: STEPS as f64,
+        replica_steps: (STEPS as usize * starts.len()) as f64,
         run: Box::new(move || {
-            let (mut c, mut lf) = (start.clone(), Leapfrog::new());
-            for k in 0..STEPS {
-                lf.step(sys, black_box(&mut c), k as f64 * paper::DT, paper::DT)
-                    .expect("stable");
+            for start in &starts {
+                let (mut c, mut lf) = (start.clone(), Leapfrog::new());
+                for k in 0..STEPS {
+                    lf.step(sys, black_box(&mut c), k as f64 * paper::DT, paper::DT)
+                        .expect("stable");
+                }
+                black_box(&c);
             }
-            black_box(&c);
         }),
         samples: Vec::new(),
     }
 }
 
+/// Canonical starts of the paper's system (1000 Metropolis sweeps annealed from beta = 10,
+/// streams (90, i): the starts of tests/batch.rs).
+fn canonical_starts(sys: &Granular<LinearDashpot, Sheared>, count: u64) -> Vec<Configuration> {
+    let prep = Preparation::Metropolis(MetropolisParams {
+        sweeps: 1000,
+        anneal_from_beta: 10.0,
+        chain: None,
+    });
+    (0..count)
+        .map(|i| prepare(sys, &prep, paper::BETA, 0.0, &mut sample_rng(90, i)).config)
+        .collect()
+}
+
+/// CPU time of this thread in seconds (not wall time: the machine is shared, and a block
+/// descheduled for another job's time slice would count that slice).
+fn thread_cpu_time() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a valid clock id and a valid pointer to a timespec.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime");
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
 /// The batch per replica-step against the plain all-pairs step and the scalar leapfrog
 /// (all pairs and the default Verlet list) of the paper's system, same run.
 fn batch_table() {
-    let starts: Vec<Configuration> = (0..8)
-        .map(|k| paper_system_from(18, 0.66, PairSearch::AllPairs, 18 + k).1)
-        .collect();
-    let (sys, _) = paper_system_from(18, 0.66, PairSearch::AllPairs, 18);
+    let sys = paper::system(
+        LinearDashpot { zeta: paper::ZETA },
+        Sheared { gdot: paper::GDOT1 },
+    );
+    let starts = canonical_starts(&sys, 8);
     let verlet = sys.with_search(PairSearch::VerletList);
     let mut plain = PlainStep {
         length: sys.length,
@@ -213,8 +232,8 @@ fn batch_table() {
             }),
             samples: Vec::new(),
         },
-        scalar_case("scalar leapfrog, all pairs", &sys, &starts[0]),
-        scalar_case("scalar leapfrog, Verlet list", &verlet, &starts[0]),
+        scalar_case("scalar leapfrog, all pairs", &sys, &starts),
+        scalar_case("scalar leapfrog, Verlet list", &verlet, &starts),
     ];
     for isa in [
         InstructionSet::Baseline,
@@ -230,15 +249,15 @@ fn batch_table() {
     }
     for _ in 0..ROUNDS {
         for case in cases.iter_mut() {
-            let t = Instant::now();
+            let t = thread_cpu_time();
             (case.run)();
             case.samples
-                .push(t.elapsed().as_secs_f64() / case.replica_steps);
+                .push((thread_cpu_time() - t) / case.replica_steps);
         }
     }
     let (plain, scalar) = (cases[0].median(), cases[1].median());
     println!(
-        "\nN = 18, phi = 0.66, paper's contact law and shear; medians of {ROUNDS} interleaved rounds of {STEPS} steps"
+        "\nN = 18, phi = 0.66, paper's contact law and shear, 8 canonical starts; medians of {ROUNDS} interleaved rounds of {STEPS} steps, thread CPU time"
     );
     println!(
         "{:<36} {:>16} {:>14} {:>16}",

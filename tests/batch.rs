@@ -22,13 +22,18 @@
 //! particles cross the Lees-Edwards boundaries and the implicit kick of the lanes stops
 //! after different numbers of sweeps.
 //!
-//! Planted bugs, each run once by hand (all fail (a) or (b) at the first affected step):
-//! the implicit kick iterating every lane until the slowest converged (no freeze of the
-//! converged lanes) fails (a) and (b); the contact mask of the lane next door (a lane-mixed
-//! mask) fails (b); the image offset of lane 0 used for all lanes fails (a) and (b); a force
-//! multiplied by the 0/1 mask instead of selected passes (signed zeros never reached a
-//! momentum here), so the select is kept for the proof of bitwise equality, not because a
-//! test sees it.
+//! Planted bugs, each run once by hand in src/granular/batch.rs (`cargo test --test batch`):
+//! - every lane iterating the implicit kick until the slowest converged (no freeze): fails
+//!   (a) and (b) in the strongly damped system; the paper's system passes (there the extra
+//!   sweeps changed no bit, or the lanes stopped together), which is why the strongly damped
+//!   cases exist;
+//! - the momenta of a converged lane frozen but not its forces: fails the same two;
+//! - lane 0's image offset used for every lane (a lane-mixing bug): fails (a) and (b) in the
+//!   strongly damped system (random strains); the canonical starts all have strain 0;
+//! - no wrap: fails all three cases of (b), passes (a) (every lane equally wrong);
+//! - the dashpot force multiplied by the 0/1 mask instead of selected: passes (a signed zero
+//!   never reached a momentum here); the select is kept because only it makes a lane's sums
+//!   the scalar sums exactly, not because a test sees the difference.
 
 mod common;
 

@@ -235,7 +235,7 @@ impl<T: Lanes> Batch<T> {
         for i in 0..self.r.len() {
             let r = self.r[i];
             let home = inside(r.x) & inside(r.y) & inside(r.z);
-            if home.all() {
+            if home.bitmask() == (1 << T::LANES) - 1 {
                 continue;
             }
             for k in 0..T::LANES {
@@ -275,7 +275,8 @@ impl<T: Lanes> Batch<T> {
                 let rij = minimum_image(self.r[i] - self.r[j], sys.length, inverse_length, offset);
                 let r2 = rij.norm_squared();
                 let touching = touching(r2, d);
-                if !touching.any() {
+                // bitmask, not any(): an or of the lanes without a branch per lane.
+                if touching.bitmask() == 0 {
                     continue;
                 }
                 let geometry = pair_geometry(&rij, r2, d);

@@ -52,7 +52,7 @@ pub fn pair_geometry<T: Lanes>(rij: &Vector3<T>, r2: T, diameter: f64) -> Contac
     let r = r2.simd_sqrt();
     let mut normal = rij * (T::one() / r);
     let tiny = !r2.simd_ge(T::splat(f64::MIN_POSITIVE));
-    if tiny.any() {
+    if tiny.bitmask() != 0 {
         for k in 0..T::LANES {
             if tiny.bitmask() & (1 << k) != 0 {
                 replace3(&mut normal, k, tiny_normal(&extract3(rij, k)));
