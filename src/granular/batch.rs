@@ -165,7 +165,8 @@ impl<T: Lanes> Batch<T> {
     }
 
     /// One leapfrog step of every lane from `t` to `t + dt`: bitwise
-    /// [`crate::integrators::Leapfrog::step`] of each replica.
+    /// [`crate::integrators::Integrator::step`] of [`crate::integrators::Leapfrog`] for each
+    /// replica.
     ///
     /// # Errors
     /// [`SimError::BlowUp`] if a replica's implicit kick does not converge (naming it).
