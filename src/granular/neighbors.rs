@@ -234,7 +234,8 @@ fn neighbour_cells(
 /// Cells of edge >= `cutoff` whose members change one particle at a time: the partner
 /// search of single-particle moves (the Metropolis sweep of a large system, O(1) per move
 /// instead of O(N)). A particle's partners within `cutoff` are among the members of its
-/// [`neighbour_cells`], as for the cell list.
+/// neighbour cells (the 3 x 3 x 3 block, the row across the sheared boundary shifted), as for
+/// the cell list.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellGrid {
     cells: usize,
