@@ -41,7 +41,7 @@ const D0: f64 = 1e-8;
 const STARTS: u64 = 4;
 
 fn dynamics(gdot: f64) -> Paper {
-    paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { gdot })
+    common::paper_sheared(gdot)
 }
 
 fn canonical(i: u64) -> Configuration {

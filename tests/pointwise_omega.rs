@@ -37,12 +37,10 @@
 mod common;
 
 use noneq::dynamics::{Model, PhasePoint};
-use noneq::engine::path::{run_path, FixedSteps, LastPoint};
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::prepared_start::PointwiseRate;
-use noneq::identities::{dissipation_function, BetaH, PreparedStart};
-use noneq::integrators::Leapfrog;
+use noneq::identities::{dissipation_function, PreparedStart};
 use noneq::protocol::{Segment, ShearSchedule, Stretch};
 use std::time::Instant;
 
@@ -63,7 +61,7 @@ const EVENT_TANGENT_TOL: f64 = 1e-4;
 const CONTROL_FACTOR: f64 = 10.0;
 
 fn dynamics(gdot: f64) -> Paper {
-    paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { gdot })
+    common::paper_sheared(gdot)
 }
 
 /// The preparation segment of the paper's schedule with t0 and the paper's dt.
@@ -78,19 +76,7 @@ fn preparation(t0: f64) -> Segment {
 
 /// Gamma(0) of the paper's preparation from canonical start (seed, i).
 fn prepared(seed: u64, i: u64, prep: &Segment) -> Configuration {
-    let mut s = common::paper_canonical(seed, i);
-    let mut last = LastPoint(None);
-    run_path(
-        dynamics,
-        &mut Leapfrog::new(),
-        &BetaH(paper::BETA),
-        &FixedSteps,
-        std::slice::from_ref(prep),
-        &mut s,
-        &mut last,
-    )
-    .expect("runs");
-    s
+    common::run_preparation(&common::paper_canonical(seed, i), prep).0
 }
 
 /// The information of the prepared start with the backward lattice refined `refine` times

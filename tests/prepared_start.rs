@@ -23,7 +23,6 @@ mod common;
 
 use noneq::dynamics::Model;
 use noneq::engine::dispatch::Observers;
-use noneq::engine::path::{run_path, FixedSteps, LastPoint};
 use noneq::engine::series::Series;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
@@ -42,7 +41,7 @@ const CONTROL_MIN: f64 = 1e-3;
 type Paper = Granular<LinearDashpot, Sheared>;
 
 fn dynamics(gdot: f64) -> Paper {
-    paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { gdot })
+    common::paper_sheared(gdot)
 }
 
 fn canonical(seed: u64, i: u64) -> Configuration {
@@ -66,19 +65,7 @@ fn preparation_with(t0: f64, dt: f64) -> Segment {
 
 /// Gamma(0) and the exact forward I: beta H(Gamma(-t0)) + int Lambda of the preparation.
 fn prepared(start: &Configuration, prep: &Segment) -> (Configuration, f64) {
-    let mut s = start.clone();
-    let mut last = LastPoint(None);
-    run_path(
-        dynamics,
-        &mut Leapfrog::new(),
-        &BetaH(paper::BETA),
-        &FixedSteps,
-        std::slice::from_ref(prep),
-        &mut s,
-        &mut last,
-    )
-    .expect("runs");
-    let int_lambda = last.0.expect("recorded").int_lambda;
+    let (s, int_lambda) = common::run_preparation(start, prep);
     let h0 = paper::BETA * dynamics(0.1).energy(start, 0.0);
     (s, h0 + int_lambda)
 }

@@ -28,7 +28,6 @@ use noneq::scene::{PreparationSpec, Scene};
 use noneq::stats::gate::Gate;
 use noneq::stats::summary::Estimate;
 use noneq::stats::tolerances::DEFAULT_ALPHA;
-use std::sync::Mutex;
 
 /// Relative round-off allowed between the runner's chain-mean statistics and the same
 /// statistics computed here: both sum the same numbers, in other orders (streaming Welford
@@ -67,23 +66,6 @@ fn scene(seed: u64, thinning: u64, chains: u64) -> Scene {
     s
 }
 
-/// The run's result and its per-sample series in sample order.
-fn run(s: &Scene) -> (noneq::results::RunResult, Vec<Series>) {
-    let seen = Mutex::new(Vec::<(u64, Series)>::new());
-    let sample = |i: u64, x: &Series| seen.lock().expect("lock").push((i, x.clone()));
-    let r = noneq::shards::run_scene(
-        s,
-        &noneq::engine::dispatch::Observers {
-            sample: &sample,
-            ..noneq::engine::dispatch::Observers::NONE
-        },
-    )
-    .expect("runs");
-    let mut v = seen.into_inner().expect("lock");
-    v.sort_by_key(|(i, _)| *i);
-    (r, v.into_iter().map(|(_, x)| x).collect())
-}
-
 /// Observable `k` at output `t` of every sample, chain by chain.
 fn chains_of(series: &[Series], k: usize, t: usize) -> Vec<Vec<f64>> {
     series
@@ -102,7 +84,7 @@ fn chain_means(chains: &[Vec<f64>]) -> Vec<f64> {
 /// Claim 1: the runner's statistics are those of the chain means.
 #[test]
 fn the_runners_errors_are_those_of_the_chain_means() {
-    let (result, series) = run(&scene(31, CORRELATED_THINNING, 12));
+    let (result, series) = common::run_with_series(&scene(31, CORRELATED_THINNING, 12));
     let last = result.times.len() - 1;
     for (k, name) in ["energy", "int_omega"].into_iter().enumerate() {
         let units = common::mean_estimate(&chain_means(&chains_of(&series, k, last)));
@@ -124,7 +106,7 @@ fn the_runners_errors_are_those_of_the_chain_means() {
 #[test]
 fn chain_mean_errors_predict_the_scatter_of_replicate_runs() {
     let runs: Vec<(noneq::results::RunResult, Vec<Series>)> = (0..REPLICATES)
-        .map(|r| run(&scene(1000 + r, CORRELATED_THINNING, CHAINS)))
+        .map(|r| common::run_with_series(&scene(1000 + r, CORRELATED_THINNING, CHAINS)))
         .collect();
     let last = runs[0].0.times.len() - 1;
     let ratio = |means: &[f64], errors: &[f64]| -> Estimate {
@@ -179,7 +161,7 @@ fn chain_mean_errors_predict_the_scatter_of_replicate_runs() {
 #[test]
 fn the_inefficiency_of_chain_starts_per_thinning() {
     for thinning in [CORRELATED_THINNING, 100] {
-        let (result, series) = run(&scene(77, thinning, INEFFICIENCY_CHAINS));
+        let (result, series) = common::run_with_series(&scene(77, thinning, INEFFICIENCY_CHAINS));
         let last = result.times.len() - 1;
         for (k, name) in ["energy", "int_omega"].into_iter().enumerate() {
             let chains = chains_of(&series, k, last);

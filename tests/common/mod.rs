@@ -57,6 +57,37 @@ pub fn paper_model<D: Dashpot, S: Shear>(dashpot: D, shear: S) -> Granular<D, S>
     paper::system(dashpot, shear)
 }
 
+/// The paper's system with its dashpot, sheared at `gdot` (the dynamics of a prepared
+/// start's tests).
+pub fn paper_sheared(gdot: f64) -> Granular<LinearDashpot, noneq::granular::options::Sheared> {
+    paper::system(
+        LinearDashpot { zeta: paper::ZETA },
+        noneq::granular::options::Sheared { gdot },
+    )
+}
+
+/// Gamma(0) of the paper's preparation `prep` (one segment of the shear schedule) run by
+/// the leapfrog from `start`, and int Lambda along it.
+pub fn run_preparation(
+    start: &Configuration,
+    prep: &noneq::protocol::Segment,
+) -> (Configuration, f64) {
+    use noneq::engine::path::{run_path, FixedSteps, LastPoint};
+    let mut s = start.clone();
+    let mut last = LastPoint(None);
+    run_path(
+        paper_sheared,
+        &mut Leapfrog::new(),
+        &noneq::identities::information::BetaH(paper::BETA),
+        &FixedSteps,
+        std::slice::from_ref(prep),
+        &mut s,
+        &mut last,
+    )
+    .expect("runs");
+    (s, last.0.expect("recorded").int_lambda)
+}
+
 /// Maxwell-Boltzmann momenta at `temperature` (std sqrt(m T) per component), total
 /// momentum removed.
 pub fn maxwell_momenta(
@@ -266,6 +297,17 @@ pub fn paper_canonical(seed: u64, i: u64) -> Configuration {
 pub fn sample_series(
     scene: &noneq::scene::Scene,
 ) -> (Vec<f64>, Vec<noneq::engine::series::Series>) {
+    let (r, series) = run_with_series(scene);
+    (r.times, series)
+}
+
+/// The scene runner's result of `scene` and every sample's series, in sample order.
+pub fn run_with_series(
+    scene: &noneq::scene::Scene,
+) -> (
+    noneq::results::RunResult,
+    Vec<noneq::engine::series::Series>,
+) {
     use noneq::engine::series::Series;
     let seen = std::sync::Mutex::new(Vec::<(u64, Series)>::new());
     let sample = |i: u64, x: &Series| seen.lock().expect("lock").push((i, x.clone()));
@@ -279,7 +321,7 @@ pub fn sample_series(
     .expect("runs");
     let mut v = seen.into_inner().expect("lock");
     v.sort_by_key(|(i, _)| *i);
-    (r.times, v.into_iter().map(|(_, x)| x).collect())
+    (r, v.into_iter().map(|(_, x)| x).collect())
 }
 
 /// The mean of independent values with its standard error (n - 1 variance).
