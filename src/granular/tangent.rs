@@ -152,16 +152,11 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         }
     }
 
-    /// The tangent of the exact drift over `dt` (`Split::drift`, linear in (r, p)).
+    /// The tangent of the exact drift over `dt` (`Split::drift`): the drift of the
+    /// positions is linear in (r, p), so its tangent is the same map applied to the
+    /// tangent (the strain's tangent is not moved).
     fn linearised_drift(&self, delta: &mut Configuration, dt: f64) {
-        let gdot = self.shear.gdot();
-        let inv_m = 1.0 / self.mass();
-        for (r, p) in delta.r.iter_mut().zip(&delta.p) {
-            let vy = p.y * inv_m;
-            r.x += dt * (p.x * inv_m + gdot * (r.y + 0.5 * dt * vy));
-            r.y += dt * vy;
-            r.z += dt * p.z * inv_m;
-        }
+        self.sllod_drift(&mut delta.r, &delta.p, dt);
     }
 
     /// The tangent of the explicit half kick: dp += h J(Gamma) delta. Leaves J(Gamma) delta
