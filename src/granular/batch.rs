@@ -352,15 +352,12 @@ impl<T: Lanes> Batch<T> {
             previous = change;
         }
         if let Some(lane) = (0..self.replicas).find(|&k| active.bitmask() & (1 << k) != 0) {
-            return Err(SimError::BlowUp {
-                step: 0,
-                time: t,
-                particle: worst.extract(lane) as usize,
-                cause: format!(
-                    "implicit dashpot kick of batch replica {lane} did not converge in {IMPLICIT_MAX_SWEEPS} sweeps: dt zeta/m = {} is too large",
-                    2.0 * h * sys.dashpot.zeta().abs() / sys.mass()
-                ),
-            });
+            return Err(sys.implicit_kick_diverged(
+                t,
+                h,
+                worst.extract(lane) as usize,
+                &format!("implicit dashpot kick of batch replica {lane}"),
+            ));
         }
         sys.keep_viscous(&mut forces, &mut rate.viscous, &rate.elastic, &self.p);
         rate.pdot = forces;

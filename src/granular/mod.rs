@@ -482,6 +482,27 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 }
 
 impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
+    /// The error of an implicit kick (`what`, e.g. of one batch replica) whose fixed point
+    /// did not converge in [`IMPLICIT_MAX_SWEEPS`] sweeps at time `t` with half step `h`,
+    /// naming the particle that changed most in the last sweep and dt zeta / m.
+    pub(crate) fn implicit_kick_diverged(
+        &self,
+        t: f64,
+        h: f64,
+        particle: usize,
+        what: &str,
+    ) -> SimError {
+        SimError::BlowUp {
+            step: 0,
+            time: t,
+            particle,
+            cause: format!(
+                "{what} did not converge in {IMPLICIT_MAX_SWEEPS} sweeps: dt zeta/m = {} is too large",
+                2.0 * h * self.dashpot.zeta().abs() / self.mass()
+            ),
+        }
+    }
+
     /// The exact SLLOD drift of the positions with frozen momenta over `dt`, in every lane:
     /// y += dt p_y/m, z += dt p_z/m, x += dt (p_x/m + gdot (y + dt p_y / 2m)).
     #[inline(always)]
@@ -716,15 +737,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             previous = change;
         }
         if !converged {
-            return Err(SimError::BlowUp {
-                step: 0,
-                time: t,
-                particle: worst,
-                cause: format!(
-                    "implicit dashpot kick did not converge in {IMPLICIT_MAX_SWEEPS} sweeps: dt zeta/m = {} is too large",
-                    2.0 * h * self.dashpot.zeta().abs() / self.mass()
-                ),
-            });
+            return Err(self.implicit_kick_diverged(t, h, worst, "implicit dashpot kick"));
         }
         // The rate at the new point, minus the shear term. `forces` holds F(r', p) at the
         // last iterate before p'; it differs from F(r', p') by at most (q/h) |p' - p|, i.e.
