@@ -282,3 +282,42 @@ fn the_pointwise_omega_integrates_to_the_end_point_int_omega() {
 /// rate), times ~4. The previous default, the difference of the discrete-map I along w,
 /// misses by 3.1e-3 and must fail it (docs/physics.md 3.7(f)).
 const PATH_TOL: f64 = 3e-4;
+
+/// At an output time the path loop takes I and dI/dt from one call
+/// (`Information::value_and_rate`): for the tangent rates one backward run carrying the
+/// tangent instead of a plain backward run for I plus the tangent run for the rate. Both
+/// numbers must be bitwise those of `value` and `time_derivative` (the tangent integrator
+/// steps the state exactly as the leapfrog), for both tangents and for w = 0 (gdot1 = gdot0,
+/// no tangent at all). A planted difference (I from the tangent run without int Lambda, or
+/// Omega_eq's past taken from another lattice) breaks the equality.
+#[rstest::rstest]
+#[case::event_tangent(PointwiseRate::EventTangent, 0.2)]
+#[case::naive_tangent(PointwiseRate::NaiveTangent, 0.2)]
+#[case::without_shear_change(PointwiseRate::EventTangent, 0.1)]
+#[case::paper_difference(PointwiseRate::PaperDifference, 0.2)]
+fn one_backward_run_gives_i_and_its_rate_bitwise(#[case] rate: PointwiseRate, #[case] gdot1: f64) {
+    let prep = preparation(1.0);
+    let prepared_start = PreparedStart {
+        rate,
+        second: dynamics(gdot1),
+        ..info(&prep)
+    };
+    let second = dynamics(gdot1);
+    for i in 0..3 {
+        let (s, _) = prepared(&canonical(84, i), &prep);
+        for t in [0.0, 0.3] {
+            let (value, rate_of_i) = prepared_start.value_and_rate(&second, &s, t);
+            let separate = (
+                prepared_start.value(&second, &s, t),
+                prepared_start.time_derivative(&second, &s, t),
+            );
+            assert!(value.is_finite() && rate_of_i.is_finite());
+            assert_eq!(
+                (value.to_bits(), rate_of_i.to_bits()),
+                (separate.0.to_bits(), separate.1.to_bits()),
+                "start {i}, t = {t}: {:?} vs {separate:?}",
+                (value, rate_of_i)
+            );
+        }
+    }
+}

@@ -36,6 +36,10 @@ pub struct PathPoint {
     pub int_lambda: f64,
     /// int Omega from the start, from the end points (NaN if I is not tracked).
     pub int_omega: f64,
+    /// dI/dt at this point, evaluated with I itself ([`Information::value_and_rate`]) at an
+    /// output time when I is tracked and the recorder asks for it
+    /// ([`Recorder::wants_info_rate`]); `None` elsewhere.
+    pub info_rate: Option<f64>,
 }
 
 /// What a path reports to. Hooks a recorder does not need cost nothing: `PER_STEP = false`
@@ -60,6 +64,13 @@ pub trait Recorder<M: Model> {
     /// At the start of the path and at the end of every stretch (the output grid). An error
     /// (a non-finite observable, say) stops the path with that error.
     fn record(&mut self, model: &M, state: &M::State, at: &PathPoint) -> Result<(), SimError>;
+
+    /// True if the recorder needs dI/dt at the output times: the path loop then evaluates it
+    /// together with I ([`PathPoint::info_rate`]), in one backward run for a prepared start
+    /// instead of two.
+    fn wants_info_rate(&self) -> bool {
+        false
+    }
 }
 
 /// A recorder that records nothing (for paths run for their end state).
@@ -179,6 +190,7 @@ where
                 step,
                 int_lambda: l,
                 int_omega: o,
+                info_rate: None,
             };
             recorder.record(&model, state, &at)?;
         }
@@ -219,20 +231,26 @@ where
                         step,
                         int_lambda: if I::TRACKED { int_lambda } else { untracked },
                         int_omega: untracked,
+                        info_rate: None,
                     };
                     recorder.after_step(&model, state, &at, h)?;
                 }
             }
             model.check_resolution(state, stretch.dt, step, t_now)?;
-            let at = point(&model, info, state, t_now, step, info0, int_lambda);
+            let with_rate = recorder.wants_info_rate();
+            let at = point(
+                &model, info, state, t_now, step, info0, int_lambda, with_rate,
+            );
             recorder.record(&model, state, &at)?;
         }
     }
     Ok(step)
 }
 
-/// The path point at time t: int Omega = I(Gamma(t), t) - I_0 - int Lambda if tracked.
+/// The path point at time t: int Omega = I(Gamma(t), t) - I_0 - int Lambda if tracked, and
+/// dI/dt there if `with_rate`.
 #[inline]
+#[allow(clippy::too_many_arguments)]
 fn point<M: Model, I: Information<M>>(
     model: &M,
     info: &I,
@@ -241,13 +259,21 @@ fn point<M: Model, I: Information<M>>(
     step: u64,
     info0: f64,
     int_lambda: f64,
+    with_rate: bool,
 ) -> PathPoint {
     if I::TRACKED {
+        let (value, info_rate) = if with_rate {
+            let (value, rate) = info.value_and_rate(model, state, t);
+            (value, Some(rate))
+        } else {
+            (info.value(model, state, t), None)
+        };
         PathPoint {
             t,
             step,
             int_lambda,
-            int_omega: info.value(model, state, t) - info0 - int_lambda,
+            int_omega: value - info0 - int_lambda,
+            info_rate,
         }
     } else {
         PathPoint {
@@ -255,6 +281,7 @@ fn point<M: Model, I: Information<M>>(
             step,
             int_lambda: f64::NAN,
             int_omega: f64::NAN,
+            info_rate: None,
         }
     }
 }

@@ -18,7 +18,9 @@ use super::path::{PathPoint, Recorder};
 use super::reducer::Accumulate;
 use crate::dynamics::Model;
 use crate::error::SimError;
-use crate::identities::information::{dissipation_function, BetaH, Information};
+use crate::identities::information::{
+    dissipation_from_rate, dissipation_function, BetaH, Information,
+};
 use crate::observables::{Observable, Observe};
 use crate::stats::exp_average::ExpAccumulator;
 use crate::stats::summary::Moments;
@@ -186,10 +188,10 @@ where
         self.row.clear();
         model.observe(s, at.t, self.which, &mut self.row);
         let at_switch = self.awaits_switch && at.t >= -SWITCH_SLACK;
-        let omega = if self.tracked || at_switch {
-            dissipation_function(self.info, model, s, at.t)
-        } else {
-            f64::NAN
+        let omega = match at.info_rate {
+            Some(rate) if self.tracked => dissipation_from_rate(rate, model, s, at.t),
+            _ if self.tracked || at_switch => dissipation_function(self.info, model, s, at.t),
+            _ => f64::NAN,
         };
         self.awaits_switch &= !at_switch;
         for (k, o) in self.which.iter().enumerate() {
@@ -233,6 +235,11 @@ where
         }
         self.records += 1;
         Ok(())
+    }
+
+    /// Omega at every output time when I is tracked.
+    fn wants_info_rate(&self) -> bool {
+        self.tracked
     }
 }
 

@@ -22,6 +22,7 @@
 //! dt_e = -dg / gdot_g, and adds the jump of int Lambda and the dashpot saltation (3.7(f)).
 
 use super::contact::{normal_velocity, viscous_force, ContactGeometry};
+use super::lees_edwards::image_index;
 use super::options::{Dashpot, Shear, SpringLaw};
 use super::{Configuration, Contact, Granular, GranularRate, IMPLICIT_MAX_SWEEPS};
 use crate::dynamics::{LeapfrogTangent, Split, TangentIntegrator};
@@ -82,7 +83,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         j: usize,
     ) -> (Vector3<f64>, Vector3<f64>) {
         let rij = self.cell(strain).displacement(&r[i], &r[j]);
-        let ny = ((r[i].y - r[j].y - rij.y) / self.length).round();
+        let ny = image_index((r[i].y - r[j].y - rij.y) / self.length);
         let mut d = delta.r[i] - delta.r[j];
         d.x -= ny * self.length * delta.strain;
         (rij, d)
@@ -98,7 +99,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     ) {
         out.clear();
         out.extend(contacts.iter().map(|c| {
-            let ny = ((r[c.i].y - r[c.j].y - c.rij.y) / self.length).round();
+            let ny = image_index((r[c.i].y - r[c.j].y - c.rij.y) / self.length);
             let mut d = delta.r[c.i] - delta.r[c.j];
             d.x -= ny * self.length * delta.strain;
             d
@@ -159,8 +160,10 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         self.sllod_drift(&mut delta.r, &delta.p, dt);
     }
 
-    /// The tangent of the explicit half kick: dp += h J(Gamma) delta. Leaves J(Gamma) delta
-    /// in `jv` (the implicit kick's starting guess).
+    /// The tangent of the explicit half kick: dp += h J(Gamma) delta. J(Gamma) delta is the
+    /// one the implicit kick of the previous step left in `jv` (at its last iterate, as the
+    /// state's rate: the difference is below round-off by its stopping rule) unless a contact
+    /// event changed delta since (`jv_current` false), when it is summed afresh.
     fn linearised_kick(
         &self,
         s: &Configuration,
@@ -170,19 +173,27 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         delta: &mut Configuration,
         scratch: &mut TangentScratch,
     ) {
-        self.contact_separation_tangents(&s.r, contacts, delta, &mut scratch.drs);
-        self.linearised_elastic_rate(contacts, &scratch.drs, t, &mut scratch.jv);
-        self.add_linearised_viscous_rate(s, contacts, &scratch.drs, delta, &mut scratch.jv);
+        if !scratch.jv_current {
+            self.contact_separation_tangents(&s.r, contacts, delta, &mut scratch.drs);
+            self.linearised_elastic_rate(contacts, &scratch.drs, t, &mut scratch.jv);
+            self.add_linearised_viscous_rate(s, contacts, &scratch.drs, delta, &mut scratch.jv);
+        }
         for (dp, j) in delta.p.iter_mut().zip(&scratch.jv) {
             *dp += h * j;
         }
     }
 
     /// The tangent of the implicit half kick p' = p + h rate(r', p'): the linear equation
-    /// dp' = dp + h J(Gamma') (dr', dp', ds) solved by the fixed point of the kick itself,
-    /// from dp + h J(Gamma) delta of the explicit half kick (contraction
-    /// h (zeta z/m + |gdot|) ~ 2e-4 per sweep at the paper's parameters); the elastic part,
-    /// independent of dp', is summed once.
+    /// dp' = dp + h J(Gamma') (dr', dp', ds) solved as the state's kick solves its own
+    /// ([`Granular::implicit_kick`](crate::dynamics::Split::implicit_kick)): from
+    /// dp + h J(Gamma) delta of the explicit half kick, by the same fixed point with the same
+    /// triangular shear update and stopping rule (the dashpot part of the two maps is the same
+    /// linear map, so the same contraction bound q holds). J is linear in dg, so the
+    /// linearised dashpot force (32) splits into the part along dr at fixed momenta
+    /// ([`linearised_viscous_force`] with dg = gdot dr_y xhat), summed once with the elastic
+    /// part, and the dashpot force of dg = (dp_i - dp_j)/m itself
+    /// ([`viscous_force`], the contact kernel), the only part iterated. Leaves
+    /// J(Gamma') delta' in `jv` for the next step's explicit kick.
     fn linearised_implicit_kick(
         &self,
         s: &Configuration,
@@ -198,28 +209,56 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         }
         self.contact_separation_tangents(&s.r, contacts, delta, &mut scratch.drs);
         self.linearised_elastic_rate(contacts, &scratch.drs, t, &mut scratch.elastic);
-        for _ in 0..IMPLICIT_MAX_SWEEPS {
-            scratch.jv.clone_from(&scratch.elastic);
-            self.add_linearised_viscous_rate(s, contacts, &scratch.drs, delta, &mut scratch.jv);
-            let (mut change, mut scale) = (0.0f64, f64::MIN_POSITIVE);
-            for ((dp, p0), j) in delta.p.iter_mut().zip(&scratch.start).zip(&scratch.jv) {
-                let new = p0 + h * j;
-                change = change.max((new - *dp).amax());
-                scale = scale.max(new.amax());
-                *dp = new;
-            }
-            if change <= 4.0 * f64::EPSILON * scale {
-                return Ok(());
+        let (d, gdot) = (self.diameter(), self.shear.gdot());
+        let (inv_m, zeta) = (1.0 / self.mass(), self.dashpot.zeta());
+        if D::ACTIVE {
+            for (c, dr) in contacts.iter().zip(&scratch.drs) {
+                let g = self.relative_velocity(c, &s.p);
+                let streaming = Vector3::new(gdot * dr.y, 0.0, 0.0);
+                let f = linearised_viscous_force(&c.geometry, d, &g, &streaming, dr, zeta);
+                scratch.elastic[c.i] += f;
+                scratch.elastic[c.j] -= f;
             }
         }
-        Err(SimError::BlowUp {
-            step: 0,
-            time: t,
-            particle: 0,
-            cause: format!(
-                "the tangent of the implicit dashpot kick did not converge in {IMPLICIT_MAX_SWEEPS} sweeps"
-            ),
-        })
+        let q = self.implicit_contraction(contacts, h, &mut scratch.coordination);
+        let mut forces = std::mem::take(&mut scratch.jv);
+        let mut previous = f64::INFINITY;
+        let mut converged = false;
+        let mut worst = 0;
+        for sweep in 0..IMPLICIT_MAX_SWEEPS {
+            forces.clone_from(&scratch.elastic);
+            if D::ACTIVE {
+                for c in contacts {
+                    let dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
+                    let f = viscous_force(&c.geometry, &dg, zeta);
+                    forces[c.i] += f;
+                    forces[c.j] -= f;
+                }
+            }
+            let (change, particle, scale) =
+                self.triangular_update(&scratch.start, &forces, h, true, &mut delta.p);
+            worst = particle as usize;
+            if !D::ACTIVE || Self::implicit_converged(q, change, previous, scale, sweep) {
+                converged = true;
+                break;
+            }
+            previous = change;
+        }
+        for (f, dp) in forces.iter_mut().zip(&delta.p) {
+            f.x -= gdot * dp.y;
+        }
+        scratch.jv = forces;
+        scratch.jv_current = converged;
+        if converged {
+            Ok(())
+        } else {
+            Err(self.implicit_kick_diverged(
+                t,
+                h,
+                worst,
+                "the tangent of the implicit dashpot kick",
+            ))
+        }
     }
 
     /// The contact events of one step from `before` to `after` (contacts `now`, tangent
@@ -228,7 +267,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// step, dg_e interpolated alike), the dashpot saltation added to `delta`'s momenta,
     /// dp_i += -/+ F_vis dt_e for on/off (F_vis at the lattice point in contact), and the jump
     /// of int Lambda returned, -/+ lambda_1 dt_e, lambda_1 = -2 zeta/m the contraction of one
-    /// contact ([`Granular::phase_contraction`]) (docs/physics.md 3.7(f)).
+    /// contact ([`Granular::phase_contraction`]) (docs/physics.md 3.7(f)); `None` if no
+    /// pair changed (delta untouched).
     fn contact_events(
         &self,
         before: &LatticePoint,
@@ -237,13 +277,13 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         delta: &mut Configuration,
         t: f64,
         dt: f64,
-    ) -> f64 {
+    ) -> Option<f64> {
         let (was, delta_before) = (&before.contacts, &before.delta);
         let before = &before.state;
         let k = self.stiffness(t);
         let key = |c: &Contact| (c.i, c.j);
         if was.len() == now.len() && was.iter().zip(now).all(|(a, b)| key(a) == key(b)) {
-            return 0.0;
+            return None;
         }
         let lambda_1 = self.phase_contraction(1);
         let zeta = self.dashpot.zeta();
@@ -291,7 +331,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             delta.p[c.j] -= stiffening - force * (sign * shift);
             jump -= sign * lambda_1 * shift;
         }
-        jump
+        Some(jump)
     }
 }
 
@@ -327,6 +367,11 @@ struct TangentScratch {
     start: Vec<Vector3<f64>>,
     /// y before the wrap.
     y_before: Vec<f64>,
+    /// Contacts per particle (the implicit kick's contraction bound).
+    coordination: Vec<u32>,
+    /// `jv` holds J delta at the current lattice point (false after a contact event changed
+    /// delta, and before the first step).
+    jv_current: bool,
     /// The lattice point the step starts from (events only).
     before: LatticePoint,
 }
@@ -375,7 +420,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             .zip(&state.r)
             .zip(&self.scratch.y_before)
         {
-            let ny = ((y - r.y) / model.length).round();
+            let ny = image_index((y - r.y) / model.length);
             dr.x -= ny * model.length * self.delta.strain;
         }
         model.implicit_kick(state, t + dt, h, rate)?;
@@ -388,14 +433,17 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             &mut self.scratch,
         )?;
         if EVENTS {
-            self.d_int_lambda += model.contact_events(
+            if let Some(jump) = model.contact_events(
                 &self.scratch.before,
                 state,
                 &rate.contacts,
                 &mut self.delta,
                 t + dt,
                 dt,
-            );
+            ) {
+                self.d_int_lambda += jump;
+                self.scratch.jv_current = false;
+            }
         }
         Ok(())
     }
@@ -409,6 +457,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
 
     fn reset(&mut self) {
         self.cached = None;
+        self.scratch.jv_current = false;
     }
 }
 

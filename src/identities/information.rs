@@ -24,6 +24,14 @@ pub trait Information<M: Model>: Sync {
     fn time_derivative(&self, model: &M, s: &M::State, t: f64) -> f64 {
         derivative_along_flow(model, s, t, |x, t| self.value(model, x, t))
     }
+
+    /// I(Gamma, t) and dI/dt at the same point, for an output time that needs both (int Omega
+    /// and the pointwise Omega): by default [`Information::value`] and
+    /// [`Information::time_derivative`]; a prepared start takes both from one backward run
+    /// (the same numbers, bit for bit).
+    fn value_and_rate(&self, model: &M, s: &M::State, t: f64) -> (f64, f64) {
+        (self.value(model, s, t), self.time_derivative(model, s, t))
+    }
 }
 
 /// Omega(Gamma, t) = dI/dt - Lambda (paper Eq. (16)): the dissipation function of the start
@@ -36,7 +44,15 @@ pub fn dissipation_function<M: Model, I: Information<M>>(
     s: &M::State,
     t: f64,
 ) -> f64 {
-    info.time_derivative(model, s, t) - model.contraction(s, t)
+    dissipation_from_rate(info.time_derivative(model, s, t), model, s, t)
+}
+
+/// Omega(Gamma, t) = dI/dt - Lambda (Eq. (16)) from the rate `info_rate` = dI/dt already
+/// evaluated at (Gamma, t) (the path loop's [`crate::engine::path::PathPoint::info_rate`]):
+/// the one formula behind [`dissipation_function`].
+#[inline]
+pub fn dissipation_from_rate<M: Model>(info_rate: f64, model: &M, s: &M::State, t: f64) -> f64 {
+    info_rate - model.contraction(s, t)
 }
 
 /// I = beta H(Gamma, t): a canonical start, and with a protocol in H the Jarzynski

@@ -162,6 +162,7 @@ where
                 step: 0,
                 int_lambda: 0.0,
                 int_omega: 0.0,
+                info_rate: None,
             };
             Recorder::<M>::record(&mut rec, model, start, &at)?;
         }

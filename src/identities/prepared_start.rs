@@ -178,14 +178,20 @@ impl<M: Split + Clone> PreparedStart<M> {
     /// backward flow blows up).
     pub fn information(&self, model: &M, s: &M::State, t: f64) -> f64 {
         let lattice = self.backward_lattice(t);
-        match self.backward(s, lattice) {
+        self.information_of(model, self.backward(s, lattice).as_ref(), t)
+    }
+
+    /// beta H(Gamma_0(-tau)) + int Lambda from the end of a backward flow `past` (its state
+    /// and int_{-tau}^0 Lambda), NaN if it failed.
+    fn information_of(&self, model: &M, past: Option<&(M::State, f64)>, t: f64) -> f64 {
+        match past {
             Some((past, int_lambda)) => {
                 let lambda = if self.drop_contraction {
                     0.0
                 } else {
-                    int_lambda
+                    *int_lambda
                 };
-                self.beta * model.energy(&past, t) + lambda
+                self.beta * model.energy(past, t) + lambda
             }
             None => f64::NAN,
         }
@@ -215,10 +221,22 @@ impl<M: LeapfrogTangent + Clone> Information<M> for PreparedStart<M> {
                     Some(w) => self.central_difference(s, &w, value),
                     None => 0.0,
                 };
-                self.along_first(s, self.past(s)) + shear
+                self.along_first(s, self.past(s).as_ref()) + shear
             }
-            PointwiseRate::NaiveTangent => self.tangent_rate::<false>(s),
-            PointwiseRate::EventTangent => self.tangent_rate::<true>(s),
+            PointwiseRate::NaiveTangent => self.tangent_rate::<false>(&self.second, s, 0.0).1,
+            PointwiseRate::EventTangent => self.tangent_rate::<true>(&self.second, s, 0.0).1,
+        }
+    }
+
+    /// I and dI/dt: with a tangent rate from t = 0 on, both from its one backward run (the
+    /// tangent integrator steps the state exactly as the leapfrog, so I is bitwise
+    /// [`PreparedStart::information`]); else [`Information::value`] and
+    /// [`Information::time_derivative`].
+    fn value_and_rate(&self, model: &M, s: &M::State, t: f64) -> (f64, f64) {
+        match self.rate {
+            PointwiseRate::NaiveTangent if t >= 0.0 => self.tangent_rate::<false>(model, s, t),
+            PointwiseRate::EventTangent if t >= 0.0 => self.tangent_rate::<true>(model, s, t),
+            _ => (self.value(model, s, t), self.time_derivative(model, s, t)),
         }
     }
 }
@@ -226,25 +244,32 @@ impl<M: LeapfrogTangent + Clone> Information<M> for PreparedStart<M> {
 impl<M: LeapfrogTangent + Clone> PreparedStart<M> {
     /// iL0 I(Gamma) = beta Hdot_0(Gamma_0(-t0)) - Lambda(Gamma_0(-t0)) + Lambda(Gamma)
     /// (3.7(b)) from the backward flow's end `past` (NaN if it failed).
-    fn along_first(&self, s: &M::State, past: Option<(M::State, f64)>) -> f64 {
+    fn along_first(&self, s: &M::State, past: Option<&(M::State, f64)>) -> f64 {
         let Some((past, _)) = past else {
             return f64::NAN;
         };
         let t0 = self.t0();
-        self.beta * self.first.energy_rate(&past, -t0) - self.first.contraction(&past, -t0)
+        self.beta * self.first.energy_rate(past, -t0) - self.first.contraction(past, -t0)
             + self.first.contraction(s, 0.0)
     }
 
-    /// iL0 I + d/deps I(Gamma + eps w) with the tangent of the backward flow along w.
-    fn tangent_rate<const EVENTS: bool>(&self, s: &M::State) -> f64 {
+    /// I(Gamma) (energy of `model` at `t`) and iL0 I + d/deps I(Gamma + eps w), both from one
+    /// backward run carrying the tangent along w (or without one when w = 0).
+    fn tangent_rate<const EVENTS: bool>(&self, model: &M, s: &M::State, t: f64) -> (f64, f64) {
         match self.shear_direction(s) {
             Some(w) => match self.information_tangent::<EVENTS>(s, &w) {
                 Some((past, int_lambda, d_info)) => {
-                    self.along_first(s, Some((past, int_lambda))) + d_info
+                    let past = Some((past, int_lambda));
+                    let value = self.information_of(model, past.as_ref(), t);
+                    (value, self.along_first(s, past.as_ref()) + d_info)
                 }
-                None => f64::NAN,
+                None => (f64::NAN, f64::NAN),
             },
-            None => self.along_first(s, self.past(s)),
+            None => {
+                let past = self.past(s);
+                let value = self.information_of(model, past.as_ref(), t);
+                (value, self.along_first(s, past.as_ref()))
+            }
         }
     }
 
