@@ -45,6 +45,16 @@ pub trait Model: Sync {
         derivative_along_flow(self, state, t, |x, t| self.energy(x, t))
     }
 
+    /// H and dH/dt at the same point (the canonical information and its rate at an output
+    /// time): by default [`Model::energy`] and [`Model::energy_rate`]; the granular system
+    /// takes both from one pass over its contacts (the same numbers, bit for bit).
+    fn energy_and_rate(&self, state: &Self::State, t: f64) -> (f64, f64)
+    where
+        Self: Sized,
+    {
+        (self.energy(state, t), self.energy_rate(state, t))
+    }
+
     /// The conjugate dynamics (zeta -> -zeta, gdot -> -gdot): the time-reversed image
     /// of a forward path, momenta flipped, is a path of the conjugate dynamics
     /// (docs/physics.md Sec. 3 item 4).

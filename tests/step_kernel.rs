@@ -9,6 +9,13 @@
 //!     contacts, and with zeta = 0.05 from a random start contacts open and close often, so
 //!     a stale contact list, e.g. the one of the step's start, would differ).
 //! (b) The Metropolis pair-energy cache: tests/ensemble_canonical.rs (e).
+//! (d) The phase functions remembered per thread (`Granular::phase_functions_at`: the path
+//!     loop and the recorder ask for the same output point up to three times) are bitwise
+//!     those evaluated afresh (`Granular::evaluate_phase_functions`), at every step of a
+//!     sheared run, whatever was asked before: the same point again, another model (the
+//!     conjugate), another time (with a spring ramp k(t)), or a point that differs from the remembered one in a single
+//!     coordinate (one position by 1e-9 d, one momentum scaled by 1.5, the strain by 1e-9).
+//!     A memo keyed on less than the whole point would return the stale values there.
 
 mod common;
 
@@ -128,4 +135,92 @@ fn implicit_kick_reaches_its_fixed_point() {
         explicit_best > 100.0 * KICK_RESIDUAL_EPS,
         "the control misses"
     );
+}
+
+/// (d) The per-thread memo of the phase functions returns exactly the fresh evaluation at
+/// every step of a sheared run, also right after another model, another time or a point one
+/// coordinate away was evaluated.
+#[test]
+fn remembered_phase_functions_are_the_fresh_ones() {
+    let sys = common::model(
+        paper::N,
+        paper::VOLUME_FRACTION,
+        LinearDashpot { zeta: 0.05 },
+        Sheared { gdot: 0.2 },
+        PairSearch::VerletList,
+    );
+    let conjugate = sys.conjugate();
+    // k(t) from 1 to 2 over one time unit: its phase functions depend on the time.
+    let ramped = sys.with_spring(noneq::granular::options::SpringRamp::new(
+        sys.material,
+        2.0,
+        1.0,
+    ));
+    let mut c = common::random_configuration(&sys, 0.004, &mut common::rng(12));
+    let mut lf = Leapfrog::new();
+    let dt = paper::DT;
+    let bits = |f: noneq::granular::phase_functions::PhaseFunctions| format!("{f:?}");
+    for k in 0..300u32 {
+        let t = f64::from(k + 1) * dt;
+        lf.step(&sys, &mut c, f64::from(k) * dt, dt)
+            .expect("stable");
+        let fresh = bits(sys.evaluate_phase_functions(&c, t));
+        let mut neighbours = Vec::new();
+        let mut moved = c.clone();
+        moved.r[(k as usize) % paper::N].y += 1e-9;
+        neighbours.push(moved);
+        let mut faster = c.clone();
+        faster.p[(k as usize) % paper::N].x *= 1.5;
+        neighbours.push(faster);
+        let mut strained = c.clone();
+        strained.strain += 1e-9;
+        neighbours.push(strained);
+        for other in &neighbours {
+            assert_eq!(
+                bits(sys.phase_functions_at(other, t)),
+                bits(sys.evaluate_phase_functions(other, t))
+            );
+            assert_eq!(
+                bits(sys.phase_functions_at(&c, t)),
+                fresh,
+                "step {k}: stale after a neighbour point"
+            );
+        }
+        assert_eq!(
+            bits(sys.phase_functions_at(&c, t)),
+            fresh,
+            "step {k}: asked twice"
+        );
+        assert_eq!(
+            bits(conjugate.phase_functions_at(&c, t)),
+            bits(conjugate.evaluate_phase_functions(&c, t)),
+            "step {k}: the conjugate at the same point"
+        );
+        assert_eq!(
+            bits(sys.phase_functions_at(&c, t)),
+            fresh,
+            "step {k}: after the conjugate"
+        );
+        assert_eq!(
+            bits(sys.phase_functions_at(&c, t + dt)),
+            bits(sys.evaluate_phase_functions(&c, t + dt))
+        );
+        assert_eq!(
+            bits(sys.phase_functions_at(&c, t)),
+            fresh,
+            "step {k}: after another time"
+        );
+        for time in [t, t + dt] {
+            assert_eq!(
+                bits(ramped.phase_functions_at(&c, time)),
+                bits(ramped.evaluate_phase_functions(&c, time)),
+                "step {k}: a ramped spring at another time"
+            );
+        }
+        assert_ne!(
+            bits(sys.phase_functions_at(&neighbours[1], t)),
+            fresh,
+            "the scaled momentum changes the phase functions"
+        );
+    }
 }

@@ -188,16 +188,22 @@ where
         self.row.clear();
         model.observe(s, at.t, self.which, &mut self.row);
         let at_switch = self.awaits_switch && at.t >= -SWITCH_SLACK;
+        // Lambda once per record, for Omega, Omega_eq and the contraction itself.
+        let lambda = std::cell::OnceCell::new();
+        let contraction = || *lambda.get_or_init(|| model.contraction(s, at.t));
         let omega = match at.info_rate {
-            Some(rate) if self.tracked => dissipation_from_rate(rate, model, s, at.t),
+            Some(rate) if self.tracked => dissipation_from_rate(rate, contraction()),
             _ if self.tracked || at_switch => dissipation_function(self.info, model, s, at.t),
             _ => f64::NAN,
         };
         self.awaits_switch &= !at_switch;
         for (k, o) in self.which.iter().enumerate() {
             let v = match o {
-                Observable::Contraction => model.contraction(s, at.t),
-                Observable::OmegaEq => dissipation_function(&BetaH(self.beta), model, s, at.t),
+                Observable::Contraction => contraction(),
+                Observable::OmegaEq => dissipation_from_rate(
+                    BetaH(self.beta).time_derivative(model, s, at.t),
+                    contraction(),
+                ),
                 Observable::Omega => omega,
                 Observable::IntContraction => at.int_lambda,
                 Observable::IntOmega => at.int_omega,

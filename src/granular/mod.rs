@@ -555,6 +555,12 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
         self.phase_functions_at(s, t).energy_rate()
     }
 
+    /// H and dH/dt from one [`Granular::phase_functions_at`].
+    fn energy_and_rate(&self, s: &Configuration, t: f64) -> (f64, f64) {
+        let f = self.phase_functions_at(s, t);
+        (f.energy(), f.energy_rate())
+    }
+
     /// zeta -> -zeta, gdot -> -gdot; the spring law is kept (the time reverse of a ramp
     /// k(t) is the model with the reversed law k(tau - t), a different protocol).
     fn conjugate(&self) -> Self {

@@ -7,7 +7,7 @@ use super::Material;
 use serde::{Deserialize, Serialize};
 
 /// The viscous part of the contact law.
-pub trait Dashpot: Copy + Send + Sync + std::fmt::Debug {
+pub trait Dashpot: Copy + Send + Sync + std::fmt::Debug + PartialEq + 'static {
     /// True if the contact force depends on the relative velocity.
     const ACTIVE: bool;
     /// The dashpot constant zeta (0 when inactive).
@@ -52,7 +52,7 @@ impl Dashpot for LinearDashpot {
 /// The imposed shear: a constant rate gdot in the SLLOD equations (Eq. (29)). A schedule of
 /// rates (gdot0 then gdot1) is a sequence of such autonomous dynamics, see
 /// [`crate::protocol::ShearSchedule`].
-pub trait Shear: Copy + Send + Sync + std::fmt::Debug {
+pub trait Shear: Copy + Send + Sync + std::fmt::Debug + PartialEq + 'static {
     /// The shear rate gdot.
     fn gdot(&self) -> f64;
     /// The conjugate shear, gdot -> -gdot.
@@ -95,7 +95,7 @@ impl Shear for Sheared {
 /// ramp is a Jarzynski protocol). The law occupies the `material` slot of
 /// [`super::Granular`]: it carries the mass and the diameter, and [`Material`] itself is the
 /// constant law (k = `stiffness`), so `Granular<D, S>` is the unramped model.
-pub trait SpringLaw: Copy + Send + Sync + std::fmt::Debug {
+pub trait SpringLaw: Copy + Send + Sync + std::fmt::Debug + PartialEq + 'static {
     /// False for a constant stiffness: the work rate (k'/k) U_el is then 0 without a sum.
     const RAMPED: bool;
     /// Mass, diameter and the stiffness at t = 0 (the stiffness a canonical start uses).

@@ -16,10 +16,15 @@
 //! Exactly along the continuous dynamics, dH/dt = P - 2R - gdot V sigma_xy
 //! (tests/energy_balance.rs; with a ramp, tests/identities_jarzynski_granular.rs).
 
-use super::contact::{elastic_force, normal_velocity, pair_energy, viscous_force};
+use super::contact::{
+    contact_geometry, elastic_force, normal_velocity, pair_energy, viscous_force,
+};
 use super::options::{Dashpot, Shear, SpringLaw};
 use super::{Configuration, Granular};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use std::any::Any;
+use std::cell::RefCell;
 
 /// The phase functions at one phase point.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -76,9 +81,78 @@ impl<D: Dashpot, S: Shear> Granular<D, S> {
     }
 }
 
+/// The last phase functions evaluated on this thread and the point they belong to. At an
+/// output time the path loop (I and dI/dt) and the recorder (the observables, Omega_eq) ask
+/// for the same point up to three times, and one evaluation (all pairs, the contacts'
+/// geometry and dashpot) costs about half a leapfrog step at N = 18.
+struct LastEvaluation {
+    /// The model (a `Granular<D, S, K>`), compared with `==`.
+    model: Box<dyn Any>,
+    /// The time, by its bits.
+    t: u64,
+    /// The phase point, compared bit for bit.
+    state: Configuration,
+    values: PhaseFunctions,
+}
+
+thread_local! {
+    static LAST_EVALUATION: RefCell<Option<LastEvaluation>> = const { RefCell::new(None) };
+}
+
+/// True if `a` and `b` hold the same numbers bit for bit (NaN equals itself, -0 differs
+/// from +0): the phase functions of two such points are the same numbers.
+fn same_point(a: &Configuration, b: &Configuration) -> bool {
+    let same = |x: &[Vector3<f64>], y: &[Vector3<f64>]| {
+        x.len() == y.len()
+            && x.iter().zip(y).all(|(u, v)| {
+                u.iter()
+                    .zip(v.iter())
+                    .all(|(p, q)| p.to_bits() == q.to_bits())
+            })
+    };
+    a.strain.to_bits() == b.strain.to_bits() && same(&a.r, &b.r) && same(&a.p, &b.p)
+}
+
 impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
-    /// All phase functions at `s` and time `t` (stiffness k(t)).
+    /// All phase functions at `s` and time `t` (stiffness k(t)) ([`Granular::evaluate_phase_functions`]),
+    /// remembered per thread for the last point: asked again for the same model, time and
+    /// point (bit for bit), it returns the same numbers without a pass over the pairs.
     pub fn phase_functions_at(&self, s: &Configuration, t: f64) -> PhaseFunctions {
+        LAST_EVALUATION.with_borrow_mut(|last| {
+            if let Some(l) = last.as_ref() {
+                if l.t == t.to_bits()
+                    && l.model.downcast_ref::<Self>() == Some(self)
+                    && same_point(&l.state, s)
+                {
+                    return l.values;
+                }
+            }
+            let values = self.evaluate_phase_functions(s, t);
+            match last.as_mut() {
+                Some(l) if l.model.is::<Self>() => {
+                    *l.model.downcast_mut::<Self>().expect("checked") = *self;
+                    l.t = t.to_bits();
+                    l.state.clone_from(s);
+                    l.values = values;
+                }
+                _ => {
+                    *last = Some(LastEvaluation {
+                        model: Box::new(*self),
+                        t: t.to_bits(),
+                        state: s.clone(),
+                        values,
+                    })
+                }
+            }
+            values
+        })
+    }
+}
+
+impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
+    /// All phase functions at `s` and time `t` (stiffness k(t)), in one pass over the pairs
+    /// (the formulas of the module doc).
+    pub fn evaluate_phase_functions(&self, s: &Configuration, t: f64) -> PhaseFunctions {
         let m = self.mass();
         let k = self.stiffness(t);
         let zeta = self.dashpot.zeta();
@@ -89,20 +163,27 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             kinetic_xy += p.x * p.y / m;
         }
         let (mut potential, mut rayleigh, mut virial_xy, mut tilt) = (0.0, 0.0, 0.0, 0.0);
-        let contacts = self.contacts(s);
-        for c in &contacts {
-            potential += pair_energy(&c.geometry, k);
-            let f_el = elastic_force(&c.geometry, k);
-            tilt += c.rij.y * f_el.x;
-            let mut fx = f_el.x;
-            if D::ACTIVE {
-                let g = self.relative_velocity(c, &s.p);
-                let gn = normal_velocity(&c.geometry, &g);
-                rayleigh += 0.5 * zeta * gn * gn;
-                fx += viscous_force(&c.geometry, &g, zeta).x;
-            }
-            virial_xy += c.rij.y * fx;
-        }
+        let mut contacts = 0;
+        let d = self.diameter();
+        // The touching pairs of `Granular::contacts`, in its order, summed as visited (no list).
+        self.search
+            .for_each_pair(&self.cell(s.strain), &s.r, d, |i, j, rij| {
+                let Some(geometry) = contact_geometry(&rij, d) else {
+                    return;
+                };
+                contacts += 1;
+                potential += pair_energy(&geometry, k);
+                let f_el = elastic_force(&geometry, k);
+                tilt += rij.y * f_el.x;
+                let mut fx = f_el.x;
+                if D::ACTIVE {
+                    let g = self.pair_relative_velocity(&s.p[i], &s.p[j], &rij);
+                    let gn = normal_velocity(&geometry, &g);
+                    rayleigh += 0.5 * zeta * gn * gn;
+                    fx += viscous_force(&geometry, &g, zeta).x;
+                }
+                virial_xy += rij.y * fx;
+            });
         let volume = self.volume();
         let work_rate = if K::RAMPED {
             self.material.stiffness_derivative(t) / k * potential
@@ -113,8 +194,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             kinetic,
             potential,
             work_rate,
-            contacts: contacts.len(),
-            contraction: self.phase_contraction(contacts.len()),
+            contacts,
+            contraction: self.phase_contraction(contacts),
             rayleigh,
             stress_xy: (kinetic_xy + virial_xy) / volume,
             tilt_derivative: tilt,

@@ -44,15 +44,16 @@ pub fn dissipation_function<M: Model, I: Information<M>>(
     s: &M::State,
     t: f64,
 ) -> f64 {
-    dissipation_from_rate(info.time_derivative(model, s, t), model, s, t)
+    dissipation_from_rate(info.time_derivative(model, s, t), model.contraction(s, t))
 }
 
-/// Omega(Gamma, t) = dI/dt - Lambda (Eq. (16)) from the rate `info_rate` = dI/dt already
-/// evaluated at (Gamma, t) (the path loop's [`crate::engine::path::PathPoint::info_rate`]):
-/// the one formula behind [`dissipation_function`].
+/// Omega = dI/dt - Lambda (Eq. (16)) from `info_rate` = dI/dt and `contraction` = Lambda
+/// already evaluated at the same (Gamma, t) (at an output time the path loop's
+/// [`crate::engine::path::PathPoint::info_rate`], and one Lambda for every observable that
+/// needs it): the one formula behind [`dissipation_function`].
 #[inline]
-pub fn dissipation_from_rate<M: Model>(info_rate: f64, model: &M, s: &M::State, t: f64) -> f64 {
-    info_rate - model.contraction(s, t)
+pub fn dissipation_from_rate(info_rate: f64, contraction: f64) -> f64 {
+    info_rate - contraction
 }
 
 /// I = beta H(Gamma, t): a canonical start, and with a protocol in H the Jarzynski
@@ -68,6 +69,12 @@ impl<M: Model> Information<M> for BetaH {
 
     fn time_derivative(&self, model: &M, s: &M::State, t: f64) -> f64 {
         self.0 * model.energy_rate(s, t)
+    }
+
+    /// beta H and beta dH/dt from [`Model::energy_and_rate`].
+    fn value_and_rate(&self, model: &M, s: &M::State, t: f64) -> (f64, f64) {
+        let (energy, rate) = model.energy_and_rate(s, t);
+        (self.0 * energy, self.0 * rate)
     }
 }
 
