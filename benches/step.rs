@@ -6,6 +6,7 @@
 
 use criterion::{criterion_group, BatchSize, BenchmarkId, Criterion};
 use nalgebra::Vector3;
+use noneq::cpu_time::thread_cpu_seconds;
 use noneq::dynamics::{Model, Split};
 use noneq::ensemble::granular::{maxwell_boltzmann, uniform_positions};
 use noneq::ensemble::granular::{prepare, MetropolisParams, Preparation};
@@ -191,19 +192,6 @@ fn canonical_starts(sys: &Granular<LinearDashpot, Sheared>, count: u64) -> Vec<C
         .collect()
 }
 
-/// CPU time of this thread in seconds (not wall time: the machine is shared, and a block
-/// descheduled for another job's time slice would count that slice).
-fn thread_cpu_time() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: a valid clock id and a valid pointer to a timespec.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    assert_eq!(rc, 0, "clock_gettime");
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
-
 /// The batch per replica-step against the plain all-pairs step and the scalar leapfrog
 /// (all pairs and the default Verlet list) of the paper's system, same run.
 fn batch_table() {
@@ -249,10 +237,10 @@ fn batch_table() {
     }
     for _ in 0..ROUNDS {
         for case in cases.iter_mut() {
-            let t = thread_cpu_time();
+            let t = thread_cpu_seconds();
             (case.run)();
             case.samples
-                .push((thread_cpu_time() - t) / case.replica_steps);
+                .push((thread_cpu_seconds() - t) / case.replica_steps);
         }
     }
     let (plain, scalar) = (cases[0].median(), cases[1].median());

@@ -20,8 +20,10 @@
 //!   (report.md text).
 //! - [`limits`]: the size, cost and stability limits a scene is checked against.
 //! - [`stats`]: estimators with honest errors and the one statistical gate every test uses.
+//! - [`cpu_time`]: the CPU time of a thread (work-precision and the benchmarks time with it).
 
 pub mod analysis;
+pub mod cpu_time;
 pub mod dynamics;
 pub mod engine;
 pub mod ensemble;
