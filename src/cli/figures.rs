@@ -518,13 +518,15 @@ pub fn strain_free_energy(scene: &str, profile: &[(f64, f64, f64)], c: (f64, f64
 }
 
 /// The work-precision figure of `noneq work-precision`: per quantity, log10 |error against
-/// the reference| against log10 run time, one curve per integrator through its steps. The
+/// the reference| against log10 run time without the starts (`Row::dynamics_seconds`: the
+/// dynamics and observables, what the integrators and steps differ in), one curve per
+/// integrator through its steps. The
 /// axes are logarithmic by plotting the logarithms (a band of one paired standard error,
 /// se / (|error| ln 10) in log10, where it is below the error itself).
 pub fn work_precision(scene: &str, rows: &[super::work_precision::Row]) -> Figure {
     let mut integrators: Vec<&str> = rows.iter().map(|r| r.integrator.as_str()).collect();
     integrators.dedup();
-    let names = rows.first().map(|r| r.quantities().map(|q| q.0));
+    let names = rows.first().map(|r| r.quantities().map(|q| q.1));
     let panels = names
         .iter()
         .flatten()
@@ -542,7 +544,7 @@ pub fn work_precision(scene: &str, rows: &[super::work_precision::Row]) -> Figur
                     points: rows
                         .iter()
                         .filter(|r| r.integrator == integ)
-                        .filter_map(|r| r.quantities()[q].1.map(|e| (r.cpu_seconds, e)))
+                        .filter_map(|r| r.quantities()[q].2.map(|e| (r.dynamics_seconds, e)))
                         .filter(|(c, e)| *c > 0.0 && e.error > 0.0)
                         .map(|(c, e)| Point {
                             x: c.log10(),
@@ -556,7 +558,7 @@ pub fn work_precision(scene: &str, rows: &[super::work_precision::Row]) -> Figur
                 .collect();
             (!curves.is_empty()).then(|| Panel {
                 title: format!("{scene}: error of {name}"),
-                x_label: "log10 run time [s]".into(),
+                x_label: "log10 run time without the starts [s]".into(),
                 y_label: format!("log10 |{name} - reference|"),
                 curves,
                 x_max: None,

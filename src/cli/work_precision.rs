@@ -15,25 +15,54 @@
 //! - <sigma_xy(t)> (if the scene records `stress_xy`): as <Omega>;
 //! - Delta F(T) by BAR with the conjugate companion run (scenes with `analysis.conjugate`),
 //!   the other estimator choice: the difference of the two BAR estimates with the unpaired
-//!   error sqrt(se^2 + se_ref^2) (BAR is not a per-sample mean, so no paired error).
+//!   error sqrt(se^2 + se_ref^2) (BAR is not a per-sample mean, so no paired error);
+//! - <sigma_xy(t)> by TTCF (if the scene records `stress_xy_ttcf` or `stress_xy_ttcf_le`, the
+//!   per-sample estimates X(t) of Eq. (28), docs/physics.md 3.6): as <Omega>, against the
+//!   reference's own TTCF estimate.
 //!
 //! A row reports, per quantity, the largest |difference| over the output times, with its
 //! se and its time. The measured order between consecutive steps of one integrator is
-//! ln(e1/e2) / ln(dt1/dt2). The run time is the wall time of the run on one worker thread
-//! (the CPU time of the run, up to the machine's load). Output: DIR/work_precision.json,
-//! DIR/work_precision.md (also printed) and the figure DIR/work_precision.svg/png
-//! (`figures::work_precision`).
+//! ln(e1/e2) / ln(dt1/dt2).
+//!
+//! DS against TTCF. The direct average of `stress_xy` and the TTCF estimates of <sigma_xy(t)>
+//! come from the same paths of the same run, so they cost the same (`stress_xy_ttcf_le` adds
+//! its two tilted companion paths to the run of every estimator). What separates them is
+//! the statistical error: per estimator and row the command reports its standard error at
+//! the run's sample count (the engine's, over the statistical units), the largest over the
+//! output times and at the end of the run, and the variance-time product se^2 x run s of
+//! that largest se. The run time needed for a target error eps is that product / eps^2,
+//! and the smaller product is the better estimator per CPU second.
+//!
+//! What is timed. Every run goes on one worker thread, timed in that thread's CPU time
+//! (`noneq::cpu_time`: on the shared machine wall time would count other jobs' time slices):
+//! `run s` includes the preparation of every start (for the
+//! paper's scenes the 4000-sweep Metropolis start, which dominates at coarse steps). The
+//! starts are the same in every run (same seed); `start s` times them alone, right before
+//! each run (so that both see the same load and clock): the scene cut to one step of its own
+//! integrator and dt (the shear's first stretch dropped, t0 = 0: the start is the canonical
+//! one at strain 0 either way; a stiffness ramp cut to the run, so the conjugate companion
+//! still prepares its reverse starts), run through the same engine. `dynamics s` = run s -
+//! start s is the dynamics and the observables of the paths, which is what distinguishes
+//! integrators and steps; the figure plots the errors against it. Repeated timings of the
+//! same run differ by a few hundredths of a second (the other core's load), so differences
+//! of dynamics s below that are not resolved.
+//!
+//! Output: DIR/work_precision.json, DIR/work_precision.md (also printed) and the figure
+//! DIR/work_precision.svg/png (`figures::work_precision`).
 
 use super::io::{ensure_dir, load_scene, write_text, CliError};
+use noneq::cpu_time::thread_cpu_seconds;
 use noneq::engine::dispatch::Observers;
 use noneq::engine::reducer::ShardSpec;
 use noneq::engine::series::Series;
 use noneq::observables::Observable;
 use noneq::plan::Plan;
-use noneq::scene::{IntegratorKind, Scene};
+use noneq::results::ObservableSeries;
+use noneq::scene::{IntegratorKind, Scene, StiffnessSpec, SystemSpec};
 use noneq::shards::{merge_shards, run_shard};
 use noneq::stats::tail::hill_tail_index;
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -75,6 +104,22 @@ pub struct ErrorAt {
     pub t: f64,
 }
 
+/// The statistical error of one estimator of <sigma_xy(t)> in one run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Statistical {
+    /// The observable: `stress_xy` (direct simulation), `stress_xy_ttcf` or
+    /// `stress_xy_ttcf_le` (TTCF, Eq. (28)).
+    pub observable: String,
+    /// The largest standard error of its mean over the output times, at the run's samples.
+    pub std_error: f64,
+    /// The output time where it is largest.
+    pub t: f64,
+    /// Its standard error at the end of the run.
+    pub std_error_end: f64,
+    /// std_error^2 x the run time: the run time needed for a standard error of 1.
+    pub variance_time: f64,
+}
+
 /// One measured run.
 #[derive(Debug, Clone, Serialize)]
 pub struct Row {
@@ -82,43 +127,61 @@ pub struct Row {
     pub integrator: String,
     /// Step.
     pub dt: f64,
-    /// Run time on one thread, seconds.
+    /// CPU time of the run on one thread, seconds, the starts included.
     pub cpu_seconds: f64,
+    /// CPU time of the starts alone (`starts_only`), timed right before the run.
+    pub start_seconds: f64,
+    /// The run time without the starts, `cpu_seconds` - `start_seconds`.
+    pub dynamics_seconds: f64,
     /// Error of <Omega(t)>.
     pub mean_omega: Option<ErrorAt>,
     /// Error of S(t) = <int_0^t Omega>.
     pub entropy: Option<ErrorAt>,
     /// Error of Delta F(t) = -ln <e^{-int_0^t Omega}>.
     pub free_energy: Option<ErrorAt>,
-    /// Error of <sigma_xy(t)>.
+    /// Error of <sigma_xy(t)> by direct simulation.
     pub stress_xy: Option<ErrorAt>,
+    /// Error of <sigma_xy(t)> by TTCF (`stress_xy_ttcf`).
+    pub stress_xy_ttcf: Option<ErrorAt>,
+    /// Error of <sigma_xy(t)> by the Lees-Edwards TTCF (`stress_xy_ttcf_le`).
+    pub stress_xy_ttcf_le: Option<ErrorAt>,
     /// Error of BAR's Delta F(T) (scenes with the conjugate companion run).
     pub bar: Option<ErrorAt>,
+    /// The statistical errors of the estimators of <sigma_xy(t)> the scene records.
+    pub statistical: Vec<Statistical>,
 }
 
 impl Row {
-    /// The quantities in table order, with their names.
-    pub fn quantities(&self) -> [(&'static str, Option<ErrorAt>); 5] {
+    /// The quantities in table order: JSON key, name, error.
+    pub fn quantities(&self) -> [(&'static str, &'static str, Option<ErrorAt>); 7] {
         [
-            ("<Omega(t)>", self.mean_omega),
-            ("S(t)", self.entropy),
-            ("Delta F(t)", self.free_energy),
-            ("<sigma_xy(t)>", self.stress_xy),
-            ("Delta F(T) by BAR", self.bar),
+            ("mean_omega", "<Omega(t)>", self.mean_omega),
+            ("entropy", "S(t)", self.entropy),
+            ("free_energy", "Delta F(t)", self.free_energy),
+            ("stress_xy", "<sigma_xy(t)>", self.stress_xy),
+            (
+                "stress_xy_ttcf",
+                "<sigma_xy(t)> by TTCF",
+                self.stress_xy_ttcf,
+            ),
+            (
+                "stress_xy_ttcf_le",
+                "<sigma_xy(t)> by LE TTCF",
+                self.stress_xy_ttcf_le,
+            ),
+            ("bar", "Delta F(T) by BAR", self.bar),
         ]
     }
 }
 
-/// The measured order between two rows of one integrator.
+/// The measured order between two rows of one integrator, per quantity (keyed as in
+/// [`Row::quantities`]).
 #[derive(Debug, Clone, Serialize)]
 struct Order {
     integrator: String,
     dt: (f64, f64),
-    mean_omega: Option<f64>,
-    entropy: Option<f64>,
-    free_energy: Option<f64>,
-    stress_xy: Option<f64>,
-    bar: Option<f64>,
+    #[serde(flatten)]
+    by_quantity: BTreeMap<&'static str, Option<f64>>,
 }
 
 #[derive(Serialize)]
@@ -140,10 +203,11 @@ fn kind(name: &str) -> Result<IntegratorKind, CliError> {
     }
 }
 
-/// One run: every sample's series, BAR's Delta F (value, se) if the scene has the conjugate
-/// companion run, and the time taken.
+/// One run: every sample's series, the engine's statistics per observable, BAR's Delta F
+/// (value, se) if the scene has the conjugate companion run, and the time taken.
 struct Measured {
     series: Vec<Series>,
+    observables: BTreeMap<String, ObservableSeries>,
     bar: Option<(f64, f64)>,
     seconds: f64,
 }
@@ -163,10 +227,15 @@ fn run(scene: &Scene, integrator: IntegratorKind, dt: f64) -> Result<Measured, C
         ..Observers::NONE
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-    let started = std::time::Instant::now();
-    let shard = pool.install(|| run_shard(&s, ShardSpec::WHOLE, &observers))?;
-    let seconds = started.elapsed().as_secs_f64();
-    let bar = merge_shards(&[shard])?
+    // The pool's one worker runs every sample: its CPU time is the run's.
+    let (shard, seconds) = pool.install(|| {
+        let started = thread_cpu_seconds();
+        let shard = run_shard(&s, ShardSpec::WHOLE, &observers);
+        (shard, thread_cpu_seconds() - started)
+    });
+    let shard = shard?;
+    let merged = merge_shards(&[shard])?;
+    let bar = merged
         .crooks
         .and_then(|c| Some((c.bar.value, c.bar.std_error?)));
     let series = kept
@@ -177,9 +246,37 @@ fn run(scene: &Scene, integrator: IntegratorKind, dt: f64) -> Result<Measured, C
         .collect();
     Ok(Measured {
         series,
+        observables: merged.observables,
         bar,
         seconds,
     })
+}
+
+/// The scene cut to its starts: one step of its integrator and dt, one record, no per-sample
+/// output, the shear's first stretch dropped (t0 = 0; the start is canonical at strain 0
+/// with or without it) and a stiffness ramp cut to the run (the conjugate companion needs
+/// a ramp over the whole run; it still prepares every reverse start). Its run time is the
+/// preparation of every start plus one step per path.
+fn starts_only(scene: &Scene) -> Scene {
+    let mut s = scene.clone();
+    let dt = s.integrator.dt;
+    s.duration = dt;
+    s.output.interval = dt;
+    s.output.per_sample = None;
+    match &mut s.system {
+        SystemSpec::Granular(g) => {
+            g.shear.t0 = 0.0;
+            if let Some(r) = &mut g.stiffness_ramp {
+                r.duration = dt;
+            }
+        }
+        SystemSpec::Oscillator(o) => {
+            if let StiffnessSpec::Ramp { duration, .. } = &mut o.stiffness {
+                *duration = dt;
+            }
+        }
+    }
+    s
 }
 
 /// Mean and standard error of `d`.
@@ -208,52 +305,72 @@ fn worst(times: &[f64], diff: impl Fn(usize) -> (f64, f64)) -> Option<ErrorAt> {
         .max_by(|a, b| a.error.total_cmp(&b.error))
 }
 
-/// The errors of `runs` against `reference`, at the output times `times`.
-fn compare(
-    runs: &[Series],
-    reference: &[Series],
-    times: &[f64],
-    stress: Option<usize>,
-) -> [Option<ErrorAt>; 4] {
-    let paired = |get: &dyn Fn(&Series, usize) -> f64, k: usize| {
-        let d: Vec<f64> = runs
-            .iter()
-            .zip(reference)
-            .map(|(a, b)| get(a, k) - get(b, k))
-            .collect();
-        mean_se(&d)
-    };
-    let tracked = runs.first().is_some_and(|s| !s.int_omega.is_empty());
-    let mean_omega = tracked
-        .then(|| worst(times, |k| paired(&|s, k| s.omega[k], k)))
-        .flatten();
-    let entropy = tracked
-        .then(|| worst(times, |k| paired(&|s, k| s.int_omega[k], k)))
-        .flatten();
-    let free_energy = tracked
-        .then(|| {
-            worst(times, |k| {
-                let w = |s: &[Series]| -> Vec<f64> {
-                    s.iter().map(|x| (-x.int_omega[k]).exp()).collect()
-                };
-                let finite_variance = |s: &[Series]| {
-                    let log_w: Vec<f64> = s.iter().map(|x| -x.int_omega[k]).collect();
-                    hill_tail_index(&log_w).second_moment_finite()
-                };
-                if !(finite_variance(runs) && finite_variance(reference)) {
-                    // Heavy-tailed weights: the delta-method error is not valid (the gates
-                    // are Inconclusive there), so this time is not compared.
-                    return (f64::NAN, f64::NAN);
-                }
-                let (a, b) = (w(runs), w(reference));
-                let (ma, mb) = (mean_se(&a).0, mean_se(&b).0);
-                let delta: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x / ma - y / mb).collect();
-                (-ma.ln() + mb.ln(), mean_se(&delta).1)
-            })
-        })
-        .flatten();
-    let stress_xy = stress.and_then(|j| worst(times, |k| paired(&|s, k| s.values[j][k], k)));
-    [mean_omega, entropy, free_energy, stress_xy]
+/// The paired difference of `get` between `runs` and `reference`: mean and se of the
+/// per-sample differences.
+fn paired(runs: &[Series], reference: &[Series], get: impl Fn(&Series) -> f64) -> (f64, f64) {
+    let d: Vec<f64> = runs
+        .iter()
+        .zip(reference)
+        .map(|(a, b)| get(a) - get(b))
+        .collect();
+    mean_se(&d)
+}
+
+/// The errors of <Omega(t)>, S(t) and Delta F(t) of `runs` against `reference`, at the
+/// output times `times` (`None` for scenes that do not track the information).
+fn compare(runs: &[Series], reference: &[Series], times: &[f64]) -> [Option<ErrorAt>; 3] {
+    if runs.first().is_none_or(|s| s.int_omega.is_empty()) {
+        return [None; 3];
+    }
+    let mean_omega = worst(times, |k| paired(runs, reference, |s| s.omega[k]));
+    let entropy = worst(times, |k| paired(runs, reference, |s| s.int_omega[k]));
+    let free_energy = worst(times, |k| {
+        let w = |s: &[Series]| -> Vec<f64> { s.iter().map(|x| (-x.int_omega[k]).exp()).collect() };
+        let finite_variance = |s: &[Series]| {
+            let log_w: Vec<f64> = s.iter().map(|x| -x.int_omega[k]).collect();
+            hill_tail_index(&log_w).second_moment_finite()
+        };
+        if !(finite_variance(runs) && finite_variance(reference)) {
+            // Heavy-tailed weights: the delta-method error is not valid (the gates are
+            // Inconclusive there), so this time is not compared.
+            return (f64::NAN, f64::NAN);
+        }
+        let (a, b) = (w(runs), w(reference));
+        let (ma, mb) = (mean_se(&a).0, mean_se(&b).0);
+        let delta: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x / ma - y / mb).collect();
+        (-ma.ln() + mb.ln(), mean_se(&delta).1)
+    });
+    [mean_omega, entropy, free_energy]
+}
+
+/// The estimators of <sigma_xy(t)> the scene records: direct simulation and the TTCF
+/// estimates, with their columns in the series.
+fn stress_estimators(scene: &Scene) -> Vec<(Observable, usize)> {
+    scene
+        .output
+        .observables
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| **o == Observable::StressXy || o.ttcf_of() == Some(Observable::StressXy))
+        .map(|(j, o)| (*o, j))
+        .collect()
+}
+
+/// The statistical error of estimator `o` in run `m` (the engine's standard error).
+fn statistical(o: Observable, m: &Measured, times: &[f64]) -> Option<Statistical> {
+    let se = &m.observables.get(&o.name())?.std_error;
+    let (t, std_error) = times
+        .iter()
+        .zip(se)
+        .filter_map(|(t, e)| Some((*t, (*e)?)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))?;
+    Some(Statistical {
+        observable: o.name(),
+        std_error,
+        t,
+        std_error_end: se.last().copied().flatten()?,
+        variance_time: std_error.powi(2) * m.seconds,
+    })
 }
 
 /// ln(e1/e2) / ln(dt1/dt2) where both errors exist.
@@ -268,10 +385,11 @@ fn cell(e: Option<ErrorAt>) -> String {
     })
 }
 
-/// The markdown table of the rows and orders.
+/// The markdown tables of the rows, orders and estimators. A quantity no row has is left
+/// out.
 fn table(out: &Output) -> String {
     let mut s = format!(
-        "work-precision of `{}`: {} samples, seed {}, reference {} dt = {} ({:.2} s)\n\n`{}`\n\n",
+        "work-precision of `{}`: {} samples, seed {}, reference {} dt = {} ({:.2} s); CPU seconds on one thread, start s = the starts alone (one step per path)\n\n`{}`\n\n",
         out.scene,
         out.samples,
         out.seed,
@@ -280,31 +398,81 @@ fn table(out: &Output) -> String {
         out.reference.cpu_seconds,
         out.command
     );
-    s += "| integrator | dt | CPU s | <Omega(t)> | S(t) | Delta F(t) | <sigma_xy(t)> | Delta F(T) by BAR |\n|---|---|---|---|---|---|---|---|\n";
+    let shown: Vec<usize> = (0..7)
+        .filter(|&q| out.rows.iter().any(|r| r.quantities()[q].2.is_some()))
+        .collect();
+    let names = |r: &Row| -> Vec<String> {
+        shown
+            .iter()
+            .map(|&q| r.quantities()[q].1.to_string())
+            .collect()
+    };
+    let header = out.rows.first().map(names).unwrap_or_default();
+    let rule = |n: usize| vec!["---"; n].join("|");
+    s += &format!(
+        "| integrator | dt | run s | start s | dynamics s | {} |\n|{}|\n",
+        header.join(" | "),
+        rule(5 + header.len())
+    );
     for r in &out.rows {
-        let cells: Vec<String> = r.quantities().iter().map(|q| cell(q.1)).collect();
+        let q = r.quantities();
+        let cells: Vec<String> = shown.iter().map(|&k| cell(q[k].2)).collect();
         s += &format!(
-            "| {} | {} | {:.3} | {} |\n",
+            "| {} | {} | {:.3} | {:.3} | {:.3} | {} |\n",
             r.integrator,
             r.dt,
             r.cpu_seconds,
+            r.start_seconds,
+            r.dynamics_seconds,
             cells.join(" | ")
         );
     }
-    s += "\nmeasured order ln(e1/e2)/ln(dt1/dt2):\n\n| integrator | dt1 -> dt2 | <Omega(t)> | S(t) | Delta F(t) | <sigma_xy(t)> | Delta F(T) by BAR |\n|---|---|---|---|---|---|---|\n";
-    let f = |x: Option<f64>| x.map_or("-".into(), |v| format!("{v:.2}"));
+    s += &format!(
+        "\nmeasured order ln(e1/e2)/ln(dt1/dt2):\n\n| integrator | dt1 -> dt2 | {} |\n|{}|\n",
+        header.join(" | "),
+        rule(2 + header.len())
+    );
+    let keys: Vec<&str> = out
+        .rows
+        .first()
+        .map(|r| shown.iter().map(|&q| r.quantities()[q].0).collect())
+        .unwrap_or_default();
     for o in &out.orders {
+        let cells: Vec<String> = keys
+            .iter()
+            .map(|k| o.by_quantity[k].map_or("-".into(), |v| format!("{v:.2}")))
+            .collect();
         s += &format!(
-            "| {} | {} -> {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} -> {} | {} |\n",
             o.integrator,
             o.dt.0,
             o.dt.1,
-            f(o.mean_omega),
-            f(o.entropy),
-            f(o.free_energy),
-            f(o.stress_xy),
-            f(o.bar)
+            cells.join(" | ")
         );
+    }
+    if out.rows.iter().any(|r| !r.statistical.is_empty()) {
+        s += "\nestimators of <sigma_xy(t)>, all from the same paths of each run (same cost): discretisation error against the reference's same estimator (largest over t), statistical se at the run's samples (largest over t, and at the end), se^2 x run s:\n\n| integrator | dt | run s | estimator | discretisation error | statistical se | se at the end | se^2 x run s |\n|---|---|---|---|---|---|---|---|\n";
+        for r in &out.rows {
+            for st in &r.statistical {
+                let error = r
+                    .quantities()
+                    .iter()
+                    .find(|q| q.0 == st.observable)
+                    .and_then(|q| q.2);
+                s += &format!(
+                    "| {} | {} | {:.3} | {} | {} | {:.2e} (t = {:.2}) | {:.2e} | {:.2e} |\n",
+                    r.integrator,
+                    r.dt,
+                    r.cpu_seconds,
+                    st.observable,
+                    cell(error),
+                    st.std_error,
+                    st.t,
+                    st.std_error_end,
+                    st.variance_time
+                );
+            }
+        }
     }
     s
 }
@@ -335,37 +503,66 @@ pub fn run_command(a: &WorkPrecisionArgs) -> Result<(), CliError> {
         }
     };
     ensure_dir(&a.out)?;
-    let stress = scene
-        .output
-        .observables
-        .iter()
-        .position(|o| *o == Observable::StressXy);
+    let stress = stress_estimators(&scene);
     let plan = Plan::from_scene(&scene)?;
     let times = plan.times;
-    let reference = run(&scene, kind(&ref_name)?, ref_dt)?;
+    // A run and the time of its starts alone, timed right before it.
+    let timed = |k: IntegratorKind, dt: f64| -> Result<(Measured, f64), CliError> {
+        let starts = run(
+            &starts_only(&scene),
+            scene.integrator.kind,
+            scene.integrator.dt,
+        )?;
+        Ok((run(&scene, k, dt)?, starts.seconds))
+    };
+    let reference = timed(kind(&ref_name)?, ref_dt)?;
     let end = times.last().copied().unwrap_or(0.0);
-    let mut rows = Vec::new();
-    for (name, k) in &kinds {
-        for &dt in &a.dt {
-            let m = run(&scene, *k, dt)?;
-            let [mean_omega, entropy, free_energy, stress_xy] =
-                compare(&m.series, &reference.series, &times, stress);
-            let bar = m.bar.zip(reference.bar).map(|(b, r)| ErrorAt {
-                error: (b.0 - r.0).abs(),
-                std_error: b.1.hypot(r.1),
-                t: end,
-            });
-            eprintln!("{name} dt = {dt}: {:.3} s", m.seconds);
-            rows.push(Row {
-                integrator: name.clone(),
+    let row =
+        |name: &str, dt: f64, (m, start_seconds): &(Measured, f64), against: Option<&Measured>| {
+            let [mean_omega, entropy, free_energy] =
+                against.map_or([None; 3], |r| compare(&m.series, &r.series, &times));
+            let sigma = |o: Observable| {
+                let (_, j) = stress.iter().find(|e| e.0 == o)?;
+                let r = against?;
+                worst(&times, |k| {
+                    paired(&m.series, &r.series, |s| s.values[*j][k])
+                })
+            };
+            let bar = against
+                .and_then(|r| m.bar.zip(r.bar))
+                .map(|(b, r)| ErrorAt {
+                    error: (b.0 - r.0).abs(),
+                    std_error: b.1.hypot(r.1),
+                    t: end,
+                });
+            Row {
+                integrator: name.to_string(),
                 dt,
                 cpu_seconds: m.seconds,
+                start_seconds: *start_seconds,
+                dynamics_seconds: m.seconds - start_seconds,
                 mean_omega,
                 entropy,
                 free_energy,
-                stress_xy,
+                stress_xy: sigma(Observable::StressXy),
+                stress_xy_ttcf: sigma(Observable::StressXyTtcf),
+                stress_xy_ttcf_le: sigma(Observable::StressXyTtcfLe),
                 bar,
-            });
+                statistical: stress
+                    .iter()
+                    .filter_map(|(o, _)| statistical(*o, m, &times))
+                    .collect(),
+            }
+        };
+    let mut rows = Vec::new();
+    for (name, k) in &kinds {
+        for &dt in &a.dt {
+            let m = timed(*k, dt)?;
+            eprintln!(
+                "{name} dt = {dt}: {:.3} s, the starts {:.3} s",
+                m.0.seconds, m.1
+            );
+            rows.push(row(name, dt, &m, Some(&reference.0)));
         }
     }
     let orders = rows
@@ -373,14 +570,15 @@ pub fn run_command(a: &WorkPrecisionArgs) -> Result<(), CliError> {
         .filter(|w| w[0].integrator == w[1].integrator)
         .map(|w| {
             let dt = (w[0].dt, w[1].dt);
+            let (q0, q1) = (w[0].quantities(), w[1].quantities());
             Order {
                 integrator: w[0].integrator.clone(),
                 dt,
-                mean_omega: order(w[0].mean_omega, w[1].mean_omega, dt),
-                entropy: order(w[0].entropy, w[1].entropy, dt),
-                free_energy: order(w[0].free_energy, w[1].free_energy, dt),
-                stress_xy: order(w[0].stress_xy, w[1].stress_xy, dt),
-                bar: order(w[0].bar, w[1].bar, dt),
+                by_quantity: q0
+                    .iter()
+                    .zip(&q1)
+                    .map(|(a, b)| (a.0, order(a.2, b.2, dt)))
+                    .collect(),
             }
         })
         .collect();
@@ -389,16 +587,7 @@ pub fn run_command(a: &WorkPrecisionArgs) -> Result<(), CliError> {
         scene: scene.name.clone(),
         samples: scene.samples,
         seed: scene.seed,
-        reference: Row {
-            integrator: ref_name.clone(),
-            dt: ref_dt,
-            cpu_seconds: reference.seconds,
-            mean_omega: None,
-            entropy: None,
-            free_energy: None,
-            stress_xy: None,
-            bar: None,
-        },
+        reference: row(&ref_name, ref_dt, &reference, None),
         rows,
         orders,
         command: format!(
