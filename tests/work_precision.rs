@@ -24,7 +24,40 @@
 //! Negative control: the same RK4 runs against an unconverged reference (the leapfrog at
 //! dt = 0.0025, error ~ 4e-7) do not converge. The error tends to the reference's own error
 //! and the measured order is ~ 0 (< WRONG_ORDER_MAX).
+//!
+//! Claim: on the paper's granular system (paper-fig1: N = 18, phi = 0.66, kT = 0.004,
+//! gdot1 = 0.2) the leapfrog is second order too: the measured order of the errors of
+//! <Omega(t)> and <sigma_xy(t)> is 2 within a band derived from their paired errors.
+//!
+//! Measurement: `noneq work-precision SCENE --dt 0.005,0.0025,0.00125 --integrators leapfrog
+//! --samples 128` (reference: RK4 at dt = 0.0003125), SCENE = paper-fig1 cut to duration
+//! 0.6 (written by the test). The largest error sits at the first response peak, t =
+//! 0.2-0.35; later the chaotic contact dynamics amplifies the paired differences into
+//! noise (over the full t = 5 the worst error at dt = 0.02 is 2.4e-4 ± 1.4e-4 at t = 5), so
+//! the shorter run loses nothing and keeps every error 8-14 se above its noise. At dt =
+//! 0.01 the leapfrog is not yet asymptotic (order 1.17 from 0.02, 2.02 from 0.01 on), so the
+//! steps start at 0.005.
+//!
+//! Band: with e1, e2 the errors at dt and dt/2 and se1, se2 their paired errors, the order
+//! p = ln(e1/e2)/ln 2 has the delta-method error sqrt((se1/e1)^2 + (se2/e2)^2) / ln 2 if
+//! the two errors are independent. They come from the same samples and are positively
+//! correlated, so this overstates the error (the measured orders scatter by 0.03, the
+//! bands are 0.55-0.75): the band is conservative. Four checks (two quantities, two
+//! halvings) at a family false-alarm rate alpha = 1e-3, Bonferroni: 2.5e-4 each, two-sided,
+//! z = Z_ORDER = 3.66. The test first asserts that every band is below 1, so that orders 1
+//! and 3 lie outside it: an order off by more than the band (at most 0.75 here) is detected.
+//! Measured: orders 2.03, 1.98 (<Omega>), 2.02, 1.99 (<sigma_xy>), relative paired errors
+//! 0.08-0.12.
+//!
+//! Negative control: the same steps against an unconverged reference, the leapfrog at
+//! dt = 0.01. The error becomes |e(dt) - e(0.01)|, which grows as dt falls, and the measured
+//! orders are about -0.7 and -0.1: outside the band, the gate fails.
+//!
+//! RK4's order on this system is not gated: its errors (4e-7 - 1.5e-6 at these steps) are
+//! within 1-2 se of the paired noise of 128 samples, so its measured order (0.7-1.1) has
+//! no band below 4 at this cost; VERIFICATION.md reports it.
 
+use rstest::rstest;
 use serde_json::Value;
 use std::path::PathBuf;
 use std::process::Command;
@@ -34,18 +67,28 @@ const ORDER_BAND: f64 = 0.25;
 /// An unconverged comparison has an order near 0.
 const WRONG_ORDER_MAX: f64 = 0.5;
 
-/// Run the command into a fresh folder and read its JSON.
-fn work_precision(tag: &str, extra: &[&str]) -> Value {
+/// Per-check false-alarm quantile of the granular order gate (derivation in the file doc).
+const Z_ORDER: f64 = 3.66;
+/// The duration of the granular runs (file doc: the largest error is at t = 0.2-0.35).
+const GRANULAR_DURATION: f64 = 0.6;
+/// The granular steps: asymptotic from 0.005 on (file doc).
+const GRANULAR_STEPS: &str = "0.005,0.0025,0.00125";
+/// Samples of the granular runs: relative paired errors 0.08-0.12, bands below 1.
+const GRANULAR_SAMPLES: &str = "128";
+
+/// Run `noneq work-precision SCENE --dt DT --samples SAMPLES EXTRA` into a fresh folder
+/// and read its JSON.
+fn work_precision(tag: &str, scene: &str, dt: &str, samples: &str, extra: &[&str]) -> Value {
     let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("work-precision-{tag}"));
     let _ = std::fs::remove_dir_all(&out);
     let status = Command::new(env!("CARGO_BIN_EXE_noneq"))
         .args([
             "work-precision",
-            "damped-oscillator",
+            scene,
             "--dt",
-            "0.01,0.005,0.0025",
+            dt,
             "--samples",
-            "50",
+            samples,
             "--out",
         ])
         .arg(&out)
@@ -68,6 +111,11 @@ fn work_precision(tag: &str, extra: &[&str]) -> Value {
     serde_json::from_str(&text).expect("JSON")
 }
 
+/// The damped oscillator at the toy's steps and samples.
+fn toy(tag: &str, extra: &[&str]) -> Value {
+    work_precision(tag, "damped-oscillator", "0.01,0.005,0.0025", "50", extra)
+}
+
 /// The measured orders of `integrator` for each quantity, over its halvings.
 fn orders(v: &Value, integrator: &str) -> Vec<(String, f64)> {
     let mut out = Vec::new();
@@ -86,7 +134,7 @@ fn orders(v: &Value, integrator: &str) -> Vec<(String, f64)> {
 /// (leapfrog 2, RK4 4); against an unconverged reference they are 0.
 #[test]
 fn measured_orders_are_the_integrators_on_a_smooth_toy() {
-    let v = work_precision("converged", &[]);
+    let v = toy("converged", &[]);
     for (integrator, nominal) in [("leapfrog", 2.0), ("rk4", 4.0)] {
         let o = orders(&v, integrator);
         eprintln!("{integrator}: {o:.3?}");
@@ -99,7 +147,7 @@ fn measured_orders_are_the_integrators_on_a_smooth_toy() {
         }
     }
     // Negative control: an unconverged reference.
-    let w = work_precision(
+    let w = toy(
         "unconverged",
         &["--integrators", "rk4", "--reference", "leapfrog:0.0025"],
     );
@@ -109,6 +157,85 @@ fn measured_orders_are_the_integrators_on_a_smooth_toy() {
         assert!(
             p.abs() < WRONG_ORDER_MAX,
             "{q}: order {p} against an unconverged reference"
+        );
+    }
+}
+
+/// paper-fig1 cut to [`GRANULAR_DURATION`], written to a file; its path.
+fn short_paper_scene() -> String {
+    let mut scene: Value =
+        serde_json::from_str(include_str!("../scenes/paper-fig1.json")).expect("scene JSON");
+    scene["duration"] = GRANULAR_DURATION.into();
+    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("paper-fig1-short.json");
+    std::fs::write(&path, scene.to_string()).expect("written");
+    path.to_str().expect("a UTF-8 path").to_string()
+}
+
+/// Per quantity and halving of the leapfrog: (quantity, measured order, band), the band
+/// Z_ORDER sqrt((se1/e1)^2 + (se2/e2)^2) / ln(dt1/dt2) of the file doc.
+fn granular_orders(v: &Value) -> Vec<(String, f64, f64)> {
+    let rows = v["rows"].as_array().expect("rows");
+    let mut out = Vec::new();
+    for w in rows.windows(2) {
+        let ratio = w[0]["dt"].as_f64().expect("dt") / w[1]["dt"].as_f64().expect("dt");
+        for q in ["mean_omega", "stress_xy"] {
+            let rel = |r: &Value| {
+                r[q]["std_error"].as_f64().expect("se") / r[q]["error"].as_f64().expect("error")
+            };
+            let e = |r: &Value| r[q]["error"].as_f64().expect("error");
+            let order = (e(&w[0]) / e(&w[1])).ln() / ratio.ln();
+            let band = Z_ORDER * rel(&w[0]).hypot(rel(&w[1])) / ratio.ln();
+            out.push((
+                format!("{q} at dt = {} -> {}", w[0]["dt"], w[1]["dt"]),
+                order,
+                band,
+            ));
+        }
+    }
+    out
+}
+
+/// On the paper's granular system the leapfrog's measured order is 2 within the band
+/// derived from the paired errors; against an unconverged reference it is not.
+#[rstest]
+#[case::converged_reference(&[], true)]
+#[case::unconverged_reference(&["--reference", "leapfrog:0.01"], false)]
+fn leapfrog_is_second_order_on_the_papers_system(
+    #[case] extra: &[&str],
+    #[case] second_order: bool,
+) {
+    let tag = if second_order {
+        "granular"
+    } else {
+        "granular-unconverged"
+    };
+    let mut args = vec!["--integrators", "leapfrog"];
+    args.extend_from_slice(extra);
+    let v = work_precision(
+        tag,
+        &short_paper_scene(),
+        GRANULAR_STEPS,
+        GRANULAR_SAMPLES,
+        &args,
+    );
+    let orders = granular_orders(&v);
+    eprintln!("leapfrog on paper-fig1 (quantity, order, band): {orders:.3?}");
+    assert_eq!(orders.len(), 4);
+    let within = |(_, p, band): &(String, f64, f64)| (p - 2.0).abs() < *band;
+    if second_order {
+        for o in &orders {
+            assert!(
+                o.2 < 1.0,
+                "{}: band {} does not exclude orders 1 and 3",
+                o.0,
+                o.2
+            );
+            assert!(within(o), "{}: order {}, 2 +- {}", o.0, o.1, o.2);
+        }
+    } else {
+        assert!(
+            !orders.iter().all(within),
+            "an unconverged reference passes the gate: {orders:?}"
         );
     }
 }
