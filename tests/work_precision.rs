@@ -34,7 +34,7 @@
 //! 0.6 (written by the test). The largest error sits at the first response peak, t =
 //! 0.2-0.35; later the chaotic contact dynamics amplifies the paired differences into
 //! noise (over the full t = 5 the worst error at dt = 0.02 is 2.4e-4 ± 1.4e-4 at t = 5), so
-//! the shorter run loses nothing and keeps every error 8-14 se above its noise. At dt =
+//! the shorter run loses nothing and keeps every error 8-13 se above its noise. At dt =
 //! 0.01 the leapfrog is not yet asymptotic (order 1.17 from 0.02, 2.02 from 0.01 on), so the
 //! steps start at 0.005.
 //!
@@ -42,7 +42,7 @@
 //! p = ln(e1/e2)/ln 2 has the delta-method error sqrt((se1/e1)^2 + (se2/e2)^2) / ln 2 if
 //! the two errors are independent. They come from the same samples and are positively
 //! correlated, so this overstates the error (the measured orders scatter by 0.03, the
-//! bands are 0.55-0.75): the band is conservative. Four checks (two quantities, two
+//! bands are 0.56-0.75): the band is conservative. Four checks (two quantities, two
 //! halvings) at a family false-alarm rate alpha = 1e-3, Bonferroni: 2.5e-4 each, two-sided,
 //! z = Z_ORDER = 3.66. The test first asserts that every band is below 1, so that orders 1
 //! and 3 lie outside it: an order off by more than the band (at most 0.75 here) is detected.
@@ -51,11 +51,13 @@
 //!
 //! Negative control: the same steps against an unconverged reference, the leapfrog at
 //! dt = 0.01. The error becomes |e(dt) - e(0.01)|, which grows as dt falls, and the measured
-//! orders are about -0.7 and -0.1: outside the band, the gate fails.
+//! orders are about -0.3 and -0.1: outside the band, the gate fails. Planted once, not
+//! committed: a first-order leapfrog (a full kick with the old force, no closing half kick)
+//! measures 1.00 at every halving with bands of 0.80 and fails; the toy test fails too.
 //!
-//! RK4's order on this system is not gated: its errors (4e-7 - 1.5e-6 at these steps) are
-//! within 1-2 se of the paired noise of 128 samples, so its measured order (0.7-1.1) has
-//! no band below 4 at this cost; VERIFICATION.md reports it.
+//! RK4's order on this system is not gated: on t <= 0.6 its errors at dt = 0.02-0.005 (64
+//! samples: 1.5e-6 ± 2.2e-6 to 4.2e-7 ± 2.4e-7) are within 1-2 se of the paired noise, so
+//! its measured order (0.7-1.1) has no band below 4 at test cost; VERIFICATION.md reports it.
 
 use rstest::rstest;
 use serde_json::Value;
@@ -161,12 +163,13 @@ fn measured_orders_are_the_integrators_on_a_smooth_toy() {
     }
 }
 
-/// paper-fig1 cut to [`GRANULAR_DURATION`], written to a file; its path.
-fn short_paper_scene() -> String {
+/// paper-fig1 cut to [`GRANULAR_DURATION`], written to a file of its own for `tag` (the
+/// cases run in parallel); its path.
+fn short_paper_scene(tag: &str) -> String {
     let mut scene: Value =
         serde_json::from_str(include_str!("../scenes/paper-fig1.json")).expect("scene JSON");
     scene["duration"] = GRANULAR_DURATION.into();
-    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("paper-fig1-short.json");
+    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{tag}-paper-fig1.json"));
     std::fs::write(&path, scene.to_string()).expect("written");
     path.to_str().expect("a UTF-8 path").to_string()
 }
@@ -213,7 +216,7 @@ fn leapfrog_is_second_order_on_the_papers_system(
     args.extend_from_slice(extra);
     let v = work_precision(
         tag,
-        &short_paper_scene(),
+        &short_paper_scene(tag),
         GRANULAR_STEPS,
         GRANULAR_SAMPLES,
         &args,
