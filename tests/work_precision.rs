@@ -55,6 +55,18 @@
 //! committed: a first-order leapfrog (a full kick with the old force, no closing half kick)
 //! measures 1.00 at every halving with bands of 0.80 and fails; the toy test fails too.
 //!
+//! Claim: the estimator table and the timing columns report what they say. For a scene that
+//! records the TTCF estimates (paper-fig5-t0: `stress_xy`, `stress_xy_ttcf`,
+//! `stress_xy_ttcf_le`), each estimator's statistical error is the engine's standard error
+//! of `noneq run` on the same scene, samples and seed (the largest over the output times and
+//! the one at the end; the reference at the scene's own integrator and step is that run,
+//! bitwise), the variance-time product is se^2 x run s, every row carries the TTCF
+//! discretisation errors, and dynamics s = run s - start s with start s > 0 and below run
+//! s. Deterministic: the two runs share engine, seed and samples, so the errors agree to
+//! SAME_RUN (the JSON round-trips doubles exactly; 1e-12 relative only guards the
+//! arithmetic of se^2 x s). Planted once, not committed: the TTCF's statistical error read
+//! from the `stress_xy` column fails (4.1e-3 expected, 4.1e-4 reported at 256 samples).
+//!
 //! RK4's order on this system is not gated: on t <= 0.6 its errors at dt = 0.02-0.005 (64
 //! samples: 1.5e-6 ± 2.2e-6 to 4.2e-7 ± 2.4e-7) are within 1-2 se of the paired noise, so
 //! its measured order (0.7-1.1) has no band below 4 at test cost; VERIFICATION.md reports it.
@@ -69,6 +81,8 @@ const ORDER_BAND: f64 = 0.25;
 /// An unconverged comparison has an order near 0.
 const WRONG_ORDER_MAX: f64 = 0.5;
 
+/// Relative agreement of two reports of the same deterministic run (file doc).
+const SAME_RUN: f64 = 1e-12;
 /// Per-check false-alarm quantile of the granular order gate (derivation in the file doc).
 const Z_ORDER: f64 = 3.66;
 /// The duration of the granular runs (file doc: the largest error is at t = 0.2-0.35).
@@ -240,5 +254,87 @@ fn leapfrog_is_second_order_on_the_papers_system(
             !orders.iter().all(within),
             "an unconverged reference passes the gate: {orders:?}"
         );
+    }
+}
+
+/// Each estimator's statistical error is the engine's (`noneq run`), the TTCF rows are
+/// there, and the run time splits into the starts and the dynamics.
+#[test]
+fn the_estimator_table_and_the_timing_are_the_engines() {
+    let v = work_precision(
+        "estimators",
+        "paper-fig5-t0",
+        "0.01,0.005",
+        "16",
+        &["--integrators", "leapfrog", "--reference", "leapfrog:0.003"],
+    );
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("work-precision-estimators-run");
+    let _ = std::fs::remove_dir_all(&out);
+    let status = Command::new(env!("CARGO_BIN_EXE_noneq"))
+        .args([
+            "run",
+            "paper-fig5-t0",
+            "--samples",
+            "16",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .expect("runs");
+    assert!(status.status.success());
+    let run: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).expect("written"))
+            .expect("JSON");
+    let close = |a: f64, b: f64| (a - b).abs() <= SAME_RUN * b.abs();
+    let reference = &v["reference"];
+    let statistical = reference["statistical"].as_array().expect("statistical");
+    let names: Vec<&str> = statistical
+        .iter()
+        .map(|s| s["observable"].as_str().expect("a name"))
+        .collect();
+    assert_eq!(names, ["stress_xy", "stress_xy_ttcf", "stress_xy_ttcf_le"]);
+    for s in statistical {
+        let name = s["observable"].as_str().expect("a name");
+        let se: Vec<f64> = run["observables"][name]["std_error"]
+            .as_array()
+            .expect("std_error")
+            .iter()
+            .map(|x| x.as_f64().expect("an error bar"))
+            .collect();
+        let largest = se.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let (got, end) = (
+            s["std_error"].as_f64().expect("se"),
+            s["std_error_end"].as_f64().expect("se"),
+        );
+        eprintln!("{name}: se {got:.3e} (noneq run: {largest:.3e}), at the end {end:.3e}");
+        assert!(close(got, largest), "{name}: se {got}, noneq run {largest}");
+        assert!(close(end, se[se.len() - 1]), "{name}: se at the end {end}");
+        let product = got.powi(2) * reference["cpu_seconds"].as_f64().expect("run s");
+        assert!(close(
+            s["variance_time"].as_f64().expect("product"),
+            product
+        ));
+    }
+    for r in v["rows"]
+        .as_array()
+        .expect("rows")
+        .iter()
+        .chain([reference])
+    {
+        let (run_s, start_s, dynamics_s) = (
+            r["cpu_seconds"].as_f64().expect("run s"),
+            r["start_seconds"].as_f64().expect("start s"),
+            r["dynamics_seconds"].as_f64().expect("dynamics s"),
+        );
+        assert!(
+            0.0 < start_s && start_s < run_s,
+            "start s {start_s}, run s {run_s}"
+        );
+        assert!(close(dynamics_s, run_s - start_s));
+    }
+    let row = &v["rows"][0];
+    for q in ["stress_xy", "stress_xy_ttcf", "stress_xy_ttcf_le"] {
+        assert!(row[q]["error"].as_f64().is_some(), "{q}: no error");
     }
 }

@@ -605,9 +605,12 @@ pub fn run_command(a: &WorkPrecisionArgs) -> Result<(), CliError> {
         &a.out.join("work_precision.json"),
         &serde_json::to_string_pretty(&out)?,
     )?;
-    super::figures::draw(
-        &a.out,
-        &super::figures::work_precision(&out.scene, &out.rows),
-    )?;
+    let figure = super::figures::work_precision(&out.scene, &out.rows);
+    if figure.panels.is_empty() {
+        // One step per integrator: no curve to draw (an empty figure is not an image).
+        eprintln!("no figure: a curve needs two steps of one integrator");
+    } else {
+        super::figures::draw(&a.out, &figure)?;
+    }
     Ok(())
 }
