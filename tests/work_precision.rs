@@ -55,21 +55,23 @@
 //! committed: a first-order leapfrog (a full kick with the old force, no closing half kick)
 //! measures 1.00 at every halving with bands of 0.80 and fails; the toy test fails too.
 //!
+//! RK4's order on this system is not gated: on t <= 0.6 its errors at dt = 0.02-0.005 (64
+//! samples: 1.5e-6 ± 2.2e-6 to 4.2e-7 ± 2.4e-7) are within 1-2 se of the paired noise, so
+//! its measured order (0.7-1.1) has no band below 4 at test cost; VERIFICATION.md reports it.
+//!
 //! Claim: the estimator table and the timing columns report what they say. For a scene that
 //! records the TTCF estimates (paper-fig5-t0: `stress_xy`, `stress_xy_ttcf`,
 //! `stress_xy_ttcf_le`), each estimator's statistical error is the engine's standard error
 //! of `noneq run` on the same scene, samples and seed (the largest over the output times and
 //! the one at the end; the reference at the scene's own integrator and step is that run,
 //! bitwise), the variance-time product is se^2 x run s, every row carries the TTCF
-//! discretisation errors, and dynamics s = run s - start s with start s > 0 and below run
-//! s. Deterministic: the two runs share engine, seed and samples, so the errors agree to
-//! SAME_RUN (the JSON round-trips doubles exactly; 1e-12 relative only guards the
-//! arithmetic of se^2 x s). Planted once, not committed: the TTCF's statistical error read
-//! from the `stress_xy` column fails (4.1e-3 expected, 4.1e-4 reported at 256 samples).
-//!
-//! RK4's order on this system is not gated: on t <= 0.6 its errors at dt = 0.02-0.005 (64
-//! samples: 1.5e-6 ± 2.2e-6 to 4.2e-7 ± 2.4e-7) are within 1-2 se of the paired noise, so
-//! its measured order (0.7-1.1) has no band below 4 at test cost; VERIFICATION.md reports it.
+//! discretisation errors, and dynamics s = run s - start s with start s > 0 (not asserted
+//! below run s: where the dynamics is short, the timing noise of the starts, up to 10 %,
+//! can exceed it). Deterministic: the two runs share engine, seed and samples, so the
+//! errors agree to SAME_RUN (the JSON round-trips doubles exactly; 1e-12 relative only
+//! guards the arithmetic of se^2 x s). Planted once, not committed: the TTCF's statistical
+//! error read from the `stress_xy` column fails (1.57e-2 expected, 1.30e-3 reported at 16
+//! samples).
 
 use rstest::rstest;
 use serde_json::Value;
@@ -83,6 +85,9 @@ const WRONG_ORDER_MAX: f64 = 0.5;
 
 /// Relative agreement of two reports of the same deterministic run (file doc).
 const SAME_RUN: f64 = 1e-12;
+/// Steps of the estimator test: fine enough that their dynamics time (0.1-0.2 s) is above
+/// the timing noise of the starts, so the figure has its points.
+const ESTIMATOR_STEPS: &str = "0.001,0.0005";
 /// Per-check false-alarm quantile of the granular order gate (derivation in the file doc).
 const Z_ORDER: f64 = 3.66;
 /// The duration of the granular runs (file doc: the largest error is at t = 0.2-0.35).
@@ -264,7 +269,7 @@ fn the_estimator_table_and_the_timing_are_the_engines() {
     let v = work_precision(
         "estimators",
         "paper-fig5-t0",
-        "0.01,0.005",
+        ESTIMATOR_STEPS,
         "16",
         &["--integrators", "leapfrog", "--reference", "leapfrog:0.003"],
     );
@@ -327,10 +332,7 @@ fn the_estimator_table_and_the_timing_are_the_engines() {
             r["start_seconds"].as_f64().expect("start s"),
             r["dynamics_seconds"].as_f64().expect("dynamics s"),
         );
-        assert!(
-            0.0 < start_s && start_s < run_s,
-            "start s {start_s}, run s {run_s}"
-        );
+        assert!(start_s > 0.0, "start s {start_s}");
         assert!(close(dynamics_s, run_s - start_s));
     }
     let row = &v["rows"][0];

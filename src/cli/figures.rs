@@ -519,7 +519,8 @@ pub fn strain_free_energy(scene: &str, profile: &[(f64, f64, f64)], c: (f64, f64
 
 /// The work-precision figure of `noneq work-precision`: per quantity, log10 |error against
 /// the reference| against log10 run time without the starts (`Row::dynamics_seconds`: the
-/// dynamics and observables, what the integrators and steps differ in), one curve per
+/// dynamics and observables, what the integrators and steps differ in; a row whose dynamics
+/// time is not resolved, <= 0 after the subtraction, is left out), one curve per
 /// integrator through its steps. The
 /// axes are logarithmic by plotting the logarithms (a band of one paired standard error,
 /// se / (|error| ln 10) in log10, where it is below the error itself).
