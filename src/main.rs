@@ -294,6 +294,7 @@ fn run_observed(
         chunk_done: &|k| bar.inc(k),
         sample: &sample,
         store: Some(checkpoint),
+        start_done: None,
     };
     let (date, clock) = (std::time::SystemTime::now(), std::time::Instant::now());
     let r = run_shard(scene, spec, &observers)?;

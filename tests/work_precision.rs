@@ -65,9 +65,9 @@
 //! of `noneq run` on the same scene, samples and seed (the largest over the output times and
 //! the one at the end; the reference at the scene's own integrator and step is that run,
 //! bitwise), the variance-time product is se^2 x run s, every row carries the TTCF
-//! discretisation errors, and dynamics s = run s - start s with start s > 0 (not asserted
-//! below run s: where the dynamics is short, the timing noise of the starts, up to 10 %,
-//! can exceed it). Deterministic: the two runs share engine, seed and samples, so the
+//! discretisation errors, and dynamics s = run s - start s with 0 < start s < run s (the
+//! starts are timed inside the run, by the engine's per-start clock `Observers::start_done`,
+//! so they are a part of it). Deterministic: the two runs share engine, seed and samples, so the
 //! errors agree to SAME_RUN (the JSON round-trips doubles exactly; 1e-12 relative only
 //! guards the arithmetic of se^2 x s). Planted once, not committed: the TTCF's statistical
 //! error read from the `stress_xy` column fails (1.57e-2 expected, 1.30e-3 reported at 16
@@ -332,7 +332,10 @@ fn the_estimator_table_and_the_timing_are_the_engines() {
             r["start_seconds"].as_f64().expect("start s"),
             r["dynamics_seconds"].as_f64().expect("dynamics s"),
         );
-        assert!(start_s > 0.0, "start s {start_s}");
+        assert!(
+            start_s > 0.0 && start_s < run_s,
+            "start s {start_s} of {run_s}"
+        );
         assert!(close(dynamics_s, run_s - start_s));
     }
     let row = &v["rows"][0];

@@ -37,15 +37,14 @@
 //! (`noneq::cpu_time`: on the shared machine wall time would count other jobs' time slices):
 //! `run s` includes the preparation of every start (for the
 //! paper's scenes the 4000-sweep Metropolis start, which dominates at coarse steps). The
-//! starts are the same in every run (same seed); `start s` times them alone, right before
-//! each run (so that both see the same load and clock): the scene cut to one step of its own
-//! integrator and dt (the shear's first stretch dropped, t0 = 0: the start is the canonical
-//! one at strain 0 either way; a stiffness ramp cut to the run, so the conjugate companion
-//! still prepares its reverse starts), run through the same engine. `dynamics s` = run s -
-//! start s is the dynamics and the observables of the paths, which is what distinguishes
-//! integrators and steps; the figure plots the errors against it. Repeated timings of the
-//! same run differ by a few hundredths of a second (the other core's load), so differences
-//! of dynamics s below that are not resolved.
+//! starts are the same in every run (same seed); `start s` is the CPU time of their
+//! preparation within the same run, summed over the samples from the engine's per-start
+//! clock (`Observers::start_done`: the forward start and, with the conjugate companion run,
+//! the reverse one). `dynamics s` = run s - start s is the dynamics and the observables of
+//! the paths, which is what distinguishes integrators and steps; the figure plots the
+//! errors against it. Repeated timings of the same run differ by a few hundredths of a
+//! second (the other core's load), so differences of dynamics s below that are not
+//! resolved.
 //!
 //! Output: DIR/work_precision.json, DIR/work_precision.md (also printed) and the figure
 //! DIR/work_precision.svg/png (`figures::work_precision`).
@@ -58,7 +57,7 @@ use noneq::engine::series::Series;
 use noneq::observables::Observable;
 use noneq::plan::Plan;
 use noneq::results::ObservableSeries;
-use noneq::scene::{IntegratorKind, Scene, StiffnessSpec, SystemSpec};
+use noneq::scene::{IntegratorKind, Scene};
 use noneq::shards::{merge_shards, run_shard};
 use noneq::stats::tail::hill_tail_index;
 use serde::Serialize;
@@ -129,7 +128,7 @@ pub struct Row {
     pub dt: f64,
     /// CPU time of the run on one thread, seconds, the starts included.
     pub cpu_seconds: f64,
-    /// CPU time of the starts alone (`starts_only`), timed right before the run.
+    /// CPU time of the preparation of the starts within the run (`Observers::start_done`).
     pub start_seconds: f64,
     /// The run time without the starts, `cpu_seconds` - `start_seconds`.
     pub dynamics_seconds: f64,
@@ -204,12 +203,14 @@ fn kind(name: &str) -> Result<IntegratorKind, CliError> {
 }
 
 /// One run: every sample's series, the engine's statistics per observable, BAR's Delta F
-/// (value, se) if the scene has the conjugate companion run, and the time taken.
+/// (value, se) if the scene has the conjugate companion run, the time taken and the part
+/// of it that prepared the starts.
 struct Measured {
     series: Vec<Series>,
     observables: BTreeMap<String, ObservableSeries>,
     bar: Option<(f64, f64)>,
     seconds: f64,
+    start_seconds: f64,
 }
 
 /// Run `scene` at `integrator`, `dt`, on one thread.
@@ -222,8 +223,13 @@ fn run(scene: &Scene, integrator: IntegratorKind, dt: f64) -> Result<Measured, C
     let keep = |i: u64, series: &Series| {
         kept.lock().expect("no panics while holding it")[i as usize] = Some(series.clone());
     };
+    let start_seconds = Mutex::new(0.0);
+    let started = |_: u64, seconds: f64| {
+        *start_seconds.lock().expect("no panics while holding it") += seconds;
+    };
     let observers = Observers {
         sample: &keep,
+        start_done: Some(&started),
         ..Observers::NONE
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
@@ -249,34 +255,10 @@ fn run(scene: &Scene, integrator: IntegratorKind, dt: f64) -> Result<Measured, C
         observables: merged.observables,
         bar,
         seconds,
+        start_seconds: start_seconds
+            .into_inner()
+            .expect("no panics while holding it"),
     })
-}
-
-/// The scene cut to its starts: one step of its integrator and dt, one record, no per-sample
-/// output, the shear's first stretch dropped (t0 = 0; the start is canonical at strain 0
-/// with or without it) and a stiffness ramp cut to the run (the conjugate companion needs
-/// a ramp over the whole run; it still prepares every reverse start). Its run time is the
-/// preparation of every start plus one step per path.
-fn starts_only(scene: &Scene) -> Scene {
-    let mut s = scene.clone();
-    let dt = s.integrator.dt;
-    s.duration = dt;
-    s.output.interval = dt;
-    s.output.per_sample = None;
-    match &mut s.system {
-        SystemSpec::Granular(g) => {
-            g.shear.t0 = 0.0;
-            if let Some(r) = &mut g.stiffness_ramp {
-                r.duration = dt;
-            }
-        }
-        SystemSpec::Oscillator(o) => {
-            if let StiffnessSpec::Ramp { duration, .. } = &mut o.stiffness {
-                *duration = dt;
-            }
-        }
-    }
-    s
 }
 
 /// Mean and standard error of `d`.
@@ -389,7 +371,7 @@ fn cell(e: Option<ErrorAt>) -> String {
 /// out.
 fn table(out: &Output) -> String {
     let mut s = format!(
-        "work-precision of `{}`: {} samples, seed {}, reference {} dt = {} ({:.2} s); CPU seconds on one thread, start s = the starts alone (one step per path)\n\n`{}`\n\n",
+        "work-precision of `{}`: {} samples, seed {}, reference {} dt = {} ({:.2} s); CPU seconds on one thread, start s = the preparation of the starts within the run\n\n`{}`\n\n",
         out.scene,
         out.samples,
         out.seed,
@@ -506,63 +488,53 @@ pub fn run_command(a: &WorkPrecisionArgs) -> Result<(), CliError> {
     let stress = stress_estimators(&scene);
     let plan = Plan::from_scene(&scene)?;
     let times = plan.times;
-    // A run and the time of its starts alone, timed right before it.
-    let timed = |k: IntegratorKind, dt: f64| -> Result<(Measured, f64), CliError> {
-        let starts = run(
-            &starts_only(&scene),
-            scene.integrator.kind,
-            scene.integrator.dt,
-        )?;
-        Ok((run(&scene, k, dt)?, starts.seconds))
-    };
-    let reference = timed(kind(&ref_name)?, ref_dt)?;
+    let reference = run(&scene, kind(&ref_name)?, ref_dt)?;
     let end = times.last().copied().unwrap_or(0.0);
-    let row =
-        |name: &str, dt: f64, (m, start_seconds): &(Measured, f64), against: Option<&Measured>| {
-            let [mean_omega, entropy, free_energy] =
-                against.map_or([None; 3], |r| compare(&m.series, &r.series, &times));
-            let sigma = |o: Observable| {
-                let (_, j) = stress.iter().find(|e| e.0 == o)?;
-                let r = against?;
-                worst(&times, |k| {
-                    paired(&m.series, &r.series, |s| s.values[*j][k])
-                })
-            };
-            let bar = against
-                .and_then(|r| m.bar.zip(r.bar))
-                .map(|(b, r)| ErrorAt {
-                    error: (b.0 - r.0).abs(),
-                    std_error: b.1.hypot(r.1),
-                    t: end,
-                });
-            Row {
-                integrator: name.to_string(),
-                dt,
-                cpu_seconds: m.seconds,
-                start_seconds: *start_seconds,
-                dynamics_seconds: m.seconds - start_seconds,
-                mean_omega,
-                entropy,
-                free_energy,
-                stress_xy: sigma(Observable::StressXy),
-                stress_xy_ttcf: sigma(Observable::StressXyTtcf),
-                stress_xy_ttcf_le: sigma(Observable::StressXyTtcfLe),
-                bar,
-                statistical: stress
-                    .iter()
-                    .filter_map(|(o, _)| statistical(*o, m, &times))
-                    .collect(),
-            }
+    let row = |name: &str, dt: f64, m: &Measured, against: Option<&Measured>| {
+        let [mean_omega, entropy, free_energy] =
+            against.map_or([None; 3], |r| compare(&m.series, &r.series, &times));
+        let sigma = |o: Observable| {
+            let (_, j) = stress.iter().find(|e| e.0 == o)?;
+            let r = against?;
+            worst(&times, |k| {
+                paired(&m.series, &r.series, |s| s.values[*j][k])
+            })
         };
+        let bar = against
+            .and_then(|r| m.bar.zip(r.bar))
+            .map(|(b, r)| ErrorAt {
+                error: (b.0 - r.0).abs(),
+                std_error: b.1.hypot(r.1),
+                t: end,
+            });
+        Row {
+            integrator: name.to_string(),
+            dt,
+            cpu_seconds: m.seconds,
+            start_seconds: m.start_seconds,
+            dynamics_seconds: m.seconds - m.start_seconds,
+            mean_omega,
+            entropy,
+            free_energy,
+            stress_xy: sigma(Observable::StressXy),
+            stress_xy_ttcf: sigma(Observable::StressXyTtcf),
+            stress_xy_ttcf_le: sigma(Observable::StressXyTtcfLe),
+            bar,
+            statistical: stress
+                .iter()
+                .filter_map(|(o, _)| statistical(*o, m, &times))
+                .collect(),
+        }
+    };
     let mut rows = Vec::new();
     for (name, k) in &kinds {
         for &dt in &a.dt {
-            let m = timed(*k, dt)?;
+            let m = run(&scene, *k, dt)?;
             eprintln!(
                 "{name} dt = {dt}: {:.3} s, the starts {:.3} s",
-                m.0.seconds, m.1
+                m.seconds, m.start_seconds
             );
-            rows.push(row(name, dt, &m, Some(&reference.0)));
+            rows.push(row(name, dt, &m, Some(&reference)));
         }
     }
     let orders = rows

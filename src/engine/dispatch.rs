@@ -9,6 +9,7 @@ use super::series::{
     BaseSeries, SampleRecord, Series, SeriesAccumulator, SeriesContext, SeriesRecorder,
     StrainResponse,
 };
+use crate::cpu_time::thread_cpu_seconds;
 use crate::dynamics::{Model, Split};
 use crate::ensemble::granular::{prepare_sample, reflected};
 use crate::ensemble::sample_rng;
@@ -45,6 +46,11 @@ pub struct Observers<'a> {
     /// Where finished chunks are kept and found again (`noneq run --resume`); `None`: not
     /// kept.
     pub store: Option<&'a dyn ChunkStore>,
+    /// After every start is prepared (the forward start of sample i, and with the conjugate
+    /// companion run its reverse start), with i and the worker thread's CPU seconds the
+    /// preparation took (`noneq work-precision` separates the starts from the dynamics);
+    /// `None`: the starts are not timed (no clock read).
+    pub start_done: Option<&'a (dyn Fn(u64, f64) + Sync)>,
 }
 
 /// Keeps the accumulators of finished nodes of the reduction tree so that an interrupted
@@ -63,6 +69,7 @@ impl Observers<'_> {
         chunk_done: &|_| {},
         sample: &|_, _| {},
         store: None,
+        start_done: None,
     };
 }
 
@@ -415,12 +422,21 @@ where
         unit: plan.statistical_unit(),
     };
     let sim = |sample: u64| move |error: SimError| RunError::Sim { sample, error };
+    let timed = |prepare: &(dyn Fn(u64, u64) -> M::State + Sync), seed: u64, i: u64| {
+        let Some(done) = job.observers.start_done else {
+            return prepare(seed, i);
+        };
+        let started = thread_cpu_seconds();
+        let state = prepare(seed, i);
+        done(i, thread_cpu_seconds() - started);
+        state
+    };
     reduce_shard(
         plan.samples,
         job.shard,
         &ctx,
         |i| {
-            let mut state = start(plan.seed, i);
+            let mut state = timed(start, plan.seed, i);
             let mut rec = SeriesRecorder::new(&plan.observables, plan.beta, info, I::TRACKED);
             if plan.observables.iter().any(|o| o.needs_strain_response()) {
                 let response =
@@ -440,7 +456,7 @@ where
             let reverse_work = match &reverse {
                 None => None,
                 Some(r) => {
-                    let mut state = (r.start)(plan.seed ^ REVERSE_SEED_SALT, i);
+                    let mut state = timed(r.start, plan.seed ^ REVERSE_SEED_SALT, i);
                     let mut last = LastPoint(None);
                     run_path(
                         r.dynamics,
