@@ -9,6 +9,15 @@
 //!     contacts, and with zeta = 0.05 from a random start contacts open and close often, so
 //!     a stale contact list, e.g. the one of the step's start, would differ).
 //! (b) The Metropolis pair-energy cache: tests/ensemble_canonical.rs (e).
+//! (e) The implicit kick's starting guess (the dashpot forces of the last three kicks
+//!     extrapolated, `granular::ViscousHistory`) reaches the kick's round-off stopping rule
+//!     in fewer dashpot sums than the last value alone (2 per kick at the paper's
+//!     parameters: the first change h |dF_vis| ~ h zeta |dg| ~ 1e-10 is above the bound, the
+//!     second, q ~ 4e-5 times smaller, below it). With the extrapolation's error
+//!     O((omega dt)^3) the first change is already below the bound except where a contact
+//!     opens or closes. Gate: at most KICK_SWEEPS_MAX sums per kick along the paper's run;
+//!     the fixed point itself is (c)'s. Planted: the guess with the last value alone gives
+//!     2.00 and fails.
 //! (d) The phase functions remembered per thread (`Granular::phase_functions_at`: the path
 //!     loop and the recorder ask for the same output point up to three times) are bitwise
 //!     those evaluated afresh (`Granular::evaluate_phase_functions`), at every step of a
@@ -71,6 +80,33 @@ fn leapfrog_lambda_from_the_step_is_the_models_lambda(
 /// (<= 1 eps |p| plus h |F| eps), and the residual computed here rounds the same terms
 /// again; 8 leaves a factor 2 for the x component's extra shear term.
 const KICK_RESIDUAL_EPS: f64 = 8.0;
+
+/// Largest mean number of dashpot sums per implicit kick along the paper's run with the
+/// extrapolated guess: measured 1.21 (printed); the last value alone takes 2.00, a guess
+/// without the dashpot's memory 3.
+const KICK_SWEEPS_MAX: f64 = 1.6;
+
+/// (e) Along the paper's sheared run (three canonical starts at beta = 250, gdot = 0.2,
+/// 1000 steps each) the implicit kick needs at most KICK_SWEEPS_MAX dashpot sums on average.
+#[test]
+fn the_extrapolated_guess_saves_dashpot_sums() {
+    let sys = paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { gdot: 0.2 });
+    let (mut kicks, mut sweeps) = (0, 0);
+    for i in 0..3 {
+        let mut c = common::paper_canonical(83, i);
+        let mut lf = Leapfrog::new();
+        for k in 0..1000u32 {
+            lf.step(&sys, &mut c, f64::from(k) * paper::DT, paper::DT)
+                .expect("stable");
+        }
+        let (k, s) = lf.rate().expect("stepped").implicit_sweeps();
+        kicks += k;
+        sweeps += s;
+    }
+    let mean = sweeps as f64 / kicks as f64;
+    println!("{mean:.3} dashpot sums per implicit kick ({kicks} kicks)");
+    assert!(mean <= KICK_SWEEPS_MAX, "{mean}");
+}
 
 /// (c) The implicit dashpot kick converges to its fixed point: along the leapfrog's own run
 /// (the kick started from the guess the step leaves, p_start + h (F_el + F_vis of the last

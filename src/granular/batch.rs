@@ -30,7 +30,7 @@ use super::contact::{elastic_force, pair_geometry, touching, viscous_force, Cont
 use super::lanes::{extract3, replace3, select3, Lanes};
 use super::lees_edwards::{minimum_image, LeesEdwards};
 use super::options::{Dashpot, Shear, SpringLaw};
-use super::{Configuration, Granular, IMPLICIT_MAX_SWEEPS};
+use super::{Configuration, Granular, ViscousHistory, IMPLICIT_MAX_SWEEPS};
 use crate::error::SimError;
 use nalgebra::Vector3;
 use simba::simd::SimdBool;
@@ -51,7 +51,7 @@ struct PairLanes<T: Lanes> {
 struct BatchRate<T: Lanes> {
     pdot: Vec<Vector3<T>>,
     elastic: Vec<Vector3<T>>,
-    viscous: Vec<Vector3<T>>,
+    viscous: ViscousHistory<T>,
     start: Vec<Vector3<T>>,
     trial: Vec<Vector3<T>>,
     coordination: Vec<T>,
@@ -206,7 +206,7 @@ impl<T: Lanes> Batch<T> {
         let mut rate = BatchRate {
             pdot: zero.clone(),
             elastic: zero.clone(),
-            viscous: zero.clone(),
+            viscous: ViscousHistory::new(self.r.len()),
             start: zero.clone(),
             trial: zero,
             coordination: vec![T::zero(); self.r.len()],
@@ -322,9 +322,9 @@ impl<T: Lanes> Batch<T> {
         let all = T::zero().simd_eq(T::zero());
         let mut forces = std::mem::take(&mut rate.pdot);
         if D::ACTIVE {
-            // The scalar kick's starting guess p_start + h (F_el(r') + F_vis of the last kick).
-            for ((f, e), v) in forces.iter_mut().zip(&rate.elastic).zip(&rate.viscous) {
-                *f = e + v;
+            // The scalar kick's starting guess p_start + h (F_el(r') + F_vis extrapolated).
+            for (i, (f, e)) in forces.iter_mut().zip(&rate.elastic).enumerate() {
+                *f = e + rate.viscous.guess(i);
             }
             sys.triangular_update(&rate.start, &forces, h, all, &mut self.p);
         }

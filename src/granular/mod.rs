@@ -126,15 +126,71 @@ pub struct GranularRate {
     elastic: Vec<Vector3<f64>>,
     start: Vec<Vector3<f64>>,
     coordination: Vec<u32>,
-    /// The dashpot forces F_vis of the last rate (the implicit kick's starting guess).
-    viscous: Vec<Vector3<f64>>,
+    /// The dashpot forces F_vis of the last rates (the implicit kick's starting guess).
+    viscous: ViscousHistory<f64>,
     neighbors: VerletList,
+    kicks: u64,
+    sweeps: u64,
 }
 
 impl GranularRate {
     /// The Verlet list kept between steps (used with [`PairSearch::VerletList`]).
     pub fn neighbors(&self) -> &VerletList {
         &self.neighbors
+    }
+
+    /// Implicit kicks done with this buffer, and the dashpot sums (fixed-point sweeps) they
+    /// took: the cost of the kick's starting guess ([`ViscousHistory`]).
+    pub fn implicit_sweeps(&self) -> (u64, u64) {
+        (self.kicks, self.sweeps)
+    }
+}
+
+/// The dashpot forces F_vis = F - F_el per particle of the last three rates, in every lane:
+/// the implicit kick's starting guess extrapolates them to the new step,
+/// 3 v_n - 3 v_{n-1} + v_{n-2} (error O((omega dt)^3) of F_vis for a contact vibrating at
+/// omega, against O(omega dt) for the last value alone), with fewer points after a reset
+/// (2 v_n - v_{n-1}, then v_n). The fixed point and the stopping rule are the kick's own:
+/// only the number of sweeps to round-off changes (2 -> 1 in most steps at the paper's
+/// parameters; a contact that opens or closes makes its particles' guess O(F_vis) wrong,
+/// and that step takes the usual sweeps).
+#[derive(Debug, Clone, Default)]
+pub struct ViscousHistory<T> {
+    /// Newest first.
+    rates: [Vec<Vector3<T>>; 3],
+    kept: usize,
+}
+
+impl<T: Lanes> ViscousHistory<T> {
+    /// No rate kept yet, for `n` particles.
+    pub fn new(n: usize) -> Self {
+        let zero = vec![Vector3::repeat(T::zero()); n];
+        ViscousHistory {
+            rates: [zero.clone(), zero.clone(), zero],
+            kept: 0,
+        }
+    }
+
+    /// The buffer of the next rate of `n` particles (the oldest one's, overwritten by the
+    /// caller); it is the newest from then on.
+    #[inline(always)]
+    fn next(&mut self, n: usize) -> &mut [Vector3<T>] {
+        self.rates.rotate_right(1);
+        self.kept = (self.kept + 1).min(3);
+        self.rates[0].resize(n, Vector3::repeat(T::zero()));
+        &mut self.rates[0]
+    }
+
+    /// The extrapolated F_vis of particle `i` at the next kick.
+    #[inline(always)]
+    fn guess(&self, i: usize) -> Vector3<T> {
+        let [v0, v1, v2] = &self.rates;
+        match self.kept {
+            0 => Vector3::repeat(T::zero()),
+            1 => v0[i],
+            2 => v0[i] * T::splat(2.0) - v1[i],
+            _ => (v0[i] - v1[i]) * T::splat(3.0) + v2[i],
+        }
     }
 }
 
@@ -461,21 +517,29 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         (change, worst, scale)
     }
 
-    /// Leave in `rate` the dashpot part F - F_el of the forces `forces` (the next implicit
-    /// kick's starting guess) and turn `forces` into the momentum rate F - gdot p_y xhat.
+    /// Keep the dashpot part F - F_el of the forces `forces` as the newest rate of `viscous`
+    /// (the next implicit kicks' starting guess) and turn `forces` into the momentum rate
+    /// F - gdot p_y xhat.
     #[inline(always)]
     fn keep_viscous<T: Lanes>(
         &self,
         forces: &mut [Vector3<T>],
-        viscous: &mut [Vector3<T>],
+        viscous: &mut ViscousHistory<T>,
         elastic: &[Vector3<T>],
         p: &[Vector3<T>],
     ) {
-        let gdot = T::splat(self.shear.gdot());
-        for (((f, v), e), p) in forces.iter_mut().zip(viscous).zip(elastic).zip(p) {
-            if D::ACTIVE {
+        if D::ACTIVE {
+            for ((v, f), e) in viscous
+                .next(forces.len())
+                .iter_mut()
+                .zip(forces.iter())
+                .zip(elastic)
+            {
                 *v = *f - e;
             }
+        }
+        let gdot = T::splat(self.shear.gdot());
+        for (f, p) in forces.iter_mut().zip(p) {
             f.x -= gdot * p.y;
         }
     }
@@ -654,8 +718,10 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             elastic: vec![Vector3::zeros(); self.n],
             start: vec![Vector3::zeros(); self.n],
             coordination: vec![0; self.n],
-            viscous: vec![Vector3::zeros(); self.n],
+            viscous: ViscousHistory::new(self.n),
             neighbors: VerletList::default(),
+            kicks: 0,
+            sweeps: 0,
         }
     }
 
@@ -719,15 +785,17 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             // ~ h |dF_vis| instead of h |F|, and round-off is reached one sweep earlier
             // (two sweeps instead of three at the paper's parameters). The fixed point is
             // the same; only the path to it changes.
-            for ((f, e), v) in forces.iter_mut().zip(&rate.elastic).zip(&rate.viscous) {
-                *f = e + v;
+            for (i, (f, e)) in forces.iter_mut().zip(&rate.elastic).enumerate() {
+                *f = e + rate.viscous.guess(i);
             }
             self.triangular_update(&rate.start, &forces, h, true, &mut s.p);
         }
         let mut previous = f64::INFINITY;
         let mut converged = false;
         let mut worst = 0;
+        rate.kicks += 1;
         for sweep in 0..IMPLICIT_MAX_SWEEPS {
+            rate.sweeps += 1;
             self.total_forces(&rate.contacts, &rate.elastic, &s.p, &mut forces);
             let (change, particle, scale) =
                 self.triangular_update(&rate.start, &forces, h, true, &mut s.p);
