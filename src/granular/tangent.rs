@@ -30,50 +30,85 @@ use crate::error::SimError;
 use crate::integrators::Integrator;
 use nalgebra::Vector3;
 
+/// The turn of a touching pair's normal along a change `drij` of its separation, as the
+/// linearisations of (31) and (32) use it: rhat . dr and drhat = (dr - (rhat . dr) rhat)/r,
+/// one reciprocal of r per contact; `None` at r = 0 (no normal to turn: both linearisations
+/// vanish there).
+#[derive(Debug, Clone, Copy)]
+pub struct NormalChange {
+    /// rhat . dr.
+    radial: f64,
+    /// drhat = (dr - (rhat . dr) rhat)/r.
+    turn: Vector3<f64>,
+}
+
+/// The [`NormalChange`] of contact `c` (diameter `diameter`) along `drij`.
+#[inline(always)]
+pub fn normal_change(
+    c: &ContactGeometry,
+    diameter: f64,
+    drij: &Vector3<f64>,
+) -> Option<NormalChange> {
+    let r = diameter - c.overlap;
+    if r <= 0.0 {
+        return None;
+    }
+    let radial = c.normal.dot(drij);
+    Some(NormalChange {
+        radial,
+        turn: (drij - c.normal * radial) * (1.0 / r),
+    })
+}
+
 /// The linearisation of the elastic force k (d - r) rhat (Eq. (31); `contact::elastic_force`)
-/// along a change `drij` of the separation: k [-(rhat . dr) rhat + ((d - r)/r) (dr - (rhat . dr) rhat)].
-#[inline]
+/// along a change of the separation with normal change `dn`: k [(d - r) drhat - (rhat . dr) rhat].
+#[inline(always)]
 pub fn linearised_elastic_force(
     c: &ContactGeometry,
     stiffness: f64,
-    diameter: f64,
-    drij: &Vector3<f64>,
+    dn: &NormalChange,
 ) -> Vector3<f64> {
-    let r = diameter - c.overlap;
-    let radial = c.normal.dot(drij);
-    let transverse = drij - c.normal * radial;
-    if r > 0.0 {
-        (transverse * (c.overlap / r) - c.normal * radial) * stiffness
-    } else {
-        Vector3::zeros()
-    }
+    (dn.turn * c.overlap - c.normal * dn.radial) * stiffness
 }
 
 /// The linearisation of the dashpot force -zeta (g . rhat) rhat (Eq. (32);
-/// `contact::viscous_force`) along (`drij`, `dgij`):
-/// -zeta [(dg . rhat + g . drhat) rhat + (g . rhat) drhat], drhat = (dr - (rhat . dr) rhat)/r.
-#[inline]
+/// `contact::viscous_force`) along (`dn`, `dgij`):
+/// -zeta [(dg . rhat + g . drhat) rhat + (g . rhat) drhat].
+#[inline(always)]
 pub fn linearised_viscous_force(
     c: &ContactGeometry,
-    diameter: f64,
     gij: &Vector3<f64>,
     dgij: &Vector3<f64>,
-    drij: &Vector3<f64>,
+    dn: &NormalChange,
     zeta: f64,
 ) -> Vector3<f64> {
-    let r = diameter - c.overlap;
-    if r <= 0.0 {
-        return Vector3::zeros();
-    }
-    let dn = (drij - c.normal * c.normal.dot(drij)) / r;
-    let dgn = normal_velocity(c, dgij) + gij.dot(&dn);
-    (c.normal * dgn + dn * normal_velocity(c, gij)) * (-zeta)
+    let dgn = normal_velocity(c, dgij) + gij.dot(&dn.turn);
+    (c.normal * dgn + dn.turn * normal_velocity(c, gij)) * (-zeta)
 }
 
 impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
-    /// The change of the minimum-image separation r_i - r_j (positions `r`, strain `strain`)
-    /// along `delta`, and the separation itself: dr_i - dr_j - n_y L ds xhat, n_y the pair's
-    /// image index in y (the image offset s L moves with the strain).
+    /// The change of the separation `rij` = r_i - r_j (minimum image of positions `r`) along
+    /// `delta`: dr_i - dr_j - n_y L ds xhat, n_y the pair's image index in y (the image
+    /// offset s L moves with the strain).
+    #[inline(always)]
+    fn pair_separation_tangent(
+        &self,
+        r: &[Vector3<f64>],
+        rij: &Vector3<f64>,
+        delta: &Configuration,
+        i: usize,
+        j: usize,
+    ) -> Vector3<f64> {
+        // n_y L is r_i.y - r_j.y - rij.y up to round-off, so times 1/L rounds to the same
+        // integer as over L.
+        let ny = image_index((r[i].y - r[j].y - rij.y) * (1.0 / self.length));
+        let mut d = delta.r[i] - delta.r[j];
+        d.x -= ny * self.length * delta.strain;
+        d
+    }
+
+    /// The minimum-image separation r_i - r_j (positions `r`, strain `strain`) and its change
+    /// along `delta` ([`Granular::pair_separation_tangent`]).
     fn separation_tangent(
         &self,
         r: &[Vector3<f64>],
@@ -83,74 +118,30 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         j: usize,
     ) -> (Vector3<f64>, Vector3<f64>) {
         let rij = self.cell(strain).displacement(&r[i], &r[j]);
-        let ny = image_index((r[i].y - r[j].y - rij.y) / self.length);
-        let mut d = delta.r[i] - delta.r[j];
-        d.x -= ny * self.length * delta.strain;
-        (rij, d)
+        (rij, self.pair_separation_tangent(r, &rij, delta, i, j))
     }
 
-    /// d r_ij of each touching pair (its separation `c.rij` known) along `delta`, into `out`.
-    fn contact_separation_tangents(
+    /// The contact's part of J(Gamma) delta: the linearised spring (31) and dashpot (32)
+    /// forces of pair `c` (momenta `p`, stiffness `k`) along d r_ij = `dr` and dg_ij = `dg`,
+    /// one [`NormalChange`] for both.
+    #[inline(always)]
+    fn linearised_contact_force(
         &self,
-        r: &[Vector3<f64>],
-        contacts: &[Contact],
-        delta: &Configuration,
-        out: &mut Vec<Vector3<f64>>,
-    ) {
-        out.clear();
-        out.extend(contacts.iter().map(|c| {
-            let ny = image_index((r[c.i].y - r[c.j].y - c.rij.y) / self.length);
-            let mut d = delta.r[c.i] - delta.r[c.j];
-            d.x -= ny * self.length * delta.strain;
-            d
-        }));
-    }
-
-    /// The elastic part of J(Gamma) delta, sum_j of [`linearised_elastic_force`] over the
-    /// touching pairs `contacts` with separation tangents `drs`, stiffness k(t), into `out`.
-    fn linearised_elastic_rate(
-        &self,
-        contacts: &[Contact],
-        drs: &[Vector3<f64>],
-        t: f64,
-        out: &mut Vec<Vector3<f64>>,
-    ) {
-        out.clear();
-        out.resize(self.n, Vector3::zeros());
-        let (k, d) = (self.stiffness(t), self.diameter());
-        for (c, dr) in contacts.iter().zip(drs) {
-            let f = linearised_elastic_force(&c.geometry, k, d, dr);
-            out[c.i] += f;
-            out[c.j] -= f;
-        }
-    }
-
-    /// Adds the dashpot and shear parts of J(Gamma) delta to `out`: sum_j of
-    /// [`linearised_viscous_force`] with dg_ij = (dp_i - dp_j)/m + gdot dy_ij xhat, and
-    /// -gdot dp_y xhat.
-    fn add_linearised_viscous_rate(
-        &self,
-        s: &Configuration,
-        contacts: &[Contact],
-        drs: &[Vector3<f64>],
-        delta: &Configuration,
-        out: &mut [Vector3<f64>],
-    ) {
-        let (d, gdot) = (self.diameter(), self.shear.gdot());
+        c: &Contact,
+        p: &[Vector3<f64>],
+        k: f64,
+        dr: &Vector3<f64>,
+        dg: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let Some(dn) = normal_change(&c.geometry, self.diameter(), dr) else {
+            return Vector3::zeros();
+        };
+        let mut f = linearised_elastic_force(&c.geometry, k, &dn);
         if D::ACTIVE {
-            let (inv_m, zeta) = (1.0 / self.mass(), self.dashpot.zeta());
-            for (c, dr) in contacts.iter().zip(drs) {
-                let g = self.relative_velocity(c, &s.p);
-                let mut dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
-                dg.x += gdot * dr.y;
-                let f = linearised_viscous_force(&c.geometry, d, &g, &dg, dr, zeta);
-                out[c.i] += f;
-                out[c.j] -= f;
-            }
+            let g = self.relative_velocity(c, p);
+            f += linearised_viscous_force(&c.geometry, &g, dg, &dn, self.dashpot.zeta());
         }
-        for (o, dp) in out.iter_mut().zip(&delta.p) {
-            o.x -= gdot * dp.y;
-        }
+        f
     }
 
     /// The tangent of the exact drift over `dt` (`Split::drift`): the drift of the
@@ -174,9 +165,21 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         scratch: &mut TangentScratch,
     ) {
         if !scratch.jv_current {
-            self.contact_separation_tangents(&s.r, contacts, delta, &mut scratch.drs);
-            self.linearised_elastic_rate(contacts, &scratch.drs, t, &mut scratch.jv);
-            self.add_linearised_viscous_rate(s, contacts, &scratch.drs, delta, &mut scratch.jv);
+            let jv = &mut scratch.jv;
+            jv.clear();
+            jv.resize(self.n, Vector3::zeros());
+            let (k, gdot, inv_m) = (self.stiffness(t), self.shear.gdot(), 1.0 / self.mass());
+            for c in contacts {
+                let dr = self.pair_separation_tangent(&s.r, &c.rij, delta, c.i, c.j);
+                let mut dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
+                dg.x += gdot * dr.y;
+                let f = self.linearised_contact_force(c, &s.p, k, &dr, &dg);
+                jv[c.i] += f;
+                jv[c.j] -= f;
+            }
+            for (o, dp) in jv.iter_mut().zip(&delta.p) {
+                o.x -= gdot * dp.y;
+            }
         }
         for (dp, j) in delta.p.iter_mut().zip(&scratch.jv) {
             *dp += h * j;
@@ -191,7 +194,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// linear map, so the same contraction bound q holds). J is linear in dg, so the
     /// linearised dashpot force (32) splits into the part along dr at fixed momenta
     /// ([`linearised_viscous_force`] with dg = gdot dr_y xhat), summed once with the elastic
-    /// part, and the dashpot force of dg = (dp_i - dp_j)/m itself
+    /// part in one pass over the contacts ([`Granular::linearised_contact_force`]), and the
+    /// dashpot force of dg = (dp_i - dp_j)/m itself
     /// ([`viscous_force`], the contact kernel), the only part iterated. Leaves
     /// J(Gamma') delta' in `jv` for the next step's explicit kick.
     fn linearised_implicit_kick(
@@ -207,18 +211,17 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         for (dp, j) in delta.p.iter_mut().zip(&scratch.jv) {
             *dp += h * j;
         }
-        self.contact_separation_tangents(&s.r, contacts, delta, &mut scratch.drs);
-        self.linearised_elastic_rate(contacts, &scratch.drs, t, &mut scratch.elastic);
-        let (d, gdot) = (self.diameter(), self.shear.gdot());
+        let (k, gdot) = (self.stiffness(t), self.shear.gdot());
         let (inv_m, zeta) = (1.0 / self.mass(), self.dashpot.zeta());
-        if D::ACTIVE {
-            for (c, dr) in contacts.iter().zip(&scratch.drs) {
-                let g = self.relative_velocity(c, &s.p);
-                let streaming = Vector3::new(gdot * dr.y, 0.0, 0.0);
-                let f = linearised_viscous_force(&c.geometry, d, &g, &streaming, dr, zeta);
-                scratch.elastic[c.i] += f;
-                scratch.elastic[c.j] -= f;
-            }
+        let fixed = &mut scratch.fixed;
+        fixed.clear();
+        fixed.resize(self.n, Vector3::zeros());
+        for c in contacts {
+            let dr = self.pair_separation_tangent(&s.r, &c.rij, delta, c.i, c.j);
+            let streaming = Vector3::new(gdot * dr.y, 0.0, 0.0);
+            let f = self.linearised_contact_force(c, &s.p, k, &dr, &streaming);
+            fixed[c.i] += f;
+            fixed[c.j] -= f;
         }
         let q = self.implicit_contraction(contacts, h, &mut scratch.coordination);
         let mut forces = std::mem::take(&mut scratch.jv);
@@ -226,7 +229,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         let mut converged = false;
         let mut worst = 0;
         for sweep in 0..IMPLICIT_MAX_SWEEPS {
-            forces.clone_from(&scratch.elastic);
+            forces.clone_from(&scratch.fixed);
             if D::ACTIVE {
                 for c in contacts {
                     let dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
@@ -319,13 +322,9 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             } else {
                 (dr0, delta_before.p[c.i] - delta_before.p[c.j])
             };
-            let mut linearised = linearised_elastic_force(&c.geometry, k, d, &dr);
-            if D::ACTIVE {
-                let g = self.relative_velocity(c, &at.p);
-                let mut dg = dp * (1.0 / self.mass());
-                dg.x += self.shear.gdot() * dr.y;
-                linearised += linearised_viscous_force(&c.geometry, d, &g, &dg, &dr, zeta);
-            }
+            let mut dg = dp * (1.0 / self.mass());
+            dg.x += self.shear.gdot() * dr.y;
+            let linearised = self.linearised_contact_force(c, &at.p, k, &dr, &dg);
             let stiffening = linearised * (sign * (0.5 - theta) * dt);
             delta.p[c.i] += stiffening - force * (sign * shift);
             delta.p[c.j] -= stiffening - force * (sign * shift);
@@ -357,12 +356,11 @@ struct LatticePoint {
 /// Buffers of the tangent step (kept between steps: no allocation per step).
 #[derive(Debug, Clone, Default)]
 struct TangentScratch {
-    /// d r_ij of the touching pairs.
-    drs: Vec<Vector3<f64>>,
     /// J(Gamma) delta.
     jv: Vec<Vector3<f64>>,
-    /// Its elastic part at the implicit kick.
-    elastic: Vec<Vector3<f64>>,
+    /// Its part at the implicit kick that does not depend on dp' (spring and the dashpot
+    /// along dr at fixed momenta).
+    fixed: Vec<Vector3<f64>>,
     /// dp after the explicit half kick and the drift.
     start: Vec<Vector3<f64>>,
     /// y before the wrap.
