@@ -128,6 +128,9 @@ pub struct GranularRate {
     coordination: Vec<u32>,
     /// The dashpot forces F_vis of the last rate (the implicit kick's starting guess).
     viscous: Vec<Vector3<f64>>,
+    /// The contraction bound q of the last implicit kick ([`Granular::implicit_contraction`]
+    /// of its contacts and half step; the tangent's kick iterates the same dashpot map).
+    contraction_bound: f64,
     neighbors: VerletList,
 }
 
@@ -655,6 +658,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             start: vec![Vector3::zeros(); self.n],
             coordination: vec![0; self.n],
             viscous: vec![Vector3::zeros(); self.n],
+            contraction_bound: 0.0,
             neighbors: VerletList::default(),
         }
     }
@@ -713,6 +717,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         rate.start.clone_from(&s.p);
         let mut forces = std::mem::take(&mut rate.pdot);
         let q = self.implicit_contraction(&rate.contacts, h, &mut rate.coordination);
+        rate.contraction_bound = q;
         if D::ACTIVE {
             // Start the iteration from p_start + h (F_el(r') + F_vis of the last kick): the
             // dashpot force changes little in a step, so the first sweep's change is already

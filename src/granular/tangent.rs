@@ -191,7 +191,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// ([`Granular::implicit_kick`](crate::dynamics::Split::implicit_kick)): from
     /// dp + h J(Gamma) delta of the explicit half kick, by the same fixed point with the same
     /// triangular shear update and stopping rule (the dashpot part of the two maps is the same
-    /// linear map, so the same contraction bound q holds). J is linear in dg, so the
+    /// linear map, so the same contraction bound q holds: the state's kick leaves it in
+    /// `rate`, computed from the same contacts and h). J is linear in dg, so the
     /// linearised dashpot force (32) splits into the part along dr at fixed momenta
     /// ([`linearised_viscous_force`] with dg = gdot dr_y xhat), summed once with the elastic
     /// part in one pass over the contacts ([`Granular::linearised_contact_force`]), and the
@@ -201,7 +202,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     fn linearised_implicit_kick(
         &self,
         s: &Configuration,
-        contacts: &[Contact],
+        rate: &GranularRate,
         t: f64,
         h: f64,
         delta: &mut Configuration,
@@ -211,6 +212,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         for (dp, j) in delta.p.iter_mut().zip(&scratch.jv) {
             *dp += h * j;
         }
+        let contacts = &rate.contacts;
         let (k, gdot) = (self.stiffness(t), self.shear.gdot());
         let (inv_m, zeta) = (1.0 / self.mass(), self.dashpot.zeta());
         let fixed = &mut scratch.fixed;
@@ -223,7 +225,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             fixed[c.i] += f;
             fixed[c.j] -= f;
         }
-        let q = self.implicit_contraction(contacts, h, &mut scratch.coordination);
+        let q = rate.contraction_bound;
         let mut forces = std::mem::take(&mut scratch.jv);
         let mut previous = f64::INFINITY;
         let mut converged = false;
@@ -365,8 +367,6 @@ struct TangentScratch {
     start: Vec<Vector3<f64>>,
     /// y before the wrap.
     y_before: Vec<f64>,
-    /// Contacts per particle (the implicit kick's contraction bound).
-    coordination: Vec<u32>,
     /// `jv` holds J delta at the current lattice point (false after a contact event changed
     /// delta, and before the first step).
     jv_current: bool,
@@ -424,7 +424,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
         model.implicit_kick(state, t + dt, h, rate)?;
         model.linearised_implicit_kick(
             state,
-            &rate.contacts,
+            rate,
             t + dt,
             h,
             &mut self.delta,
