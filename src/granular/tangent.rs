@@ -287,26 +287,29 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         let before = &before.state;
         let k = self.stiffness(t);
         let key = |c: &Contact| (c.i, c.j);
-        if was.len() == now.len() && was.iter().zip(now).all(|(a, b)| key(a) == key(b)) {
+        // Both lists come from the same pair search, so a pair that kept its contact sits at
+        // the same place unless contacts before it changed: only the windows between the
+        // common head and the common tail can differ (a pair is listed once, so none of the
+        // head or tail is in the other list's window).
+        let same = |(a, b): &(&Contact, &Contact)| key(a) == key(b);
+        let head = was.iter().zip(now).take_while(same).count();
+        if head == was.len() && head == now.len() {
             return None;
         }
+        let (was, now) = (&was[head..], &now[head..]);
+        let tail = was
+            .iter()
+            .rev()
+            .zip(now.iter().rev())
+            .take_while(same)
+            .count();
+        let (was, now) = (&was[..was.len() - tail], &now[..now.len() - tail]);
         let lambda_1 = self.phase_contraction(1);
-        let zeta = self.dashpot.zeta();
+        let (d, zeta) = (self.diameter(), self.dashpot.zeta());
         let mut jump = 0.0;
-        // (contact, the lattice point in contact, +1 for on / -1 for off)
-        let mut changed = Vec::new();
-        for c in now {
-            if !was.iter().any(|b| key(b) == key(c)) {
-                changed.push((c, after, 1.0));
-            }
-        }
-        for c in was {
-            if !now.iter().any(|b| key(b) == key(c)) {
-                changed.push((c, before, -1.0));
-            }
-        }
-        let d = self.diameter();
-        for (c, at, sign) in changed {
+        // A pair `c` switching on (`sign` +1, in contact at the lattice point `at` = after) or
+        // off (-1, at = before).
+        let mut event = |c: &Contact, at: &Configuration, sign: f64| {
             let (r0, dr0) =
                 self.separation_tangent(&before.r, before.strain, delta_before, c.i, c.j);
             let (r1, dr1) = self.separation_tangent(&after.r, after.strain, delta, c.i, c.j);
@@ -331,6 +334,16 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             delta.p[c.i] += stiffening - force * (sign * shift);
             delta.p[c.j] -= stiffening - force * (sign * shift);
             jump -= sign * lambda_1 * shift;
+        };
+        for c in now {
+            if !was.iter().any(|b| key(b) == key(c)) {
+                event(c, after, 1.0);
+            }
+        }
+        for c in was {
+            if !now.iter().any(|b| key(b) == key(c)) {
+                event(c, before, -1.0);
+            }
         }
         Some(jump)
     }
@@ -393,7 +406,6 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
         if EVENTS {
             let before = &mut self.scratch.before;
             before.state.clone_from(state);
-            before.contacts.clone_from(&rate.contacts);
             before.delta.clone_from(&self.delta);
         }
         model.linearised_kick(
@@ -404,6 +416,10 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             &mut self.delta,
             &mut self.scratch,
         );
+        if EVENTS {
+            // The implicit kick refills the contacts: keep those of the step's start.
+            std::mem::swap(&mut self.scratch.before.contacts, &mut rate.contacts);
+        }
         model.kick(state, rate, h);
         model.drift(state, t, dt);
         model.linearised_drift(&mut self.delta, dt);
