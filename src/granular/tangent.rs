@@ -188,9 +188,9 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// The tangent of the implicit half kick p' = p + h rate(r', p'): the linear equation
     /// dp' = dp + h J(Gamma') (dr', dp', ds) solved as the state's kick solves its own
-    /// ([`Granular::implicit_kick`](crate::dynamics::Split::implicit_kick)): from
-    /// dp + h J(Gamma) delta of the explicit half kick, by the same fixed point with the same
-    /// triangular shear update and stopping rule (the dashpot part of the two maps is the same
+    /// ([`Granular::implicit_kick`](crate::dynamics::Split::implicit_kick)): from the same
+    /// kind of guess (the dashpot forces of the last kick), by the same fixed point with the
+    /// same triangular shear update and stopping rule (the dashpot part of the two maps is the same
     /// linear map, so the same contraction bound q holds: the state's kick leaves it in
     /// `rate`, computed from the same contacts and h). J is linear in dg, so the
     /// linearised dashpot force (32) splits into the part along dr at fixed momenta
@@ -209,9 +209,6 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         scratch: &mut TangentScratch,
     ) -> Result<(), SimError> {
         scratch.start.clone_from(&delta.p);
-        for (dp, j) in delta.p.iter_mut().zip(&scratch.jv) {
-            *dp += h * j;
-        }
         let contacts = &rate.contacts;
         let (k, gdot) = (self.stiffness(t), self.shear.gdot());
         let (inv_m, zeta) = (1.0 / self.mass(), self.dashpot.zeta());
@@ -227,6 +224,22 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         }
         let q = rate.contraction_bound;
         let mut forces = std::mem::take(&mut scratch.jv);
+        if D::ACTIVE {
+            // Start from dp + h (the fixed part + the dashpot forces of dp at the last kick),
+            // as the state's kick does: the dashpot part changes little in a step, so round-off
+            // is reached a sweep earlier than from dp + h J(Gamma) delta (which carries the
+            // change of the spring part). The fixed point is the same.
+            scratch.viscous.resize(self.n, Vector3::zeros());
+            forces.clear();
+            forces.extend(
+                scratch
+                    .fixed
+                    .iter()
+                    .zip(&scratch.viscous)
+                    .map(|(e, v)| e + v),
+            );
+            self.triangular_update(&scratch.start, &forces, h, true, &mut delta.p);
+        }
         let mut previous = f64::INFINITY;
         let mut converged = false;
         let mut worst = 0;
@@ -248,6 +261,11 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                 break;
             }
             previous = change;
+        }
+        if D::ACTIVE {
+            let kept = scratch.fixed.iter().zip(&forces).map(|(e, f)| f - e);
+            scratch.viscous.clear();
+            scratch.viscous.extend(kept);
         }
         for (f, dp) in forces.iter_mut().zip(&delta.p) {
             f.x -= gdot * dp.y;
@@ -378,6 +396,9 @@ struct TangentScratch {
     fixed: Vec<Vector3<f64>>,
     /// dp after the explicit half kick and the drift.
     start: Vec<Vector3<f64>>,
+    /// The dashpot forces of dp at the last implicit kick (the next one's starting guess;
+    /// empty, i.e. zero, before the first).
+    viscous: Vec<Vector3<f64>>,
     /// y before the wrap.
     y_before: Vec<f64>,
     /// `jv` holds J delta at the current lattice point (false after a contact event changed
@@ -472,6 +493,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
     fn reset(&mut self) {
         self.cached = None;
         self.scratch.jv_current = false;
+        self.scratch.viscous.clear();
     }
 }
 
