@@ -460,6 +460,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
         y_before.clear();
         y_before.extend(state.r.iter().map(|r| r.y));
         crate::dynamics::Model::wrap(model, state);
+        let inv_length = 1.0 / model.length;
         for ((dr, r), y) in self
             .delta
             .r
@@ -467,7 +468,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             .zip(&state.r)
             .zip(&self.scratch.y_before)
         {
-            let ny = image_index((y - r.y) / model.length);
+            // y - r.y is n_y L up to round-off: times 1/L rounds to n_y as over L does.
+            let ny = image_index((y - r.y) * inv_length);
             dr.x -= ny * model.length * self.delta.strain;
         }
         model.implicit_kick(state, t + dt, h, rate)?;
