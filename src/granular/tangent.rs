@@ -188,11 +188,12 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// The tangent of the implicit half kick p' = p + h rate(r', p'): the linear equation
     /// dp' = dp + h J(Gamma') (dr', dp', ds) solved as the state's kick solves its own
-    /// ([`Granular::implicit_kick`](crate::dynamics::Split::implicit_kick)): from the same
-    /// kind of guess (the dashpot forces of the last kick), by the same fixed point with the
-    /// same triangular shear update and stopping rule (the dashpot part of the two maps is the same
-    /// linear map, so the same contraction bound q holds: the state's kick leaves it in
-    /// `rate`, computed from the same contacts and h). J is linear in dg, so the
+    /// ([`Granular::implicit_kick`](crate::dynamics::Split::implicit_kick)): from a guess
+    /// of the same kind (the dashpot forces of dp of the last kicks, here extrapolated), by
+    /// the same fixed point with the same triangular shear update and stopping rule (the
+    /// dashpot part of the two maps is the same linear map, so the same contraction bound q
+    /// holds: the state's kick leaves it in `rate`, computed from the same contacts and h).
+    /// J is linear in dg, so the
     /// linearised dashpot force (32) splits into the part along dr at fixed momenta
     /// ([`linearised_viscous_force`] with dg = gdot dr_y xhat), summed once with the elastic
     /// part in one pass over the contacts ([`Granular::linearised_contact_force`]), and the
