@@ -559,3 +559,107 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> LeapfrogTangent for Granular<D, S, K> {
         kinetic + potential
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::Model;
+    use crate::ensemble::granular::{prepare, MetropolisParams, Preparation};
+    use crate::granular::options::{LinearDashpot, Sheared};
+    use crate::granular::paper;
+
+    /// The residual allowed, in eps |dp'|: as the state's kick (tests/step_kernel.rs
+    /// KICK_RESIDUAL_EPS), the stopping rule leaves q/(1-q) |change| <= 2 eps |dp'|, the last
+    /// update rounds each component (<= 1 eps |dp'| plus h |F| eps) and the residual computed
+    /// here rounds the same terms again; 8 leaves a factor 2 for the x component's shear term.
+    const RESIDUAL_EPS: f64 = 8.0;
+
+    /// The tangent's implicit kick reaches its fixed point: along an event-timed tangent run
+    /// (the paper's cell at zeta = 0.05, gdot = 0.2, so that the dashpot matters; 1000 steps
+    /// from a canonical start, delta the phase-space velocity), after every step without a
+    /// contact event dp' satisfies dp' = dp_start + h [F_fixed + F_vis(dp') - gdot dp'_y xhat]
+    /// (F_fixed the kick's own spring and streaming part, F_vis of dg = (dp_i - dp_j)/m) to
+    /// round-off, whatever the extrapolated guess. Negative control: one sweep from dp_start
+    /// (no guess) misses it by orders of magnitude at the same steps. Planted once: the
+    /// state's kick leaving q = 0 in the rate (the tangent's kick then stops after one sweep
+    /// from its guess) gives a residual of 3.5e8 eps, caught; the gates of
+    /// tests/pointwise_omega.rs and tests/prepared_start.rs all pass with it.
+    #[test]
+    fn the_tangent_kick_reaches_its_fixed_point() {
+        let sys = paper::system(LinearDashpot { zeta: 0.05 }, Sheared { gdot: 0.2 });
+        let prep = Preparation::Metropolis(MetropolisParams {
+            sweeps: 200,
+            anneal_from_beta: 10.0,
+            chain: None,
+        });
+        let mut s = prepare(
+            &sys,
+            &prep,
+            paper::BETA,
+            0.0,
+            &mut crate::ensemble::sample_rng(3, 0),
+        )
+        .config;
+        let mut delta = s.clone();
+        sys.velocity(&s, 0.0, &mut delta);
+        let mut tangent = sys.tangent_leapfrog::<true>(delta);
+        let (dt, h, gdot) = (paper::DT, 0.5 * paper::DT, 0.2);
+        let (inv_m, zeta) = (1.0 / sys.mass(), 0.05);
+        // max |dp' - dp_start - h F(dp')| / (eps max |dp'|), F with the kick's fixed part.
+        let residual = |tangent: &TangentLeapfrog<true>, dp: &[Vector3<f64>]| {
+            let scratch = &tangent.scratch;
+            let mut f = scratch.fixed.clone();
+            for c in &tangent.cached.as_ref().expect("stepped").contacts {
+                let v = viscous_force(&c.geometry, &((dp[c.i] - dp[c.j]) * inv_m), zeta);
+                f[c.i] += v;
+                f[c.j] -= v;
+            }
+            let scale = dp
+                .iter()
+                .map(|x| x.amax())
+                .fold(f64::MIN_POSITIVE, f64::max);
+            let worst = dp
+                .iter()
+                .zip(&scratch.start)
+                .zip(&f)
+                .map(|((p, p0), f)| {
+                    let mut r = p - p0 - f * h;
+                    r.x += h * gdot * p.y;
+                    r.amax()
+                })
+                .fold(0.0, f64::max);
+            worst / (f64::EPSILON * scale)
+        };
+        let (mut worst, mut once_best, mut checked) = (0.0f64, f64::INFINITY, 0);
+        for k in 0..1000u64 {
+            tangent
+                .step(&sys, &mut s, k as f64 * dt, dt)
+                .expect("stable");
+            if !tangent.scratch.jv_current {
+                continue; // a contact event moved dp' after the kick
+            }
+            checked += 1;
+            worst = worst.max(residual(&tangent, &tangent.delta.p));
+            let scratch = &tangent.scratch;
+            let mut once = scratch.start.clone();
+            for c in &tangent.cached.as_ref().expect("stepped").contacts {
+                let dg = (scratch.start[c.i] - scratch.start[c.j]) * inv_m;
+                let v = viscous_force(&c.geometry, &dg, zeta);
+                once[c.i] += v * h;
+                once[c.j] -= v * h;
+            }
+            for (o, e) in once.iter_mut().zip(&scratch.fixed) {
+                *o += e * h;
+                o.x -= h * gdot * o.y;
+            }
+            once_best = once_best.min(residual(&tangent, &once));
+        }
+        eprintln!("tangent kick residual at {checked} steps: at most {worst:.2} eps |dp|; one sweep from dp_start: at least {once_best:.3e} eps |dp|");
+        assert!(checked > 500, "{checked} steps without events");
+        assert!(worst <= RESIDUAL_EPS, "residual {worst} eps");
+        assert!(
+            once_best > 100.0 * RESIDUAL_EPS,
+            "the control misses: {once_best}"
+        );
+    }
+}
