@@ -128,6 +128,9 @@ pub struct GranularRate {
     coordination: Vec<u32>,
     /// The dashpot forces F_vis of the last rates (the implicit kick's starting guess).
     viscous: ViscousHistory<f64>,
+    /// The contraction bound q of the last implicit kick ([`Granular::implicit_contraction`]
+    /// of its contacts and half step; the tangent's kick iterates the same dashpot map).
+    contraction_bound: f64,
     neighbors: VerletList,
     kicks: u64,
     sweeps: u64,
@@ -179,6 +182,12 @@ impl<T: Lanes> ViscousHistory<T> {
         self.kept = (self.kept + 1).min(3);
         self.rates[0].resize(n, Vector3::repeat(T::zero()));
         &mut self.rates[0]
+    }
+
+    /// Keep nothing (a reset: the next guess is the fixed part alone).
+    #[inline]
+    fn forget(&mut self) {
+        self.kept = 0;
     }
 
     /// The extrapolated F_vis of particle `i` at the next kick.
@@ -719,6 +728,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             start: vec![Vector3::zeros(); self.n],
             coordination: vec![0; self.n],
             viscous: ViscousHistory::new(self.n),
+            contraction_bound: 0.0,
             neighbors: VerletList::default(),
             kicks: 0,
             sweeps: 0,
@@ -779,6 +789,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         rate.start.clone_from(&s.p);
         let mut forces = std::mem::take(&mut rate.pdot);
         let q = self.implicit_contraction(&rate.contacts, h, &mut rate.coordination);
+        rate.contraction_bound = q;
         if D::ACTIVE {
             // Start the iteration from p_start + h (F_el(r') + F_vis of the last kick): the
             // dashpot force changes little in a step, so the first sweep's change is already

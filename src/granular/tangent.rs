@@ -24,56 +24,91 @@
 use super::contact::{normal_velocity, viscous_force, ContactGeometry};
 use super::lees_edwards::image_index;
 use super::options::{Dashpot, Shear, SpringLaw};
-use super::{Configuration, Contact, Granular, GranularRate, IMPLICIT_MAX_SWEEPS};
+use super::{Configuration, Contact, Granular, GranularRate, ViscousHistory, IMPLICIT_MAX_SWEEPS};
 use crate::dynamics::{LeapfrogTangent, Split, TangentIntegrator};
 use crate::error::SimError;
 use crate::integrators::Integrator;
 use nalgebra::Vector3;
 
+/// The turn of a touching pair's normal along a change `drij` of its separation, as the
+/// linearisations of (31) and (32) use it: rhat . dr and drhat = (dr - (rhat . dr) rhat)/r,
+/// one reciprocal of r per contact; `None` at r = 0 (no normal to turn: both linearisations
+/// vanish there).
+#[derive(Debug, Clone, Copy)]
+pub struct NormalChange {
+    /// rhat . dr.
+    radial: f64,
+    /// drhat = (dr - (rhat . dr) rhat)/r.
+    turn: Vector3<f64>,
+}
+
+/// The [`NormalChange`] of contact `c` (diameter `diameter`) along `drij`.
+#[inline(always)]
+pub fn normal_change(
+    c: &ContactGeometry,
+    diameter: f64,
+    drij: &Vector3<f64>,
+) -> Option<NormalChange> {
+    let r = diameter - c.overlap;
+    if r <= 0.0 {
+        return None;
+    }
+    let radial = c.normal.dot(drij);
+    Some(NormalChange {
+        radial,
+        turn: (drij - c.normal * radial) * (1.0 / r),
+    })
+}
+
 /// The linearisation of the elastic force k (d - r) rhat (Eq. (31); `contact::elastic_force`)
-/// along a change `drij` of the separation: k [-(rhat . dr) rhat + ((d - r)/r) (dr - (rhat . dr) rhat)].
-#[inline]
+/// along a change of the separation with normal change `dn`: k [(d - r) drhat - (rhat . dr) rhat].
+#[inline(always)]
 pub fn linearised_elastic_force(
     c: &ContactGeometry,
     stiffness: f64,
-    diameter: f64,
-    drij: &Vector3<f64>,
+    dn: &NormalChange,
 ) -> Vector3<f64> {
-    let r = diameter - c.overlap;
-    let radial = c.normal.dot(drij);
-    let transverse = drij - c.normal * radial;
-    if r > 0.0 {
-        (transverse * (c.overlap / r) - c.normal * radial) * stiffness
-    } else {
-        Vector3::zeros()
-    }
+    (dn.turn * c.overlap - c.normal * dn.radial) * stiffness
 }
 
 /// The linearisation of the dashpot force -zeta (g . rhat) rhat (Eq. (32);
-/// `contact::viscous_force`) along (`drij`, `dgij`):
-/// -zeta [(dg . rhat + g . drhat) rhat + (g . rhat) drhat], drhat = (dr - (rhat . dr) rhat)/r.
-#[inline]
+/// `contact::viscous_force`) along (`dn`, `dgij`):
+/// -zeta [(dg . rhat + g . drhat) rhat + (g . rhat) drhat].
+#[inline(always)]
 pub fn linearised_viscous_force(
     c: &ContactGeometry,
-    diameter: f64,
     gij: &Vector3<f64>,
     dgij: &Vector3<f64>,
-    drij: &Vector3<f64>,
+    dn: &NormalChange,
     zeta: f64,
 ) -> Vector3<f64> {
-    let r = diameter - c.overlap;
-    if r <= 0.0 {
-        return Vector3::zeros();
-    }
-    let dn = (drij - c.normal * c.normal.dot(drij)) / r;
-    let dgn = normal_velocity(c, dgij) + gij.dot(&dn);
-    (c.normal * dgn + dn * normal_velocity(c, gij)) * (-zeta)
+    let dgn = normal_velocity(c, dgij) + gij.dot(&dn.turn);
+    (c.normal * dgn + dn.turn * normal_velocity(c, gij)) * (-zeta)
 }
 
 impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
-    /// The change of the minimum-image separation r_i - r_j (positions `r`, strain `strain`)
-    /// along `delta`, and the separation itself: dr_i - dr_j - n_y L ds xhat, n_y the pair's
-    /// image index in y (the image offset s L moves with the strain).
+    /// The change of the separation `rij` = r_i - r_j (minimum image of positions `r`) along
+    /// `delta`: dr_i - dr_j - n_y L ds xhat, n_y the pair's image index in y (the image
+    /// offset s L moves with the strain).
+    #[inline(always)]
+    fn pair_separation_tangent(
+        &self,
+        r: &[Vector3<f64>],
+        rij: &Vector3<f64>,
+        delta: &Configuration,
+        i: usize,
+        j: usize,
+    ) -> Vector3<f64> {
+        // n_y L is r_i.y - r_j.y - rij.y up to round-off, so times 1/L rounds to the same
+        // integer as over L.
+        let ny = image_index((r[i].y - r[j].y - rij.y) * (1.0 / self.length));
+        let mut d = delta.r[i] - delta.r[j];
+        d.x -= ny * self.length * delta.strain;
+        d
+    }
+
+    /// The minimum-image separation r_i - r_j (positions `r`, strain `strain`) and its change
+    /// along `delta` ([`Granular::pair_separation_tangent`]).
     fn separation_tangent(
         &self,
         r: &[Vector3<f64>],
@@ -83,74 +118,30 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         j: usize,
     ) -> (Vector3<f64>, Vector3<f64>) {
         let rij = self.cell(strain).displacement(&r[i], &r[j]);
-        let ny = image_index((r[i].y - r[j].y - rij.y) / self.length);
-        let mut d = delta.r[i] - delta.r[j];
-        d.x -= ny * self.length * delta.strain;
-        (rij, d)
+        (rij, self.pair_separation_tangent(r, &rij, delta, i, j))
     }
 
-    /// d r_ij of each touching pair (its separation `c.rij` known) along `delta`, into `out`.
-    fn contact_separation_tangents(
+    /// The contact's part of J(Gamma) delta: the linearised spring (31) and dashpot (32)
+    /// forces of pair `c` (momenta `p`, stiffness `k`) along d r_ij = `dr` and dg_ij = `dg`,
+    /// one [`NormalChange`] for both.
+    #[inline(always)]
+    fn linearised_contact_force(
         &self,
-        r: &[Vector3<f64>],
-        contacts: &[Contact],
-        delta: &Configuration,
-        out: &mut Vec<Vector3<f64>>,
-    ) {
-        out.clear();
-        out.extend(contacts.iter().map(|c| {
-            let ny = image_index((r[c.i].y - r[c.j].y - c.rij.y) / self.length);
-            let mut d = delta.r[c.i] - delta.r[c.j];
-            d.x -= ny * self.length * delta.strain;
-            d
-        }));
-    }
-
-    /// The elastic part of J(Gamma) delta, sum_j of [`linearised_elastic_force`] over the
-    /// touching pairs `contacts` with separation tangents `drs`, stiffness k(t), into `out`.
-    fn linearised_elastic_rate(
-        &self,
-        contacts: &[Contact],
-        drs: &[Vector3<f64>],
-        t: f64,
-        out: &mut Vec<Vector3<f64>>,
-    ) {
-        out.clear();
-        out.resize(self.n, Vector3::zeros());
-        let (k, d) = (self.stiffness(t), self.diameter());
-        for (c, dr) in contacts.iter().zip(drs) {
-            let f = linearised_elastic_force(&c.geometry, k, d, dr);
-            out[c.i] += f;
-            out[c.j] -= f;
-        }
-    }
-
-    /// Adds the dashpot and shear parts of J(Gamma) delta to `out`: sum_j of
-    /// [`linearised_viscous_force`] with dg_ij = (dp_i - dp_j)/m + gdot dy_ij xhat, and
-    /// -gdot dp_y xhat.
-    fn add_linearised_viscous_rate(
-        &self,
-        s: &Configuration,
-        contacts: &[Contact],
-        drs: &[Vector3<f64>],
-        delta: &Configuration,
-        out: &mut [Vector3<f64>],
-    ) {
-        let (d, gdot) = (self.diameter(), self.shear.gdot());
+        c: &Contact,
+        p: &[Vector3<f64>],
+        k: f64,
+        dr: &Vector3<f64>,
+        dg: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let Some(dn) = normal_change(&c.geometry, self.diameter(), dr) else {
+            return Vector3::zeros();
+        };
+        let mut f = linearised_elastic_force(&c.geometry, k, &dn);
         if D::ACTIVE {
-            let (inv_m, zeta) = (1.0 / self.mass(), self.dashpot.zeta());
-            for (c, dr) in contacts.iter().zip(drs) {
-                let g = self.relative_velocity(c, &s.p);
-                let mut dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
-                dg.x += gdot * dr.y;
-                let f = linearised_viscous_force(&c.geometry, d, &g, &dg, dr, zeta);
-                out[c.i] += f;
-                out[c.j] -= f;
-            }
+            let g = self.relative_velocity(c, p);
+            f += linearised_viscous_force(&c.geometry, &g, dg, &dn, self.dashpot.zeta());
         }
-        for (o, dp) in out.iter_mut().zip(&delta.p) {
-            o.x -= gdot * dp.y;
-        }
+        f
     }
 
     /// The tangent of the exact drift over `dt` (`Split::drift`): the drift of the
@@ -174,9 +165,21 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         scratch: &mut TangentScratch,
     ) {
         if !scratch.jv_current {
-            self.contact_separation_tangents(&s.r, contacts, delta, &mut scratch.drs);
-            self.linearised_elastic_rate(contacts, &scratch.drs, t, &mut scratch.jv);
-            self.add_linearised_viscous_rate(s, contacts, &scratch.drs, delta, &mut scratch.jv);
+            let jv = &mut scratch.jv;
+            jv.clear();
+            jv.resize(self.n, Vector3::zeros());
+            let (k, gdot, inv_m) = (self.stiffness(t), self.shear.gdot(), 1.0 / self.mass());
+            for c in contacts {
+                let dr = self.pair_separation_tangent(&s.r, &c.rij, delta, c.i, c.j);
+                let mut dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
+                dg.x += gdot * dr.y;
+                let f = self.linearised_contact_force(c, &s.p, k, &dr, &dg);
+                jv[c.i] += f;
+                jv[c.j] -= f;
+            }
+            for (o, dp) in jv.iter_mut().zip(&delta.p) {
+                o.x -= gdot * dp.y;
+            }
         }
         for (dp, j) in delta.p.iter_mut().zip(&scratch.jv) {
             *dp += h * j;
@@ -185,48 +188,68 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// The tangent of the implicit half kick p' = p + h rate(r', p'): the linear equation
     /// dp' = dp + h J(Gamma') (dr', dp', ds) solved as the state's kick solves its own
-    /// ([`Granular::implicit_kick`](crate::dynamics::Split::implicit_kick)): from
-    /// dp + h J(Gamma) delta of the explicit half kick, by the same fixed point with the same
-    /// triangular shear update and stopping rule (the dashpot part of the two maps is the same
-    /// linear map, so the same contraction bound q holds). J is linear in dg, so the
+    /// ([`Granular::implicit_kick`](crate::dynamics::Split::implicit_kick)): from a guess
+    /// of the same kind (the dashpot forces of dp of the last kicks, here extrapolated), by
+    /// the same fixed point with the same triangular shear update and stopping rule (the
+    /// dashpot part of the two maps is the same linear map, so the same contraction bound q
+    /// holds: the state's kick leaves it in `rate`, computed from the same contacts and h).
+    /// J is linear in dg, so the
     /// linearised dashpot force (32) splits into the part along dr at fixed momenta
     /// ([`linearised_viscous_force`] with dg = gdot dr_y xhat), summed once with the elastic
-    /// part, and the dashpot force of dg = (dp_i - dp_j)/m itself
+    /// part in one pass over the contacts ([`Granular::linearised_contact_force`]), and the
+    /// dashpot force of dg = (dp_i - dp_j)/m itself
     /// ([`viscous_force`], the contact kernel), the only part iterated. Leaves
     /// J(Gamma') delta' in `jv` for the next step's explicit kick.
     fn linearised_implicit_kick(
         &self,
         s: &Configuration,
-        contacts: &[Contact],
+        rate: &GranularRate,
         t: f64,
         h: f64,
         delta: &mut Configuration,
         scratch: &mut TangentScratch,
     ) -> Result<(), SimError> {
         scratch.start.clone_from(&delta.p);
-        for (dp, j) in delta.p.iter_mut().zip(&scratch.jv) {
-            *dp += h * j;
-        }
-        self.contact_separation_tangents(&s.r, contacts, delta, &mut scratch.drs);
-        self.linearised_elastic_rate(contacts, &scratch.drs, t, &mut scratch.elastic);
-        let (d, gdot) = (self.diameter(), self.shear.gdot());
+        let contacts = &rate.contacts;
+        let (k, gdot) = (self.stiffness(t), self.shear.gdot());
         let (inv_m, zeta) = (1.0 / self.mass(), self.dashpot.zeta());
-        if D::ACTIVE {
-            for (c, dr) in contacts.iter().zip(&scratch.drs) {
-                let g = self.relative_velocity(c, &s.p);
-                let streaming = Vector3::new(gdot * dr.y, 0.0, 0.0);
-                let f = linearised_viscous_force(&c.geometry, d, &g, &streaming, dr, zeta);
-                scratch.elastic[c.i] += f;
-                scratch.elastic[c.j] -= f;
-            }
+        let fixed = &mut scratch.fixed;
+        fixed.clear();
+        fixed.resize(self.n, Vector3::zeros());
+        for c in contacts {
+            let dr = self.pair_separation_tangent(&s.r, &c.rij, delta, c.i, c.j);
+            let streaming = Vector3::new(gdot * dr.y, 0.0, 0.0);
+            let f = self.linearised_contact_force(c, &s.p, k, &dr, &streaming);
+            fixed[c.i] += f;
+            fixed[c.j] -= f;
         }
-        let q = self.implicit_contraction(contacts, h, &mut scratch.coordination);
+        let q = rate.contraction_bound;
         let mut forces = std::mem::take(&mut scratch.jv);
+        if D::ACTIVE {
+            // Start from dp + h (the fixed part + the dashpot forces of dp extrapolated from
+            // the last three kicks by `ViscousHistory`, the state's kick's own rule): the
+            // dashpot forces are smooth in time
+            // between contact events, so the guess is off by O((omega dt)^3) of them and
+            // the first sweep's change, ~q times that, is mostly already at round-off (1.27
+            // sweeps per kick at the paper's parameters, against 2 from the last kick's
+            // forces and 2.6 from dp + h J(Gamma) delta, whose spring part changes by O(dt)).
+            // Only the path to the fixed point changes; the stopping rule is the state's.
+            forces.clear();
+            let guess = &scratch.viscous;
+            forces.extend(
+                scratch
+                    .fixed
+                    .iter()
+                    .enumerate()
+                    .map(|(i, e)| e + guess.guess(i)),
+            );
+            self.triangular_update(&scratch.start, &forces, h, true, &mut delta.p);
+        }
         let mut previous = f64::INFINITY;
         let mut converged = false;
         let mut worst = 0;
         for sweep in 0..IMPLICIT_MAX_SWEEPS {
-            forces.clone_from(&scratch.elastic);
+            forces.clone_from(&scratch.fixed);
             if D::ACTIVE {
                 for c in contacts {
                     let dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
@@ -243,6 +266,12 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                 break;
             }
             previous = change;
+        }
+        if D::ACTIVE {
+            let newest = scratch.viscous.next(self.n);
+            for ((v, e), f) in newest.iter_mut().zip(&scratch.fixed).zip(&forces) {
+                *v = f - e;
+            }
         }
         for (f, dp) in forces.iter_mut().zip(&delta.p) {
             f.x -= gdot * dp.y;
@@ -282,26 +311,29 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         let before = &before.state;
         let k = self.stiffness(t);
         let key = |c: &Contact| (c.i, c.j);
-        if was.len() == now.len() && was.iter().zip(now).all(|(a, b)| key(a) == key(b)) {
+        // Both lists come from the same pair search, so a pair that kept its contact sits at
+        // the same place unless contacts before it changed: only the windows between the
+        // common head and the common tail can differ (a pair is listed once, so none of the
+        // head or tail is in the other list's window).
+        let same = |(a, b): &(&Contact, &Contact)| key(a) == key(b);
+        let head = was.iter().zip(now).take_while(same).count();
+        if head == was.len() && head == now.len() {
             return None;
         }
+        let (was, now) = (&was[head..], &now[head..]);
+        let tail = was
+            .iter()
+            .rev()
+            .zip(now.iter().rev())
+            .take_while(same)
+            .count();
+        let (was, now) = (&was[..was.len() - tail], &now[..now.len() - tail]);
         let lambda_1 = self.phase_contraction(1);
-        let zeta = self.dashpot.zeta();
+        let (d, zeta) = (self.diameter(), self.dashpot.zeta());
         let mut jump = 0.0;
-        // (contact, the lattice point in contact, +1 for on / -1 for off)
-        let mut changed = Vec::new();
-        for c in now {
-            if !was.iter().any(|b| key(b) == key(c)) {
-                changed.push((c, after, 1.0));
-            }
-        }
-        for c in was {
-            if !now.iter().any(|b| key(b) == key(c)) {
-                changed.push((c, before, -1.0));
-            }
-        }
-        let d = self.diameter();
-        for (c, at, sign) in changed {
+        // A pair `c` switching on (`sign` +1, in contact at the lattice point `at` = after) or
+        // off (-1, at = before).
+        let mut event = |c: &Contact, at: &Configuration, sign: f64| {
             let (r0, dr0) =
                 self.separation_tangent(&before.r, before.strain, delta_before, c.i, c.j);
             let (r1, dr1) = self.separation_tangent(&after.r, after.strain, delta, c.i, c.j);
@@ -319,17 +351,23 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             } else {
                 (dr0, delta_before.p[c.i] - delta_before.p[c.j])
             };
-            let mut linearised = linearised_elastic_force(&c.geometry, k, d, &dr);
-            if D::ACTIVE {
-                let g = self.relative_velocity(c, &at.p);
-                let mut dg = dp * (1.0 / self.mass());
-                dg.x += self.shear.gdot() * dr.y;
-                linearised += linearised_viscous_force(&c.geometry, d, &g, &dg, &dr, zeta);
-            }
+            let mut dg = dp * (1.0 / self.mass());
+            dg.x += self.shear.gdot() * dr.y;
+            let linearised = self.linearised_contact_force(c, &at.p, k, &dr, &dg);
             let stiffening = linearised * (sign * (0.5 - theta) * dt);
             delta.p[c.i] += stiffening - force * (sign * shift);
             delta.p[c.j] -= stiffening - force * (sign * shift);
             jump -= sign * lambda_1 * shift;
+        };
+        for c in now {
+            if !was.iter().any(|b| key(b) == key(c)) {
+                event(c, after, 1.0);
+            }
+        }
+        for c in was {
+            if !now.iter().any(|b| key(b) == key(c)) {
+                event(c, before, -1.0);
+            }
         }
         Some(jump)
     }
@@ -357,18 +395,18 @@ struct LatticePoint {
 /// Buffers of the tangent step (kept between steps: no allocation per step).
 #[derive(Debug, Clone, Default)]
 struct TangentScratch {
-    /// d r_ij of the touching pairs.
-    drs: Vec<Vector3<f64>>,
     /// J(Gamma) delta.
     jv: Vec<Vector3<f64>>,
-    /// Its elastic part at the implicit kick.
-    elastic: Vec<Vector3<f64>>,
+    /// Its part at the implicit kick that does not depend on dp' (spring and the dashpot
+    /// along dr at fixed momenta).
+    fixed: Vec<Vector3<f64>>,
     /// dp after the explicit half kick and the drift.
     start: Vec<Vector3<f64>>,
+    /// The dashpot forces of dp at the last three implicit kicks (the next one's starting
+    /// guess, extrapolated as the state's kick extrapolates its own).
+    viscous: ViscousHistory<f64>,
     /// y before the wrap.
     y_before: Vec<f64>,
-    /// Contacts per particle (the implicit kick's contraction bound).
-    coordination: Vec<u32>,
     /// `jv` holds J delta at the current lattice point (false after a contact event changed
     /// delta, and before the first step).
     jv_current: bool,
@@ -395,7 +433,6 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
         if EVENTS {
             let before = &mut self.scratch.before;
             before.state.clone_from(state);
-            before.contacts.clone_from(&rate.contacts);
             before.delta.clone_from(&self.delta);
         }
         model.linearised_kick(
@@ -406,6 +443,10 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             &mut self.delta,
             &mut self.scratch,
         );
+        if EVENTS {
+            // The implicit kick refills the contacts: keep those of the step's start.
+            std::mem::swap(&mut self.scratch.before.contacts, &mut rate.contacts);
+        }
         model.kick(state, rate, h);
         model.drift(state, t, dt);
         model.linearised_drift(&mut self.delta, dt);
@@ -413,6 +454,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
         y_before.clear();
         y_before.extend(state.r.iter().map(|r| r.y));
         crate::dynamics::Model::wrap(model, state);
+        let inv_length = 1.0 / model.length;
         for ((dr, r), y) in self
             .delta
             .r
@@ -420,13 +462,14 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             .zip(&state.r)
             .zip(&self.scratch.y_before)
         {
-            let ny = image_index((y - r.y) / model.length);
+            // y - r.y is n_y L up to round-off: times 1/L rounds to n_y as over L does.
+            let ny = image_index((y - r.y) * inv_length);
             dr.x -= ny * model.length * self.delta.strain;
         }
         model.implicit_kick(state, t + dt, h, rate)?;
         model.linearised_implicit_kick(
             state,
-            &rate.contacts,
+            rate,
             t + dt,
             h,
             &mut self.delta,
@@ -458,6 +501,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
     fn reset(&mut self) {
         self.cached = None;
         self.scratch.jv_current = false;
+        self.scratch.viscous.forget();
     }
 }
 
@@ -506,5 +550,109 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> LeapfrogTangent for Granular<D, S, K> {
             })
             .sum();
         kinetic + potential
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::Model;
+    use crate::ensemble::granular::{prepare, MetropolisParams, Preparation};
+    use crate::granular::options::{LinearDashpot, Sheared};
+    use crate::granular::paper;
+
+    /// The residual allowed, in eps |dp'|: as the state's kick (tests/step_kernel.rs
+    /// KICK_RESIDUAL_EPS), the stopping rule leaves q/(1-q) |change| <= 2 eps |dp'|, the last
+    /// update rounds each component (<= 1 eps |dp'| plus h |F| eps) and the residual computed
+    /// here rounds the same terms again; 8 leaves a factor 2 for the x component's shear term.
+    const RESIDUAL_EPS: f64 = 8.0;
+
+    /// The tangent's implicit kick reaches its fixed point: along an event-timed tangent run
+    /// (the paper's cell at zeta = 0.05, gdot = 0.2, so that the dashpot matters; 1000 steps
+    /// from a canonical start, delta the phase-space velocity), after every step without a
+    /// contact event dp' satisfies dp' = dp_start + h [F_fixed + F_vis(dp') - gdot dp'_y xhat]
+    /// (F_fixed the kick's own spring and streaming part, F_vis of dg = (dp_i - dp_j)/m) to
+    /// round-off, whatever the extrapolated guess. Negative control: one sweep from dp_start
+    /// (no guess) misses it by orders of magnitude at the same steps. Planted once: the
+    /// state's kick leaving q = 0 in the rate (the tangent's kick then stops after one sweep
+    /// from its guess) gives a residual of 3.5e8 eps, caught; the gates of
+    /// tests/pointwise_omega.rs and tests/prepared_start.rs all pass with it.
+    #[test]
+    fn the_tangent_kick_reaches_its_fixed_point() {
+        let sys = paper::system(LinearDashpot { zeta: 0.05 }, Sheared { gdot: 0.2 });
+        let prep = Preparation::Metropolis(MetropolisParams {
+            sweeps: 200,
+            anneal_from_beta: 10.0,
+            chain: None,
+        });
+        let mut s = prepare(
+            &sys,
+            &prep,
+            paper::BETA,
+            0.0,
+            &mut crate::ensemble::sample_rng(3, 0),
+        )
+        .config;
+        let mut delta = s.clone();
+        sys.velocity(&s, 0.0, &mut delta);
+        let mut tangent = sys.tangent_leapfrog::<true>(delta);
+        let (dt, h, gdot) = (paper::DT, 0.5 * paper::DT, 0.2);
+        let (inv_m, zeta) = (1.0 / sys.mass(), 0.05);
+        // max |dp' - dp_start - h F(dp')| / (eps max |dp'|), F with the kick's fixed part.
+        let residual = |tangent: &TangentLeapfrog<true>, dp: &[Vector3<f64>]| {
+            let scratch = &tangent.scratch;
+            let mut f = scratch.fixed.clone();
+            for c in &tangent.cached.as_ref().expect("stepped").contacts {
+                let v = viscous_force(&c.geometry, &((dp[c.i] - dp[c.j]) * inv_m), zeta);
+                f[c.i] += v;
+                f[c.j] -= v;
+            }
+            let scale = dp
+                .iter()
+                .map(|x| x.amax())
+                .fold(f64::MIN_POSITIVE, f64::max);
+            let worst = dp
+                .iter()
+                .zip(&scratch.start)
+                .zip(&f)
+                .map(|((p, p0), f)| {
+                    let mut r = p - p0 - f * h;
+                    r.x += h * gdot * p.y;
+                    r.amax()
+                })
+                .fold(0.0, f64::max);
+            worst / (f64::EPSILON * scale)
+        };
+        let (mut worst, mut once_best, mut checked) = (0.0f64, f64::INFINITY, 0);
+        for k in 0..1000u64 {
+            tangent
+                .step(&sys, &mut s, k as f64 * dt, dt)
+                .expect("stable");
+            if !tangent.scratch.jv_current {
+                continue; // a contact event moved dp' after the kick
+            }
+            checked += 1;
+            worst = worst.max(residual(&tangent, &tangent.delta.p));
+            let scratch = &tangent.scratch;
+            let mut once = scratch.start.clone();
+            for c in &tangent.cached.as_ref().expect("stepped").contacts {
+                let dg = (scratch.start[c.i] - scratch.start[c.j]) * inv_m;
+                let v = viscous_force(&c.geometry, &dg, zeta);
+                once[c.i] += v * h;
+                once[c.j] -= v * h;
+            }
+            for (o, e) in once.iter_mut().zip(&scratch.fixed) {
+                *o += e * h;
+                o.x -= h * gdot * o.y;
+            }
+            once_best = once_best.min(residual(&tangent, &once));
+        }
+        eprintln!("tangent kick residual at {checked} steps: at most {worst:.2} eps |dp|; one sweep from dp_start: at least {once_best:.3e} eps |dp|");
+        assert!(checked > 500, "{checked} steps without events");
+        assert!(worst <= RESIDUAL_EPS, "residual {worst} eps");
+        assert!(
+            once_best > 100.0 * RESIDUAL_EPS,
+            "the control misses: {once_best}"
+        );
     }
 }
