@@ -791,11 +791,12 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         let q = self.implicit_contraction(&rate.contacts, h, &mut rate.coordination);
         rate.contraction_bound = q;
         if D::ACTIVE {
-            // Start the iteration from p_start + h (F_el(r') + F_vis of the last kick): the
-            // dashpot force changes little in a step, so the first sweep's change is already
-            // ~ h |dF_vis| instead of h |F|, and round-off is reached one sweep earlier
-            // (two sweeps instead of three at the paper's parameters). The fixed point is
-            // the same; only the path to it changes.
+            // Start the iteration from p_start + h (F_el(r') + F_vis extrapolated from the
+            // last three kicks, `ViscousHistory`): the dashpot force is smooth between
+            // contact events, so the first sweep's change is already at round-off in most
+            // steps (1.21 dashpot sums per kick at the paper's parameters, against 2.00 from
+            // the last kick's F_vis and 3 from p_start; tests/step_kernel.rs (e)). The fixed
+            // point is the same; only the path to it changes.
             for (i, (f, e)) in forces.iter_mut().zip(&rate.elastic).enumerate() {
                 *f = e + rate.viscous.guess(i);
             }
