@@ -92,8 +92,8 @@ enum Command {
         /// printed first).
         #[arg(long, value_enum, default_value_t = Scale::Default)]
         scale: Scale,
-        /// Print the projected time of each scene at `--scale` (from a pilot of
-        /// PILOT_SAMPLES samples) and stop.
+        /// Print the projected time of each scene at `--scale` (from a pilot of at least
+        /// a second per scene) and stop.
         #[arg(long)]
         project_only: bool,
     },
@@ -116,7 +116,8 @@ enum Scale {
     Paper,
 }
 
-/// Samples of the pilot run a projection is timed on: two reducer chunks, so both cores work.
+/// Samples of the first pilot run a projection is timed on: two reducer chunks, so both
+/// cores work.
 const PILOT_SAMPLES: u64 = 2 * noneq::engine::reducer::CHUNK_SAMPLES;
 
 fn main() -> ExitCode {
@@ -328,38 +329,87 @@ fn scaled_scenes(scale: Scale) -> Vec<Scene> {
     all
 }
 
-/// The projected wall time of `scene`: the wall time per sample of a pilot of
-/// [`PILOT_SAMPLES`] samples (same seed, all threads) times its sample count. Assumes the
-/// cost per sample does not depend on the count (the reducer is O(samples)).
-fn projected_seconds(scene: &Scene) -> Result<f64, CliError> {
-    let mut pilot = scene.clone();
-    pilot.samples = PILOT_SAMPLES.min(scene.samples);
-    // Starts from shared chains: two chains of half the pilot each (the statistical units),
-    // so the pilot amortises each anneal over 8 starts instead of the scene's count and
-    // overstates the start by (sweeps / 8 - sweeps / starts) sweeps per sample.
-    if let PreparationSpec::Metropolis(MetropolisParams { chain: Some(c), .. }) =
-        &mut pilot.start.preparation
-    {
-        c.starts = pilot.samples / 2;
+/// Wall seconds a projection's pilot runs at least: it doubles its samples (from
+/// [`PILOT_SAMPLES`]) until it has run this long or has run the scene's count. At 16 samples
+/// the pilot of paper-fig1 took 0.02 s and its projections scattered by 2x between runs; a
+/// second of samples averages over ~1000 paths.
+const PILOT_SECONDS: f64 = 1.0;
+
+/// The projected wall time of `scene`: the wall time per sample of a pilot ([`pilot`]),
+/// doubled in samples until it runs [`PILOT_SECONDS`], times its sample count; and the
+/// pilot's samples.
+fn projected_seconds(scene: &Scene) -> Result<(f64, u64), CliError> {
+    let mut samples = PILOT_SAMPLES.min(scene.samples);
+    loop {
+        let per_sample = pilot(scene, samples)?;
+        if per_sample * samples as f64 >= PILOT_SECONDS || samples == scene.samples {
+            return Ok((per_sample * scene.samples as f64, samples));
+        }
+        samples = (2 * samples).min(scene.samples);
     }
+}
+
+/// The wall seconds per sample of a pilot of `samples` samples of `scene` (same seed, all
+/// threads); assumes the cost per sample does not depend on the count (the reducer is
+/// O(samples)). With starts from shared chains, the pilot (fewer samples than the scene)
+/// draws them from two chains of half the pilot each (the statistical units) and so pays
+/// each anneal over `samples / 2` starts instead of the scene's `starts`: that difference,
+/// `sweeps (1 / (samples / 2) - 1 / starts)` sweeps per sample, is taken out at the cost of
+/// a sweep measured in the pilot itself (the median start costs `thinning` sweeps; the
+/// starts are timed by `Observers::start_done`, in CPU seconds, shared by the threads).
+fn pilot(scene: &Scene, samples: u64) -> Result<f64, CliError> {
+    let mut pilot = scene.clone();
+    pilot.samples = samples;
+    let mut amortised = None;
+    if let PreparationSpec::Metropolis(MetropolisParams {
+        chain: Some(c),
+        sweeps,
+        ..
+    }) = &mut pilot.start.preparation
+    {
+        if samples < scene.samples {
+            let excess = *sweeps as f64 * (2.0 / samples as f64 - 1.0 / c.starts as f64);
+            amortised = Some(excess / c.thinning as f64);
+            c.starts = samples / 2;
+        }
+    }
+    let starts = std::sync::Mutex::new(Vec::new());
+    let timed = |_: u64, seconds: f64| starts.lock().expect("no panic holding it").push(seconds);
+    let observers = Observers {
+        start_done: amortised
+            .is_some()
+            .then_some(&timed as &(dyn Fn(u64, f64) + Sync)),
+        ..Observers::NONE
+    };
     let clock = std::time::Instant::now();
-    noneq::shards::run_scene(&pilot, &Observers::NONE)
+    noneq::shards::run_scene(&pilot, &observers)
         .map_err(|e| format!("scene `{}` (pilot): {e}", scene.name))?;
-    Ok(clock.elapsed().as_secs_f64() / pilot.samples as f64 * scene.samples as f64)
+    let mut per_sample = clock.elapsed().as_secs_f64() / samples as f64;
+    if let Some(starts_of_excess) = amortised {
+        let mut starts = starts.into_inner().expect("no panic holding it");
+        starts.sort_by(f64::total_cmp);
+        // The median start is one `thinning` (the anneal's starts are the two slowest).
+        let median = starts.get(starts.len() / 2).copied().unwrap_or(0.0);
+        // A conjugate companion run draws a second start per sample, from its own chains.
+        let starts_per_sample = starts.len() as f64 / samples as f64;
+        per_sample -=
+            starts_of_excess * starts_per_sample * median / rayon::current_num_threads() as f64;
+    }
+    Ok(per_sample)
 }
 
 /// Print the projected time of every scene and of the whole reproduce; returns the scenes'.
 fn project(scenes: &[Scene]) -> Result<Vec<f64>, CliError> {
     eprintln!(
-        "projected wall time on {} threads (pilot of {PILOT_SAMPLES} samples per scene):",
+        "projected wall time on {} threads (each from a pilot of at least {PILOT_SECONDS} s or the whole scene):",
         rayon::current_num_threads()
     );
     let mut each = Vec::with_capacity(scenes.len());
     for s in scenes {
-        let secs = projected_seconds(s)?;
+        let (secs, pilot) = projected_seconds(s)?;
         each.push(secs);
         eprintln!(
-            "  {:34} {:>9} samples {:>12}",
+            "  {:34} {:>9} samples {:>12}   (pilot {pilot})",
             s.name,
             s.samples,
             duration(secs)

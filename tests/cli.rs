@@ -330,7 +330,7 @@ fn reproduce_reports_the_verdicts() {
 
 /// `noneq reproduce --scale paper --project-only` prints the projected wall time of every
 /// scene at the paper's sample counts (800,000 for Figs 1, 3, 5; 24,000 for Figs 2, 4) from a
-/// pilot run, and writes nothing. Negative control: an unknown scale is refused naming the
+/// pilot run (its sample count printed), and writes nothing. Negative control: an unknown scale is refused naming the
 /// values it accepts.
 #[test]
 fn reproduce_projects_the_papers_scale() {
@@ -350,7 +350,10 @@ fn reproduce_projects_the_papers_scale() {
         let line = text.lines().find(|l| l.trim_start().starts_with(scene));
         let line = line.unwrap_or_else(|| panic!("{scene} missing:\n{text}"));
         assert!(line.contains(samples), "{line}");
-        assert!(line.ends_with(" h") || line.ends_with(" min"), "{line}");
+        let (time, pilot) = line.split_once("(pilot ").expect("the pilot is named");
+        let time = time.trim_end();
+        assert!(time.ends_with(" h") || time.ends_with(" min"), "{line}");
+        assert!(pilot.trim_end_matches(')').parse::<u64>().is_ok(), "{line}");
     }
     assert!(text.contains("total"), "{text}");
     assert!(!dir.exists(), "a projection writes nothing");

@@ -80,10 +80,11 @@
 //!    at rest it stops exactly when |gdot| dt > 1.
 //! 7. A backward flow that blows up (`backward_flow_blow_up_stops_the_run`): a t0 = 4 start at
 //!    zeta = 5, whose conjugate (anti-dissipative) flow amplifies round-off by ~ e^{2 zeta z t0
-//!    / m}, stops at step 594 (t = -2.22) naming `int_omega` and the failed backward flow. The
-//!    cause used to read "a parameter many orders of magnitude from the others", which was
-//!    misleading; it is fixed in `engine::series`. The backward flow's own step and particle
-//!    are not carried (I(Gamma) is a plain number; see the report). Control: paper-fig2 runs.
+//!    / m}, stops at step 614 (t = -2.16) with the backward flow's own error inside: its step
+//!    600 (conjugate time 1.80 of 1.84), particle 2, and the cause (the particle moves 0.60 d
+//!    per step, unresolved contacts). The path loop asks the information why I came out
+//!    non-finite (`Information::failure`); before, the run stopped naming only `int_omega`.
+//!    Control: paper-fig2 runs.
 
 mod common;
 
@@ -738,8 +739,8 @@ fn extreme_shear_is_stopped_at_the_first_output_time() {
     run_scene(&scene, &Observers::NONE).expect("gdot = 20 runs");
 }
 
-/// A t0 > 0 start whose backward flow blows up stops the run naming the step, `int_omega` and
-/// the failed backward flow (item 7).
+/// A t0 > 0 start whose backward flow blows up stops the run naming the path's step and the
+/// backward flow's own step, particle and cause (item 7).
 #[test]
 fn backward_flow_blow_up_stops_the_run() {
     let short = [("\"duration\": 5.0", "\"duration\": 0.3")];
@@ -752,10 +753,20 @@ fn backward_flow_blow_up_stops_the_run() {
         ],
     );
     match run_scene(&scene, &Observers::NONE) {
-        Err(RunError::Sim { error, .. }) => {
-            let msg = error.to_string();
-            eprintln!("backward flow over t0 = 4 at zeta = 5: {msg}");
-            assert!(msg.contains("step") && msg.contains("backward"), "{msg}");
+        Err(RunError::Sim {
+            error: SimError::BlowUp { cause, .. },
+            ..
+        }) => {
+            eprintln!("backward flow over t0 = 4 at zeta = 5: {cause}");
+            // The inner error is the backward flow's: its step, its particle, its cause.
+            let inner = cause
+                .split_once("could not be evaluated here: blow-up at step ")
+                .map(|(_, inner)| inner)
+                .unwrap_or_else(|| panic!("no backward step named: {cause}"));
+            assert!(
+                inner.contains("particle") && inner.contains("in the backward flow over"),
+                "{cause}"
+            );
         }
         Err(e) => panic!("expected a run error, got {e}"),
         Ok(_) => panic!("the run finished"),

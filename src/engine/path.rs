@@ -181,6 +181,9 @@ where
             let t = first.start;
             let (l, o) = if I::TRACKED {
                 info0 = info.value(&model, state, t);
+                if !info0.is_finite() {
+                    information_failed(&model, info, state, t, step)?;
+                }
                 (0.0, 0.0)
             } else {
                 (untracked, untracked)
@@ -240,7 +243,7 @@ where
             let with_rate = recorder.wants_info_rate();
             let at = point(
                 &model, info, state, t_now, step, info0, int_lambda, with_rate,
-            );
+            )?;
             recorder.record(&model, state, &at)?;
         }
     }
@@ -249,6 +252,10 @@ where
 
 /// The path point at time t: int Omega = I(Gamma(t), t) - I_0 - int Lambda if tracked, and
 /// dI/dt there if `with_rate`.
+///
+/// # Errors
+/// Where I or its rate is not finite and the information names why
+/// ([`Information::failure`]).
 #[inline]
 #[allow(clippy::too_many_arguments)]
 fn point<M: Model, I: Information<M>>(
@@ -260,7 +267,7 @@ fn point<M: Model, I: Information<M>>(
     info0: f64,
     int_lambda: f64,
     with_rate: bool,
-) -> PathPoint {
+) -> Result<PathPoint, SimError> {
     if I::TRACKED {
         let (value, info_rate) = if with_rate {
             let (value, rate) = info.value_and_rate(model, state, t);
@@ -268,20 +275,50 @@ fn point<M: Model, I: Information<M>>(
         } else {
             (info.value(model, state, t), None)
         };
-        PathPoint {
+        if !(value.is_finite() && info_rate.is_none_or(f64::is_finite)) {
+            information_failed(model, info, state, t, step)?;
+        }
+        Ok(PathPoint {
             t,
             step,
             int_lambda,
             int_omega: value - info0 - int_lambda,
             info_rate,
-        }
+        })
     } else {
-        PathPoint {
+        Ok(PathPoint {
             t,
             step,
             int_lambda: f64::NAN,
             int_omega: f64::NAN,
             info_rate: None,
+        })
+    }
+}
+
+/// I (or its rate) came out non-finite at the path's step `step` (time `t`): the error
+/// [`Information::failure`] names, placed at this step, or `Ok` if it names none.
+#[cold]
+fn information_failed<M: Model, I: Information<M>>(
+    model: &M,
+    info: &I,
+    state: &M::State,
+    t: f64,
+    step: u64,
+) -> Result<(), SimError> {
+    match info.failure(model, state, t) {
+        None => Ok(()),
+        Some(inner) => {
+            let particle = match &inner {
+                SimError::BlowUp { particle, .. } => *particle,
+                SimError::NonFinite { .. } => 0,
+            };
+            Err(SimError::BlowUp {
+                step,
+                time: t,
+                particle,
+                cause: format!("the information I(Gamma) could not be evaluated here: {inner}"),
+            })
         }
     }
 }

@@ -7,6 +7,7 @@
 
 use crate::dynamics::{derivative_along_flow, Model};
 use crate::ensemble::toy::GaussianStart;
+use crate::error::SimError;
 use crate::toy::Phase1;
 
 /// The information I(Gamma, t) = -ln rho_0 (+ const) of a start (paper Eq. (14)); for a
@@ -31,6 +32,15 @@ pub trait Information<M: Model>: Sync {
     /// (the same numbers, bit for bit).
     fn value_and_rate(&self, model: &M, s: &M::State, t: f64) -> (f64, f64) {
         (self.value(model, s, t), self.time_derivative(model, s, t))
+    }
+
+    /// Why I could not be evaluated at (Gamma, t), where [`Information::value`] or its rate
+    /// came out non-finite at a finite phase point: the path loop asks this once, on that
+    /// rare path, and stops naming the cause (a prepared start's backward flow names its own
+    /// step, particle and cause). `None` by default, and where the evaluation did not fail;
+    /// the non-finite int Omega is then named by the observable check.
+    fn failure(&self, _model: &M, _s: &M::State, _t: f64) -> Option<SimError> {
+        None
     }
 }
 

@@ -28,6 +28,7 @@ use crate::dynamics::{
     derivative_along_flow, LeapfrogTangent, PhasePoint, Split, TangentIntegrator,
 };
 use crate::engine::path::{run_path, FixedSteps, LastPoint};
+use crate::error::SimError;
 use crate::integrators::{Integrator, Leapfrog};
 use crate::protocol::{Segment, Stretch};
 
@@ -128,21 +129,25 @@ impl<M: Split + Clone> PreparedStart<M> {
     /// dynamics from `s` over the stretches `lattice` (tau their total length), or `None` if
     /// the conjugate flow failed (a blow-up).
     pub fn backward(&self, s: &M::State, lattice: Vec<Stretch>) -> Option<(M::State, f64)> {
-        let (x, int_lambda) = self.conjugate_path(s, lattice, &mut Leapfrog::new())?;
+        let (x, int_lambda) = self.conjugate_path(s, lattice, &mut Leapfrog::new()).ok()?;
         Some((self.first.time_reversal(&x), int_lambda))
     }
 
     /// The end of the conjugate path from the time-reversed `s` over `lattice` (still time
     /// reversed) run by `integrator`, and int_{-tau}^0 Lambda of the backward flow.
+    ///
+    /// # Errors
+    /// The conjugate path's own error (its step counted from the start of the backward flow,
+    /// its particle and cause), or [`SimError::NonFinite`] if it ended without a last point.
     fn conjugate_path<G: Integrator<M>>(
         &self,
         s: &M::State,
         lattice: Vec<Stretch>,
         integrator: &mut G,
-    ) -> Option<(M::State, f64)> {
+    ) -> Result<(M::State, f64), SimError> {
         let mut x = self.first.time_reversal(s);
         if lattice.is_empty() {
-            return Some((x, 0.0));
+            return Ok((x, 0.0));
         }
         let conj = self.first.conjugate();
         let segments = [Segment {
@@ -158,10 +163,11 @@ impl<M: Split + Clone> PreparedStart<M> {
             &segments,
             &mut x,
             &mut last,
-        )
-        .ok()?;
-        // int Lambda^c along the conjugate path is minus int Lambda along the backward flow.
-        Some((x, -last.0?.int_lambda))
+        )?;
+        // int Lambda^c along the conjugate path is minus int Lambda along the backward flow
+        // (run_path records at least the end of its last stretch).
+        let end = last.0.expect("run_path records the end of every stretch");
+        Ok((x, -end.int_lambda))
     }
 
     /// Gamma_0(-t0) and int_{-t0}^0 Lambda of the full backward flow from `s`.
@@ -239,6 +245,33 @@ impl<M: LeapfrogTangent + Clone> Information<M> for PreparedStart<M> {
             _ => (self.value(model, s, t), self.time_derivative(model, s, t)),
         }
     }
+
+    /// The error that stopped the backward flow of I_t(Gamma) (rerun without a tangent),
+    /// with its step counted from the start of the backward flow; `None` if it runs.
+    fn failure(&self, _model: &M, s: &M::State, t: f64) -> Option<SimError> {
+        let lattice = self.backward_lattice(t);
+        let tau: f64 = lattice.iter().map(|b| b.steps as f64 * b.dt).sum();
+        let error = self
+            .conjugate_path(s, lattice, &mut Leapfrog::new())
+            .err()?;
+        let SimError::BlowUp {
+            step,
+            time,
+            particle,
+            cause,
+        } = error
+        else {
+            return Some(error);
+        };
+        Some(SimError::BlowUp {
+            step,
+            time,
+            particle,
+            cause: format!(
+                "in the backward flow over {tau} time units that evaluates I (the conjugate, anti-dissipative first dynamics; step and t counted along it): {cause}"
+            ),
+        })
+    }
 }
 
 impl<M: LeapfrogTangent + Clone> PreparedStart<M> {
@@ -284,7 +317,9 @@ impl<M: LeapfrogTangent + Clone> PreparedStart<M> {
     ) -> Option<(M::State, f64, f64)> {
         let conj = self.first.conjugate();
         let mut tangent = conj.tangent_leapfrog::<EVENTS>(self.first.time_reversal(delta));
-        let (x, int_lambda) = self.conjugate_path(s, self.backward_lattice(0.0), &mut tangent)?;
+        let (x, int_lambda) = self
+            .conjugate_path(s, self.backward_lattice(0.0), &mut tangent)
+            .ok()?;
         // H is even in the momenta: dH(T x) . T delta = dH(x) . delta, so the conjugate frame
         // serves; int Lambda = -int Lambda^c.
         let d_int_lambda = if self.drop_contraction {
