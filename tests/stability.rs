@@ -85,6 +85,12 @@
 //!    per step, unresolved contacts). The path loop asks the information why I came out
 //!    non-finite (`Information::failure`); before, the run stopped naming only `int_omega`.
 //!    Control: paper-fig2 runs.
+//! 8. A diverging implicit kick names a particle of the diverging contact
+//!    (`a_diverging_kick_names_a_touching_particle`): in a dilute cell where only particles
+//!    5 and 9 touch, dt zeta / m = 6 stops the step naming 5 or 9 (every other particle's
+//!    change is exactly 0 after the first sweep). The kick tracks the particle only in its
+//!    last allowed sweep; planted, not committed: tracking it in no sweep names particle 0
+//!    and fails.
 
 mod common;
 
@@ -836,4 +842,42 @@ fn the_shear_guard_scales_with_the_diameter(#[case] gdot_dt: f64, #[case] stops:
     };
     let r = model.check_resolution(&at_rest, dt, 1, dt);
     assert_eq!(r.is_err(), stops, "gdot dt = {gdot_dt}: {r:?}");
+}
+
+/// A diverging implicit kick names a particle of the diverging contact (item 8).
+#[test]
+fn a_diverging_kick_names_a_touching_particle() {
+    let n = 18;
+    let length = box_length(n, 0.05, 1.0);
+    let material = Material {
+        mass: 1.0,
+        diameter: 1.0,
+        stiffness: 1.0,
+    };
+    let sys = Granular::new(n, length, material).with_dashpot(LinearDashpot { zeta: 2000.0 });
+    // A 3 x 3 x 2 lattice of spacing L/3 = 1.9 d (no contacts), particles at rest; then 9
+    // moved to 0.8 d from 5, the two approaching.
+    let a = length / 3.0;
+    let mut r: Vec<Vector3<f64>> = (0..n)
+        .map(|k| Vector3::new((k % 3) as f64, ((k / 3) % 3) as f64, (k / 9) as f64 * 1.5) * a)
+        .collect();
+    r[9] = r[5] + Vector3::new(0.8, 0.0, 0.0);
+    let mut p = vec![Vector3::zeros(); n];
+    p[5].x = 1.0;
+    p[9].x = -1.0;
+    let mut s = Configuration { r, p, strain: 0.0 };
+    let pairs: Vec<(usize, usize)> = sys.contacts(&s).iter().map(|c| (c.i, c.j)).collect();
+    assert_eq!(pairs, vec![(5, 9)], "only 5 and 9 touch");
+    match Leapfrog::new().step(&sys, &mut s, 0.0, 0.003) {
+        Err(SimError::BlowUp {
+            particle, cause, ..
+        }) => {
+            assert!(cause.contains("did not converge"), "{cause}");
+            assert!(
+                particle == 5 || particle == 9,
+                "names particle {particle}: {cause}"
+            );
+        }
+        other => panic!("the kick diverges, got {other:?}"),
+    }
 }

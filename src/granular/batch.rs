@@ -30,7 +30,7 @@ use super::contact::{elastic_force, pair_geometry, touching, viscous_force, Cont
 use super::lanes::{extract3, replace3, select3, Lanes};
 use super::lees_edwards::{minimum_image, LeesEdwards};
 use super::options::{Dashpot, Shear, SpringLaw};
-use super::{Configuration, Granular, ViscousHistory, IMPLICIT_MAX_SWEEPS};
+use super::{Configuration, Granular, PairSums, ViscousHistory, IMPLICIT_MAX_SWEEPS};
 use crate::error::SimError;
 use nalgebra::Vector3;
 use simba::simd::SimdBool;
@@ -326,7 +326,7 @@ impl<T: Lanes> Batch<T> {
             for (i, (f, e)) in forces.iter_mut().zip(&rate.elastic).enumerate() {
                 *f = e + rate.viscous.guess(i);
             }
-            sys.triangular_update(&rate.start, &forces, h, all, &mut self.p);
+            sys.triangular_update::<_, false>(&rate.start, &forces, h, all, &mut self.p);
         }
         let mut previous = T::splat(f64::INFINITY);
         let mut active = all;
@@ -337,7 +337,7 @@ impl<T: Lanes> Batch<T> {
                 *f = select3(active, *x, *f);
             }
             let (change, particle, scale) =
-                sys.triangular_update(&rate.start, &forces, h, active, &mut self.p);
+                sys.sweep_update(&rate.start, &forces, h, active, &mut self.p, sweep);
             worst = T::blend(active, particle, worst);
             if !D::ACTIVE {
                 active = !all;
@@ -378,11 +378,10 @@ fn total_forces<T: Lanes, D: Dashpot, S: Shear, K: SpringLaw>(
     out.copy_from_slice(elastic);
     if D::ACTIVE {
         let zeta = sys.dashpot.zeta();
+        let mut sums = PairSums::new(out);
         for c in contacts {
             let g = sys.pair_relative_velocity(&p[c.i], &p[c.j], &c.rij);
-            let f = viscous_force(&c.geometry, &g, zeta);
-            out[c.i] = select3(c.touching, out[c.i] + f, out[c.i]);
-            out[c.j] = select3(c.touching, out[c.j] - f, out[c.j]);
+            sums.add_where(c.touching, c.i, c.j, viscous_force(&c.geometry, &g, zeta));
         }
     }
 }

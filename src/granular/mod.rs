@@ -393,10 +393,10 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         out.copy_from_slice(elastic);
         if D::ACTIVE {
             let zeta = self.dashpot.zeta();
+            let mut sums = PairSums::new(out);
             for c in contacts {
                 let f = viscous_force(&c.geometry, &self.relative_velocity(c, p), zeta);
-                out[c.i] += f;
-                out[c.j] -= f;
+                sums.add(c.i, c.j, f);
             }
         }
     }
@@ -496,12 +496,18 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
     /// p'_z = p_z + h F_z. Exact for the shear term, which is triangular in (p_x, p_y).
-    /// Returns the largest change of any component, the particle it belongs to, and the
-    /// largest component of p' (at least the smallest normal float), per lane; lanes outside
-    /// `active` keep their p (a converged replica of a batch does not move while its
-    /// lane-mates iterate on).
+    /// Returns the largest change of any component (NaN if a change is NaN), the particle it
+    /// belongs to if `NAME_WORST` (else 0: only a kick's last allowed sweep names it, for its
+    /// error), and the largest component of p' (at least the smallest normal float), per
+    /// lane; lanes outside `active` keep their p (a converged replica of a batch does not
+    /// move while its lane-mates iterate on).
+    ///
+    /// The largest change and component are running maxima, exact and independent of the
+    /// order, so the same numbers as a comparison particle by particle; tracking the particle
+    /// in every sweep made the comparison, its blend and the next particle's comparison one
+    /// serial chain, about a tenth of the paper's step (850 -> 760 ns without it, 2026-12-24).
     #[inline(always)]
-    fn triangular_update<T: Lanes>(
+    fn triangular_update<T: Lanes, const NAME_WORST: bool>(
         &self,
         start: &[Vector3<T>],
         f: &[Vector3<T>],
@@ -511,19 +517,43 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     ) -> (T, T, T) {
         let (gdot, h) = (T::splat(self.shear.gdot()), T::splat(h));
         let (mut change, mut worst) = (T::zero(), T::zero());
+        let mut not_a_number = T::zero().simd_ne(T::zero());
         let mut scale = T::splat(f64::MIN_POSITIVE);
         for (i, ((pi, s), fi)) in p.iter_mut().zip(start).zip(f).enumerate() {
             let y = s.y + h * fi.y;
             let new = Vector3::new(s.x + h * (fi.x - gdot * y), y, s.z + h * fi.z);
             let c = (new - *pi).amax();
-            let worse = c.simd_gt(change) | c.simd_ne(c);
-            change = T::blend(worse, c, change);
-            worst = T::blend(worse, T::splat(i as f64), worst);
-            let a = new.amax();
-            scale = T::blend(a.simd_gt(scale), a, scale);
+            if NAME_WORST {
+                let worse = c.simd_gt(change) | c.simd_ne(c);
+                worst = T::blend(worse, T::splat(i as f64), worst);
+            }
+            not_a_number = not_a_number | c.simd_ne(c);
+            change = change.simd_max(c);
+            scale = scale.simd_max(new.amax());
             *pi = select3(active, new, *pi);
         }
+        let change = T::blend(not_a_number, T::splat(f64::NAN), change);
         (change, worst, scale)
+    }
+
+    /// [`Granular::triangular_update`] as sweep `sweep` of an implicit kick runs it, naming
+    /// the particle that changed most only in the last allowed sweep (the one a kick that
+    /// does not converge reports).
+    #[inline(always)]
+    fn sweep_update<T: Lanes>(
+        &self,
+        start: &[Vector3<T>],
+        f: &[Vector3<T>],
+        h: f64,
+        active: T::SimdBool,
+        p: &mut [Vector3<T>],
+        sweep: usize,
+    ) -> (T, T, T) {
+        if sweep + 1 == IMPLICIT_MAX_SWEEPS {
+            self.triangular_update::<T, true>(start, f, h, active, p)
+        } else {
+            self.triangular_update::<T, false>(start, f, h, active, p)
+        }
     }
 
     /// Keep the dashpot part F - F_el of the forces `forces` as the newest rate of `viscous`
@@ -588,6 +618,67 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             r.x += dt * (p.x * inv_m + gdot * (y + half_dt * vy));
             r.y += dt * vy;
             r.z += dt * p.z * inv_m;
+        }
+    }
+}
+
+/// Pair forces summed into per-particle totals, `out[i] += f` and `out[j] -= f` pair by pair
+/// in the order given: the same additions in the same order (bit for bit), with the total
+/// of the current pair's first particle held in a register while consecutive pairs share it
+/// (the pair searches list the pairs of one i together). No pair of such a run touches
+/// `out[i]` otherwise (j != i), so only the load and store through memory change: summed
+/// in memory, the pairs of one i formed one store-to-load chain.
+pub(crate) struct PairSums<'a, T: Lanes = f64> {
+    out: &'a mut [Vector3<T>],
+    first: usize,
+    total: Vector3<T>,
+}
+
+impl<'a, T: Lanes> PairSums<'a, T> {
+    /// Sums into `out` (its current values are the start of every sum).
+    #[inline(always)]
+    pub(crate) fn new(out: &'a mut [Vector3<T>]) -> Self {
+        let total = out.first().copied().unwrap_or(Vector3::repeat(T::zero()));
+        PairSums {
+            out,
+            first: 0,
+            total,
+        }
+    }
+
+    /// out[i] += f, out[j] -= f.
+    #[inline(always)]
+    pub(crate) fn add(&mut self, i: usize, j: usize, f: Vector3<T>) {
+        self.hold(i);
+        self.total += f;
+        self.out[j] -= f;
+    }
+
+    /// out[i] += f, out[j] -= f in the lanes where `mask` holds (a batch's pair that touches
+    /// in some lanes only).
+    #[inline(always)]
+    pub(crate) fn add_where(&mut self, mask: T::SimdBool, i: usize, j: usize, f: Vector3<T>) {
+        self.hold(i);
+        self.total = select3(mask, self.total + f, self.total);
+        self.out[j] = select3(mask, self.out[j] - f, self.out[j]);
+    }
+
+    /// Keep out[i]'s total in the register (storing the one held before).
+    #[inline(always)]
+    fn hold(&mut self, i: usize) {
+        if i != self.first {
+            self.out[self.first] = self.total;
+            self.first = i;
+            self.total = self.out[i];
+        }
+    }
+}
+
+impl<T: Lanes> Drop for PairSums<'_, T> {
+    #[inline(always)]
+    fn drop(&mut self) {
+        if let Some(o) = self.out.get_mut(self.first) {
+            *o = self.total;
         }
     }
 }
@@ -800,7 +891,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             for (i, (f, e)) in forces.iter_mut().zip(&rate.elastic).enumerate() {
                 *f = e + rate.viscous.guess(i);
             }
-            self.triangular_update(&rate.start, &forces, h, true, &mut s.p);
+            self.triangular_update::<_, false>(&rate.start, &forces, h, true, &mut s.p);
         }
         let mut previous = f64::INFINITY;
         let mut converged = false;
@@ -810,7 +901,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             rate.sweeps += 1;
             self.total_forces(&rate.contacts, &rate.elastic, &s.p, &mut forces);
             let (change, particle, scale) =
-                self.triangular_update(&rate.start, &forces, h, true, &mut s.p);
+                self.sweep_update(&rate.start, &forces, h, true, &mut s.p, sweep);
             worst = particle as usize;
             if !D::ACTIVE {
                 converged = true;
@@ -831,5 +922,41 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         self.keep_viscous(&mut forces, &mut rate.viscous, &rate.elastic, &s.p);
         rate.pdot = forces;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PairSums;
+    use nalgebra::Vector3;
+
+    /// The register sums are the memory sums bit for bit, for pairs grouped by i and for
+    /// pairs in any order (a run of i broken by other pairs, i appearing as a j in between).
+    #[test]
+    fn pair_sums_are_the_pair_by_pair_sums() {
+        let pairs = [
+            (0, 1),
+            (0, 3),
+            (1, 2),
+            (0, 2),
+            (2, 3),
+            (1, 3),
+            (3, 0),
+            (1, 0),
+        ];
+        let force = |k: usize| Vector3::new(0.1 * k as f64 + 1e-17, -0.3 / (k + 1) as f64, 0.7);
+        let start: Vec<Vector3<f64>> = (0..4).map(|i| Vector3::repeat(i as f64 / 3.0)).collect();
+        let mut expected = start.clone();
+        for (k, &(i, j)) in pairs.iter().enumerate() {
+            expected[i] += force(k);
+            expected[j] -= force(k);
+        }
+        let mut out = start;
+        let mut sums = PairSums::new(&mut out);
+        for (k, &(i, j)) in pairs.iter().enumerate() {
+            sums.add(i, j, force(k));
+        }
+        drop(sums);
+        assert_eq!(out, expected);
     }
 }

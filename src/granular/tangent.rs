@@ -24,7 +24,9 @@
 use super::contact::{normal_velocity, viscous_force, ContactGeometry};
 use super::lees_edwards::image_index;
 use super::options::{Dashpot, Shear, SpringLaw};
-use super::{Configuration, Contact, Granular, GranularRate, ViscousHistory, IMPLICIT_MAX_SWEEPS};
+use super::{
+    Configuration, Contact, Granular, GranularRate, PairSums, ViscousHistory, IMPLICIT_MAX_SWEEPS,
+};
 use crate::dynamics::{LeapfrogTangent, Split, TangentIntegrator};
 use crate::error::SimError;
 use crate::integrators::Integrator;
@@ -169,14 +171,18 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             jv.clear();
             jv.resize(self.n, Vector3::zeros());
             let (k, gdot, inv_m) = (self.stiffness(t), self.shear.gdot(), 1.0 / self.mass());
+            let mut sums = PairSums::new(jv);
             for c in contacts {
                 let dr = self.pair_separation_tangent(&s.r, &c.rij, delta, c.i, c.j);
                 let mut dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
                 dg.x += gdot * dr.y;
-                let f = self.linearised_contact_force(c, &s.p, k, &dr, &dg);
-                jv[c.i] += f;
-                jv[c.j] -= f;
+                sums.add(
+                    c.i,
+                    c.j,
+                    self.linearised_contact_force(c, &s.p, k, &dr, &dg),
+                );
             }
+            drop(sums);
             for (o, dp) in jv.iter_mut().zip(&delta.p) {
                 o.x -= gdot * dp.y;
             }
@@ -216,13 +222,17 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         let fixed = &mut scratch.fixed;
         fixed.clear();
         fixed.resize(self.n, Vector3::zeros());
+        let mut sums = PairSums::new(fixed);
         for c in contacts {
             let dr = self.pair_separation_tangent(&s.r, &c.rij, delta, c.i, c.j);
             let streaming = Vector3::new(gdot * dr.y, 0.0, 0.0);
-            let f = self.linearised_contact_force(c, &s.p, k, &dr, &streaming);
-            fixed[c.i] += f;
-            fixed[c.j] -= f;
+            sums.add(
+                c.i,
+                c.j,
+                self.linearised_contact_force(c, &s.p, k, &dr, &streaming),
+            );
         }
+        drop(sums);
         let q = rate.contraction_bound;
         let mut forces = std::mem::take(&mut scratch.jv);
         if D::ACTIVE {
@@ -243,7 +253,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                     .enumerate()
                     .map(|(i, e)| e + guess.guess(i)),
             );
-            self.triangular_update(&scratch.start, &forces, h, true, &mut delta.p);
+            self.triangular_update::<_, false>(&scratch.start, &forces, h, true, &mut delta.p);
         }
         let mut previous = f64::INFINITY;
         let mut converged = false;
@@ -251,15 +261,14 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         for sweep in 0..IMPLICIT_MAX_SWEEPS {
             forces.clone_from(&scratch.fixed);
             if D::ACTIVE {
+                let mut sums = PairSums::new(&mut forces);
                 for c in contacts {
                     let dg = (delta.p[c.i] - delta.p[c.j]) * inv_m;
-                    let f = viscous_force(&c.geometry, &dg, zeta);
-                    forces[c.i] += f;
-                    forces[c.j] -= f;
+                    sums.add(c.i, c.j, viscous_force(&c.geometry, &dg, zeta));
                 }
             }
             let (change, particle, scale) =
-                self.triangular_update(&scratch.start, &forces, h, true, &mut delta.p);
+                self.sweep_update(&scratch.start, &forces, h, true, &mut delta.p, sweep);
             worst = particle as usize;
             if !D::ACTIVE || Self::implicit_converged(q, change, previous, scale, sweep) {
                 converged = true;
