@@ -5,7 +5,7 @@
 //! the forces agree to round-off (only the summation order differs); the Verlet list
 //! visits them in the all-pairs order, so its forces are bitwise those of all pairs.
 
-use super::lees_edwards::{image_index, LeesEdwards};
+use super::lees_edwards::{image_index, minimum_image, LeesEdwards};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -70,6 +70,24 @@ impl PairSearch {
 /// Partners per block of the all-pairs search.
 const PAIR_BLOCK: usize = 32;
 
+/// The first `m` separations r_i - r_j in `sep` (rows x, y, z) turned into their minimum
+/// images ([`LeesEdwards::displacement`], the same operations), with r^2 in row 3: a loop of
+/// arithmetic alone over contiguous rows, which the compiler vectorises (the gathers of the
+/// positions stay in the caller's loop).
+#[inline(always)]
+fn minimum_images(le: &LeesEdwards, sep: &mut [[f64; PAIR_BLOCK]; 4], m: usize) {
+    let [x, y, z, r2] = sep;
+    for k in 0..m.min(PAIR_BLOCK) {
+        let d = minimum_image(
+            Vector3::new(x[k], y[k], z[k]),
+            le.length,
+            le.inverse_length(),
+            le.offset(),
+        );
+        (x[k], y[k], z[k], r2[k]) = (d.x, d.y, d.z, d.norm_squared());
+    }
+}
+
 /// Every pair i < j with |r_ij|^2 < `c2`, in the order (i, then j) ascending. The
 /// separations of i from a block of partners are computed without a branch (the loop
 /// vectorises), the touching ones collected by a branch-free compaction and then visited:
@@ -89,12 +107,12 @@ fn all_pairs(
         while first < n {
             let m = (n - first).min(PAIR_BLOCK);
             for (k, rj) in r[first..first + m].iter().enumerate() {
-                let d = le.displacement(ri, rj);
+                let d = ri - rj;
                 sep[0][k] = d.x;
                 sep[1][k] = d.y;
                 sep[2][k] = d.z;
-                sep[3][k] = d.norm_squared();
             }
+            minimum_images(le, &mut sep, m);
             let mut hits = 0;
             for (k, &r2) in sep[3][..m].iter().enumerate() {
                 hit[hits] = k;
@@ -469,12 +487,12 @@ impl VerletList {
             .zip(self.second.chunks(PAIR_BLOCK))
         {
             for (k, (&i, &j)) in is.iter().zip(js).enumerate() {
-                let d = le.displacement(&r[i as usize], &r[j as usize]);
+                let d = r[i as usize] - r[j as usize];
                 sep[0][k] = d.x;
                 sep[1][k] = d.y;
                 sep[2][k] = d.z;
-                sep[3][k] = d.norm_squared();
             }
+            minimum_images(le, &mut sep, is.len());
             let mut hits = 0;
             for (k, &r2) in sep[3][..is.len()].iter().enumerate() {
                 hit[hits] = k;
