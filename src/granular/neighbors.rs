@@ -73,7 +73,9 @@ const PAIR_BLOCK: usize = 32;
 /// The first `m` separations r_i - r_j in `sep` (rows x, y, z) turned into their minimum
 /// images ([`LeesEdwards::displacement`], the same operations), with r^2 in row 3: a loop of
 /// arithmetic alone over contiguous rows, which the compiler vectorises (the gathers of the
-/// positions stay in the caller's loop).
+/// positions stay in the caller's loop). For the Verlet list's gathered pairs; the all-pairs
+/// loop, whose partners are contiguous, was slower split this way (1.15 -> 1.42 us per
+/// paper step with all pairs, `cargo bench --bench figures`).
 #[inline(always)]
 fn minimum_images(le: &LeesEdwards, sep: &mut [[f64; PAIR_BLOCK]; 4], m: usize) {
     let [x, y, z, r2] = sep;
@@ -107,12 +109,12 @@ fn all_pairs(
         while first < n {
             let m = (n - first).min(PAIR_BLOCK);
             for (k, rj) in r[first..first + m].iter().enumerate() {
-                let d = ri - rj;
+                let d = le.displacement(ri, rj);
                 sep[0][k] = d.x;
                 sep[1][k] = d.y;
                 sep[2][k] = d.z;
+                sep[3][k] = d.norm_squared();
             }
-            minimum_images(le, &mut sep, m);
             let mut hits = 0;
             for (k, &r2) in sep[3][..m].iter().enumerate() {
                 hit[hits] = k;
