@@ -1,22 +1,27 @@
 #!/bin/bash
-# The paper's scale on a Slurm cluster: SCENE with SAMPLES samples as SHARDS array tasks,
-# then one dependent job that merges them into OUT/results.json (bitwise equal to a single
-# run of all samples: sample i draws from the stream (seed, i), merged along a fixed tree).
+# The paper's scale on a Slurm cluster: SCENE as `noneq reproduce --scale paper` runs it (the
+# paper's sample count, canonical starts from the shared Metropolis chains of
+# scenes::PAPER_CHAIN) as SHARDS array tasks, then one dependent job that merges them into
+# OUT/results.json (bitwise equal to a single run of all samples: sample i draws from the
+# stream (seed, i), merged along a fixed tree).
 #
-#   scripts/slurm-paper-scale.sh                 # paper-fig1, 800,000 samples, 100 shards
-#   SCENE=my-scene.json SAMPLES=24000 SHARDS=10 OUT=runs/mine scripts/slurm-paper-scale.sh
+#   scripts/slurm-paper-scale.sh                                   # paper-fig1, 100 shards
+#   SCENE=paper-fig2 SHARDS=120 scripts/slurm-paper-scale.sh       # 24,000 samples
+#   SCENE=my-scene.json SCALE=default SAMPLES=24000 SHARDS=10 OUT=runs/mine scripts/slurm-paper-scale.sh
 #
-# Expected time per shard (paper-fig1, 8000 samples: a 4000-sweep Metropolis start, then
-# 1667 leapfrog steps with the path-integral observables): 120 s wall on 2 cores, 237 CPU-s
-# (measured with `noneq run paper-fig1 --samples 800000 --shard 0/100`, VERIFICATION.md
-# "Speed"); CPU time scales with SAMPLES / SHARDS. The limit below leaves a 5x margin.
+# Expected time per shard (paper-fig1, 8000 samples: starts from 40 chains, then 1667 leapfrog
+# steps with the path-integral observables): 7.2 s wall on 2 cores, 14.1 CPU-s (measured with
+# `noneq run paper-fig1 --scale paper --shard 0/100`, VERIFICATION.md "Speed"); CPU time
+# scales with the samples per shard, and paper-fig2 costs ~60x more per sample, paper-fig5-t5
+# ~2.7x. The limit below leaves a wide margin.
 # Build first: cargo build --release (the jobs run target/release/noneq).
 set -euo pipefail
 
 SCENE=${SCENE:-paper-fig1}
-SAMPLES=${SAMPLES:-800000}
+SCALE=${SCALE:-paper}
+SAMPLES_ARG=${SAMPLES:+--samples $SAMPLES}
 SHARDS=${SHARDS:-100}
-OUT=${OUT:-runs/${SCENE%.json}-${SAMPLES}}
+OUT=${OUT:-runs/${SCENE%.json}-${SCALE}}
 NONEQ=${NONEQ:-$(pwd)/target/release/noneq}
 CPUS=${CPUS:-2}
 TIME=${TIME:-00:10:00}
@@ -28,7 +33,7 @@ array=$(sbatch --parsable \
     --cpus-per-task="$CPUS" \
     --time="$TIME" \
     --output="$OUT/logs/shard-%a.log" \
-    --wrap="RAYON_NUM_THREADS=$CPUS $NONEQ run $SCENE --samples $SAMPLES --shard \$SLURM_ARRAY_TASK_ID/$SHARDS --quiet --out $OUT")
+    --wrap="RAYON_NUM_THREADS=$CPUS $NONEQ run $SCENE --scale $SCALE $SAMPLES_ARG --shard \$SLURM_ARRAY_TASK_ID/$SHARDS --quiet --out $OUT")
 merge=$(sbatch --parsable \
     --job-name="noneq-merge" \
     --dependency="afterok:$array" \

@@ -63,6 +63,11 @@ enum Command {
         /// shard), bitwise equal to an uninterrupted run.
         #[arg(long)]
         resume: bool,
+        /// `paper`: one of the paper's scenes as `noneq reproduce --scale paper` runs it (the
+        /// paper's sample count and the shared Metropolis chains of its starts), before
+        /// `--samples` and `--seed`; with `--shard`, a part of the paper's run.
+        #[arg(long, value_enum, default_value_t = Scale::Default)]
+        scale: Scale,
     },
     /// Combine the shard files of one run (files, or directories holding shard-*.json)
     /// into DIR/results.json, bitwise equal to the single run.
@@ -608,8 +613,19 @@ fn execute(command: Command) -> Result<(), CliError> {
             shard,
             quiet,
             resume,
+            scale,
         } => {
             let mut s = load_scene(&scene)?;
+            if scale == Scale::Paper {
+                if scenes::paper_samples(&s.name).is_none() {
+                    return Err(format!(
+                        "--scale paper: scene `{}` is not one of the paper's (paper-fig1, paper-fig2, paper-fig5-t0, paper-fig5-t5)",
+                        s.name
+                    )
+                    .into());
+                }
+                scenes::paper_scale(&mut s);
+            }
             if let Some(n) = samples {
                 s.samples = n;
             }

@@ -364,3 +364,53 @@ fn reproduce_projects_the_papers_scale() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("paper"));
 }
+
+/// `noneq run SCENE --scale paper` runs the scene as `noneq reproduce --scale paper` does:
+/// the shard file's scene has the paper's count and the starts from `scenes::PAPER_CHAIN`
+/// (shard 0 of 2000: 400 of its samples, two chains). Negative control: a scene that is not
+/// one of the paper's is refused, named.
+#[test]
+fn run_at_the_papers_scale() {
+    let dir = temp("paper-scale-run");
+    let out = noneq()
+        .args([
+            "run",
+            "paper-fig1",
+            "--scale",
+            "paper",
+            "--shard",
+            "0/2000",
+            "--quiet",
+        ])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(dir.join("shard-0-of-2000.json")).expect("shard file");
+    let shard: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let scene = &shard["scene"];
+    assert_eq!(scene["samples"], 800_000);
+    let chain = &scene["start"]["preparation"]["metropolis"]["chain"];
+    let paper = noneq::scenes::PAPER_CHAIN;
+    assert_eq!(chain["starts"], paper.starts, "{chain}");
+    assert_eq!(chain["thinning"], paper.thinning, "{chain}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("800000 samples"), "{stderr}");
+    std::fs::remove_dir_all(&dir).ok();
+    let bad = noneq()
+        .args(["run", "damped-oscillator", "--scale", "paper", "--out"])
+        .arg(temp("paper-scale-refused"))
+        .output()
+        .expect("runs");
+    assert!(!bad.status.success());
+    let msg = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        msg.contains("--scale paper") && msg.contains("damped-oscillator"),
+        "{msg}"
+    );
+}
