@@ -618,9 +618,15 @@ fn execute(command: Command) -> Result<(), CliError> {
             let mut s = load_scene(&scene)?;
             if scale == Scale::Paper {
                 if scenes::paper_samples(&s.name).is_none() {
+                    let papers: Vec<String> = scenes::builtin()
+                        .into_iter()
+                        .map(|b| b.name)
+                        .filter(|n| scenes::paper_samples(n).is_some())
+                        .collect();
                     return Err(format!(
-                        "--scale paper: scene `{}` is not one of the paper's (paper-fig1, paper-fig2, paper-fig5-t0, paper-fig5-t5)",
-                        s.name
+                        "--scale paper: scene `{}` is not one of the paper's ({})",
+                        s.name,
+                        papers.join(", ")
                     )
                     .into());
                 }

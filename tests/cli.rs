@@ -368,7 +368,7 @@ fn reproduce_projects_the_papers_scale() {
 /// `noneq run SCENE --scale paper` runs the scene as `noneq reproduce --scale paper` does:
 /// the shard file's scene has the paper's count and the starts from `scenes::PAPER_CHAIN`
 /// (shard 0 of 2000: 400 of its samples, two chains). Negative control: a scene that is not
-/// one of the paper's is refused, named.
+/// one of the paper's is refused, named, with the scenes that are.
 #[test]
 fn run_at_the_papers_scale() {
     let dir = temp("paper-scale-run");
@@ -410,7 +410,9 @@ fn run_at_the_papers_scale() {
     assert!(!bad.status.success());
     let msg = String::from_utf8_lossy(&bad.stderr);
     assert!(
-        msg.contains("--scale paper") && msg.contains("damped-oscillator"),
+        msg.contains("--scale paper")
+            && msg.contains("damped-oscillator")
+            && msg.contains("paper-fig2"),
         "{msg}"
     );
 }

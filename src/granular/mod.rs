@@ -505,7 +505,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// The largest change and component are running maxima, exact and independent of the
     /// order, so the same numbers as a comparison particle by particle; tracking the particle
     /// in every sweep made the comparison, its blend and the next particle's comparison one
-    /// serial chain, about a tenth of the paper's step (850 -> 760 ns without it, 2026-12-24).
+    /// serial chain, about a tenth of the paper's step (0.90 of it without, 2026-12-24;
+    /// VERIFICATION.md "Speed").
     #[inline(always)]
     fn triangular_update<T: Lanes, const NAME_WORST: bool>(
         &self,

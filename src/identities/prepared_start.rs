@@ -138,7 +138,7 @@ impl<M: Split + Clone> PreparedStart<M> {
     ///
     /// # Errors
     /// The conjugate path's own error (its step counted from the start of the backward flow,
-    /// its particle and cause), or [`SimError::NonFinite`] if it ended without a last point.
+    /// its particle and cause).
     fn conjugate_path<G: Integrator<M>>(
         &self,
         s: &M::State,
