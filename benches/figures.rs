@@ -7,7 +7,7 @@
 //! machine hits all cases alike.
 
 use nalgebra::Vector3;
-use noneq::dynamics::Model;
+use noneq::dynamics::{LeapfrogTangent, Model};
 use noneq::ensemble::granular::{
     maxwell_boltzmann, prepare, prepare_sample, uniform_positions, MetropolisChain,
     MetropolisParams, Preparation, SharedChain,
@@ -18,7 +18,9 @@ use noneq::granular::options::{
     Dashpot, Elastic, LinearDashpot, NoShear, Shear, Sheared, SpringLaw, SpringRamp,
 };
 use noneq::granular::{box_length, paper, Configuration, Granular};
+use noneq::identities::prepared_start::{PointwiseRate, PreparedStart};
 use noneq::integrators::{Integrator, Leapfrog};
+use noneq::protocol::Stretch;
 use noneq::stats::summary::autocorr_time_default;
 use std::hint::black_box;
 use std::time::Instant;
@@ -157,6 +159,32 @@ fn leapfrog_block<'a, D: Dashpot, S: Shear, K: SpringLaw>(
     }
 }
 
+/// `STEPS` steps of the event-timed tangent leapfrog (`noneq::granular::tangent`) of the
+/// conjugate of `sys` (the backward flow of a prepared start) from a copy of `start`,
+/// carrying the tangent along the shear generator `delta`, plus Lambda after every step (the
+/// work of one backward run that gives I and dI/dt, Eq. (40), per step).
+fn backward_tangent_block<'a>(
+    sys: &'a Granular<LinearDashpot, Sheared>,
+    start: &Configuration,
+    delta: &Configuration,
+) -> impl FnMut() + 'a {
+    let (start, delta) = (start.clone(), delta.clone());
+    move || {
+        let mut c = start.clone();
+        let mut tangent = sys.tangent_leapfrog::<true>(delta.clone());
+        let mut lambda = 0.0;
+        for k in 0..STEPS {
+            let t = k as f64 * paper::DT;
+            tangent
+                .step(sys, black_box(&mut c), t, paper::DT)
+                .expect("stable");
+            lambda +=
+                Integrator::<Granular<LinearDashpot, Sheared>>::contraction(&tangent, sys, &c, t);
+        }
+        black_box((c, lambda));
+    }
+}
+
 fn time_all(cases: &mut [Case]) {
     for _ in 0..ROUNDS {
         for case in cases.iter_mut() {
@@ -210,6 +238,26 @@ fn main() {
     let counters: Vec<std::cell::Cell<u64>> =
         (0..2 * large.len()).map(|_| Default::default()).collect();
     let full_all_pairs = full.with_search(PairSearch::AllPairs);
+    // The backward flow of the paper's t0 > 0 starts: the conjugate first dynamics (gdot0,
+    // zeta -> -zeta) from the time-reversed state, the tangent along the shear generator
+    // w = v1 - v0 (what PreparedStart's default rate carries).
+    let first = full.with_shear(Sheared { gdot: paper::GDOT0 });
+    let backward = first.conjugate();
+    let backward_start = first.time_reversal(&start);
+    let prepared = PreparedStart {
+        beta: paper::BETA,
+        first,
+        second: full,
+        preparation: vec![Stretch {
+            start: -1.0,
+            steps: 333,
+            dt: paper::DT,
+        }],
+        drop_contraction: false,
+        rate: PointwiseRate::EventTangent,
+    };
+    let shear_generator =
+        first.time_reversal(&prepared.shear_direction(&start).expect("gdot1 != gdot0"));
     let no_shear = full.with_shear(NoShear);
     let no_dashpot = full.with_dashpot(Elastic);
     let bare = full.with_dashpot(Elastic).with_shear(NoShear);
@@ -310,6 +358,12 @@ fn main() {
             None,
             leapfrog_block(&bare, &start, false),
         ),
+        Case::new(
+            "backward tangent step (I and dI/dt, t0 > 0)",
+            STEPS as f64,
+            None,
+            backward_tangent_block(&backward, &backward_start, &shear_generator),
+        ),
         Case::new("Metropolis sweep (N = 18 moves)", 200.0, None, {
             let mut c = chain.clone();
             move || {
@@ -391,7 +445,11 @@ fn main() {
     print(&cases, yardstick);
     // A sweep inside the shared-chain start (thinning sweeps plus the anneal's share), and
     // the cost of one effectively independent start: 2 tau_int(U) such sweeps.
-    let sweep = cases[9].median() / (SHARED_THINNING as f64 + 4000.0 / 1000.0);
+    let shared_start = cases
+        .iter()
+        .find(|c| c.name.starts_with("start from a shared chain"))
+        .expect("the shared-chain case");
+    let sweep = shared_start.median() / (SHARED_THINNING as f64 + 4000.0 / 1000.0);
     let per_start = 2.0 * tau * sweep;
     println!(
         "{:<52} {:>9.3} us {:>10} {:>12.2}",
@@ -442,4 +500,9 @@ fn main() {
     for c in &cases[3..8] {
         println!("  {:<50} {:.3}", c.name, c.median() / f);
     }
+    // fig2 and fig5-t5 spend most of their time here (I and dI/dt of a prepared start).
+    println!(
+        "the backward tangent step / the full step (same run): {:.3}",
+        cases[8].median() / f
+    );
 }

@@ -133,6 +133,12 @@ pub trait Split: Model {
         None
     }
 
+    /// At an output time: keep what the observables of (Gamma, t) will ask for from a rate
+    /// buffer computed at Gamma, bitwise what they would compute themselves (the granular
+    /// system's phase functions from the rate's contact list, without a second pair search);
+    /// nothing by default.
+    fn remember_point(&self, _rate: &Self::MomentumRate, _state: &Self::State, _t: f64) {}
+
     /// Explicit kick p <- p + h * rate.
     fn kick(&self, state: &mut Self::State, rate: &Self::MomentumRate, h: f64);
 

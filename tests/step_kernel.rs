@@ -25,6 +25,20 @@
 //!     conjugate), another time (with a spring ramp k(t)), or a point that differs from the remembered one in a single
 //!     coordinate (one position by 1e-9 d, one momentum scaled by 1.5, the strain by 1e-9).
 //!     A memo keyed on less than the whole point would return the stale values there.
+//! (f) The phase functions of an output point from the step: at an output time the path loop
+//!     lets the integrator hand the model what its last step computed there
+//!     (`Integrator::at_output`, `Split::remember_point`); the granular leapfrog keeps the
+//!     phase functions summed over the contact list its implicit kick left
+//!     (`Granular::phase_functions_of_contacts`), so the observables and I of the point need
+//!     no pair search. Along the runs of (a) (all pairs, cell list, Verlet list; the
+//!     event-timed tangent leapfrog; a spring ramp k(t)) what `phase_functions_at` then
+//!     returns is bitwise `evaluate_phase_functions` at every step, with no pass over the pairs
+//!     (`phase_function_pair_passes` unchanged). Control: the contacts of
+//!     the step's start (a stale rate) differ at every step (printed: 1000 of 1000 at N = 18).
+//!     Planted: the kept values taken at t = 0 instead of the output time (the ramp case
+//!     fails); the leapfrog's `at_output` doing nothing (the four leapfrog cases fail on the
+//!     pass count). The path loop makes the call: a path tracking I = beta H over 10 output
+//!     times runs one pass over the pairs, at its start (planted: without the call, 11).
 
 mod common;
 
@@ -73,6 +87,75 @@ fn leapfrog_lambda_from_the_step_is_the_models_lambda(
         touching += usize::from(model != 0.0);
     }
     assert!(touching as u64 > steps / 2, "the check ran on contacts");
+}
+
+/// (f) The phase functions the leapfrog (or its event-timed tangent) keeps at an output point
+/// are bitwise the fresh evaluation at every step, and those of the contacts of the step's
+/// start are not.
+#[rstest]
+#[case::paper_all_pairs(paper::N, paper::VOLUME_FRACTION, PairSearch::AllPairs, false, false)]
+#[case::paper_verlet_tangent(paper::N, paper::VOLUME_FRACTION, PairSearch::VerletList, true, false)]
+#[case::paper_verlet_ramp(paper::N, paper::VOLUME_FRACTION, PairSearch::VerletList, false, true)]
+#[case::cell_list(200, 0.6, PairSearch::CellList, false, false)]
+#[case::verlet_list(200, 0.6, PairSearch::VerletList, false, false)]
+fn output_phase_functions_from_the_step_are_the_fresh_ones(
+    #[case] n: usize,
+    #[case] phi: f64,
+    #[case] search: PairSearch,
+    #[case] tangent: bool,
+    #[case] ramp: bool,
+) {
+    use noneq::dynamics::LeapfrogTangent;
+    use noneq::granular::options::SpringRamp;
+    use noneq::granular::phase_functions::phase_function_pair_passes;
+    let sys = common::model(
+        n,
+        phi,
+        LinearDashpot { zeta: 0.05 },
+        Sheared { gdot: 0.2 },
+        search,
+    );
+    let mut c = common::random_configuration(&sys, 0.004, &mut common::rng(13));
+    // k(t) from 1 to 2 over the run: the kept values must use k at the output time.
+    let sys = sys.with_spring(SpringRamp::new(
+        sys.material,
+        if ramp { 2.0 } else { 1.0 },
+        1.0,
+    ));
+    let steps = if n == paper::N { 1000 } else { 200 };
+    let mut lf = Leapfrog::new();
+    let mut tl = sys.tangent_leapfrog::<true>(c.clone());
+    let dt = paper::DT;
+    let bits = |f: noneq::granular::phase_functions::PhaseFunctions| format!("{f:?}");
+    let mut stale_differs = 0;
+    for k in 0..steps {
+        let t = f64::from(k + 1) * dt;
+        let before = sys.contacts(&c);
+        if tangent {
+            tl.step(&sys, &mut c, f64::from(k) * dt, dt)
+                .expect("stable");
+            tl.at_output(&sys, &c, t);
+        } else {
+            lf.step(&sys, &mut c, f64::from(k) * dt, dt)
+                .expect("stable");
+            lf.at_output(&sys, &c, t);
+        }
+        let fresh = bits(sys.evaluate_phase_functions(&c, t));
+        let passes = phase_function_pair_passes();
+        assert_eq!(bits(sys.phase_functions_at(&c, t)), fresh, "step {k}");
+        assert_eq!(
+            phase_function_pair_passes(),
+            passes,
+            "step {k}: a pair pass at the output point"
+        );
+        stale_differs +=
+            usize::from(bits(sys.phase_functions_of_contacts(&c, t, &before)) != fresh);
+    }
+    eprintln!("the contacts of the step's start differ at {stale_differs} of {steps} steps");
+    assert_eq!(
+        stale_differs, steps as usize,
+        "a stale contact list went unnoticed"
+    );
 }
 
 /// Residual bound of the implicit kick, in units of eps max_i |p'_i|_inf: the stopping rule
@@ -259,4 +342,41 @@ fn remembered_phase_functions_are_the_fresh_ones() {
             "the scaled momentum changes the phase functions"
         );
     }
+}
+
+/// (f) The path loop hands each output point to the integrator (`Integrator::at_output`): a
+/// paper-system path tracking I = beta H (the loop evaluates I at every stretch end) over 10
+/// output times runs one pass over the pairs, at the start, where no step has run yet.
+/// Planted: the path loop without the call runs 11.
+#[test]
+fn the_path_loop_takes_output_points_from_the_step() {
+    use noneq::engine::path::{run_path, FixedSteps, LastPoint};
+    use noneq::granular::phase_functions::phase_function_pair_passes;
+    use noneq::identities::BetaH;
+    use noneq::protocol::{Segment, Stretch};
+    let sys = paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { gdot: 0.2 });
+    let mut c = common::paper_canonical(84, 0);
+    let stretches = (0..10)
+        .map(|k| Stretch {
+            start: f64::from(k) * 10.0 * paper::DT,
+            steps: 10,
+            dt: paper::DT,
+        })
+        .collect();
+    let segments = [Segment {
+        gdot: 0.2,
+        stretches,
+    }];
+    let passes = phase_function_pair_passes();
+    run_path(
+        |_| sys,
+        &mut Leapfrog::new(),
+        &BetaH(paper::BETA),
+        &FixedSteps,
+        &segments,
+        &mut c,
+        &mut LastPoint(None),
+    )
+    .expect("stable");
+    assert_eq!(phase_function_pair_passes() - passes, 1);
 }

@@ -240,6 +240,8 @@ where
                 }
             }
             model.check_resolution(state, stretch.dt, step, t_now)?;
+            // What the last step computed at this point serves its observables and I.
+            integrator.at_output(&model, state, t_now);
             let with_rate = recorder.wants_info_rate();
             let at = point(
                 &model, info, state, t_now, step, info0, int_lambda, with_rate,

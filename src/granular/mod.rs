@@ -33,7 +33,7 @@ use options::{Dashpot, Shear, SpringLaw};
 use serde::{Deserialize, Serialize};
 
 /// Positions, peculiar momenta and the accumulated Lees-Edwards strain.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Configuration {
     /// Positions r_i (wrapped into the primary cell after each step).
     pub r: Vec<Vector3<f64>>,
@@ -41,6 +41,24 @@ pub struct Configuration {
     pub p: Vec<Vector3<f64>>,
     /// Accumulated strain s = int gdot dt (image offset s L).
     pub strain: f64,
+}
+
+impl Clone for Configuration {
+    fn clone(&self) -> Self {
+        Configuration {
+            r: self.r.clone(),
+            p: self.p.clone(),
+            strain: self.strain,
+        }
+    }
+
+    /// Field by field into the buffers already held (the derived `clone_from` clones and
+    /// drops: four allocations per event-timed tangent step, which keeps the step's start).
+    fn clone_from(&mut self, source: &Self) {
+        self.r.clone_from(&source.r);
+        self.p.clone_from(&source.p);
+        self.strain = source.strain;
+    }
 }
 
 impl PhasePoint for Configuration {
@@ -854,6 +872,14 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
         } else {
             0.0
         })
+    }
+
+    /// The phase functions of `s` from the rate's contacts (those of `s` after a leapfrog
+    /// step; [`Granular::phase_functions_of_contacts`], bitwise the pair search's), kept as
+    /// the thread's last evaluation: the observables and I of this output time then need no
+    /// pair search.
+    fn remember_point(&self, rate: &GranularRate, s: &Configuration, t: f64) {
+        self.remember_phase_functions(s, t, self.phase_functions_of_contacts(s, t, &rate.contacts));
     }
 
     fn kick(&self, s: &mut Configuration, rate: &GranularRate, h: f64) {

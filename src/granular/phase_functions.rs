@@ -17,10 +17,10 @@
 //! (tests/energy_balance.rs; with a ramp, tests/identities_jarzynski_granular.rs).
 
 use super::contact::{
-    contact_geometry, elastic_force, normal_velocity, pair_energy, viscous_force,
+    contact_geometry, elastic_force, normal_velocity, pair_energy, viscous_force, ContactGeometry,
 };
 use super::options::{Dashpot, Shear, SpringLaw};
-use super::{Configuration, Granular};
+use super::{Configuration, Contact, Granular};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::any::Any;
@@ -97,6 +97,13 @@ struct LastEvaluation {
 
 thread_local! {
     static LAST_EVALUATION: RefCell<Option<LastEvaluation>> = const { RefCell::new(None) };
+    static PAIR_PASSES: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// How many times [`Granular::phase_functions_at`] has run a pass over the pairs on this
+/// thread (asked for a point it did not remember): what an output time costs beyond its steps.
+pub fn phase_function_pair_passes() -> u64 {
+    PAIR_PASSES.get()
 }
 
 /// True if `a` and `b` hold the same numbers bit for bit (NaN equals itself, -0 differs
@@ -127,25 +134,89 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                     return l.values;
                 }
             }
+            PAIR_PASSES.set(PAIR_PASSES.get() + 1);
             let values = self.evaluate_phase_functions(s, t);
-            match last.as_mut() {
-                Some(l) if l.model.is::<Self>() => {
-                    *l.model.downcast_mut::<Self>().expect("checked") = *self;
-                    l.t = t.to_bits();
-                    l.state.clone_from(s);
-                    l.values = values;
-                }
-                _ => {
-                    *last = Some(LastEvaluation {
-                        model: Box::new(*self),
-                        t: t.to_bits(),
-                        state: s.clone(),
-                        values,
-                    })
-                }
-            }
+            Self::keep(last, self, s, t, values);
             values
         })
+    }
+
+    /// Keep `values`, the phase functions of `s` at `t` computed elsewhere (bitwise
+    /// [`Granular::evaluate_phase_functions`]: from a leapfrog step's contact list), as the
+    /// thread's last evaluation for [`Granular::phase_functions_at`].
+    pub(crate) fn remember_phase_functions(
+        &self,
+        s: &Configuration,
+        t: f64,
+        values: PhaseFunctions,
+    ) {
+        LAST_EVALUATION.with_borrow_mut(|last| Self::keep(last, self, s, t, values));
+    }
+
+    /// Store `values` of (`model`, `s`, `t`) in the memo `last`, reusing its buffers.
+    fn keep(
+        last: &mut Option<LastEvaluation>,
+        model: &Self,
+        s: &Configuration,
+        t: f64,
+        values: PhaseFunctions,
+    ) {
+        match last.as_mut() {
+            Some(l) if l.model.is::<Self>() => {
+                *l.model.downcast_mut::<Self>().expect("checked") = *model;
+                l.t = t.to_bits();
+                l.state.clone_from(s);
+                l.values = values;
+            }
+            _ => {
+                *last = Some(LastEvaluation {
+                    model: Box::new(*model),
+                    t: t.to_bits(),
+                    state: s.clone(),
+                    values,
+                })
+            }
+        }
+    }
+}
+
+/// The pair sums of the phase functions, accumulated one touching pair at a time
+/// ([`PairTerms::add`]) in the pair search's order.
+#[derive(Debug, Clone, Copy, Default)]
+struct PairTerms {
+    contacts: usize,
+    potential: f64,
+    rayleigh: f64,
+    virial_xy: f64,
+    tilt: f64,
+}
+
+impl PairTerms {
+    /// Add touching pair (i, j) at minimum-image separation `rij` with `geometry`: its
+    /// energy k (d - r)^2/2, R's (zeta/2) (g . rhat)^2, y_ij (F^el + F^vis)_x and
+    /// y_ij F^el_x (the module doc's formulas).
+    #[inline(always)]
+    fn add<D: Dashpot, S: Shear, K: SpringLaw>(
+        &mut self,
+        model: &Granular<D, S, K>,
+        s: &Configuration,
+        k: f64,
+        (i, j): (usize, usize),
+        rij: &Vector3<f64>,
+        geometry: &ContactGeometry,
+    ) {
+        self.contacts += 1;
+        self.potential += pair_energy(geometry, k);
+        let f_el = elastic_force(geometry, k);
+        self.tilt += rij.y * f_el.x;
+        let mut fx = f_el.x;
+        if D::ACTIVE {
+            let g = model.pair_relative_velocity(&s.p[i], &s.p[j], rij);
+            let gn = normal_velocity(geometry, &g);
+            self.rayleigh += 0.5 * model.dashpot.zeta() * gn * gn;
+            fx += viscous_force(geometry, &g, model.dashpot.zeta()).x;
+        }
+        self.virial_xy += rij.y * fx;
     }
 }
 
@@ -153,52 +224,60 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// All phase functions at `s` and time `t` (stiffness k(t)), in one pass over the pairs
     /// (the formulas of the module doc).
     pub fn evaluate_phase_functions(&self, s: &Configuration, t: f64) -> PhaseFunctions {
-        let m = self.mass();
+        let (d, k) = (self.diameter(), self.stiffness(t));
+        let mut terms = PairTerms::default();
+        // The touching pairs of `Granular::contacts`, in its order, summed as visited (no list).
+        self.search
+            .for_each_pair(&self.cell(s.strain), &s.r, d, |i, j, rij| {
+                if let Some(geometry) = contact_geometry(&rij, d) {
+                    terms.add(self, s, k, (i, j), &rij, &geometry);
+                }
+            });
+        self.phase_functions_of(s, t, &terms)
+    }
+
+    /// All phase functions at `s` and time `t` from its touching pairs `contacts`, listed in
+    /// the pair search's order (the contacts a leapfrog step left in its rate): the same sums
+    /// in the same order as [`Granular::evaluate_phase_functions`], so the same numbers bit
+    /// for bit, without the pair search.
+    pub fn phase_functions_of_contacts(
+        &self,
+        s: &Configuration,
+        t: f64,
+        contacts: &[Contact],
+    ) -> PhaseFunctions {
         let k = self.stiffness(t);
-        let zeta = self.dashpot.zeta();
+        let mut terms = PairTerms::default();
+        for c in contacts {
+            terms.add(self, s, k, (c.i, c.j), &c.rij, &c.geometry);
+        }
+        self.phase_functions_of(s, t, &terms)
+    }
+
+    /// The phase functions from the pair sums `terms` and the momenta of `s`.
+    fn phase_functions_of(&self, s: &Configuration, t: f64, terms: &PairTerms) -> PhaseFunctions {
+        let m = self.mass();
         let mut kinetic = 0.0;
         let mut kinetic_xy = 0.0;
         for p in &s.p {
             kinetic += 0.5 * p.norm_squared() / m;
             kinetic_xy += p.x * p.y / m;
         }
-        let (mut potential, mut rayleigh, mut virial_xy, mut tilt) = (0.0, 0.0, 0.0, 0.0);
-        let mut contacts = 0;
-        let d = self.diameter();
-        // The touching pairs of `Granular::contacts`, in its order, summed as visited (no list).
-        self.search
-            .for_each_pair(&self.cell(s.strain), &s.r, d, |i, j, rij| {
-                let Some(geometry) = contact_geometry(&rij, d) else {
-                    return;
-                };
-                contacts += 1;
-                potential += pair_energy(&geometry, k);
-                let f_el = elastic_force(&geometry, k);
-                tilt += rij.y * f_el.x;
-                let mut fx = f_el.x;
-                if D::ACTIVE {
-                    let g = self.pair_relative_velocity(&s.p[i], &s.p[j], &rij);
-                    let gn = normal_velocity(&geometry, &g);
-                    rayleigh += 0.5 * zeta * gn * gn;
-                    fx += viscous_force(&geometry, &g, zeta).x;
-                }
-                virial_xy += rij.y * fx;
-            });
         let volume = self.volume();
         let work_rate = if K::RAMPED {
-            self.material.stiffness_derivative(t) / k * potential
+            self.material.stiffness_derivative(t) / self.stiffness(t) * terms.potential
         } else {
             0.0
         };
         PhaseFunctions {
             kinetic,
-            potential,
+            potential: terms.potential,
             work_rate,
-            contacts,
-            contraction: self.phase_contraction(contacts),
-            rayleigh,
-            stress_xy: (kinetic_xy + virial_xy) / volume,
-            tilt_derivative: tilt,
+            contacts: terms.contacts,
+            contraction: self.phase_contraction(terms.contacts),
+            rayleigh: terms.rayleigh,
+            stress_xy: (kinetic_xy + terms.virial_xy) / volume,
+            tilt_derivative: terms.tilt,
             kinetic_temperature: 2.0 * kinetic / (3.0 * self.n as f64),
             shear_rate: self.shear.gdot(),
             volume,

@@ -32,60 +32,59 @@ use crate::error::SimError;
 use crate::integrators::Integrator;
 use nalgebra::Vector3;
 
-/// The turn of a touching pair's normal along a change `drij` of its separation, as the
-/// linearisations of (31) and (32) use it: rhat . dr and drhat = (dr - (rhat . dr) rhat)/r,
-/// one reciprocal of r per contact; `None` at r = 0 (no normal to turn: both linearisations
-/// vanish there).
-#[derive(Debug, Clone, Copy)]
-pub struct NormalChange {
-    /// rhat . dr.
-    radial: f64,
-    /// drhat = (dr - (rhat . dr) rhat)/r.
-    turn: Vector3<f64>,
-}
-
-/// The [`NormalChange`] of contact `c` (diameter `diameter`) along `drij`.
+/// The linearisation of a touching pair's spring (Eq. (31)) and dashpot (Eq. (32)) forces
+/// along a change `dr` of its separation and `dg` of its relative velocity `g`, in the form
+/// A rhat + B dr:
+///
+/// ```text
+/// dF_el  = k [(d - r) drhat - rho rhat],                 rho = rhat . dr,
+/// dF_vis = -zeta [(dg . rhat + g . drhat) rhat + (g . rhat) drhat],
+/// drhat  = (dr - rho rhat)/r,
+/// dF     = A rhat + B dr,   B = (k (d - r) - zeta g_n)/r,   g_n = g . rhat,
+///          A = -k d rho / r - zeta (dg . rhat) - zeta (g . dr - 2 rho g_n)/r
+/// ```
+///
+/// (collecting the rhat and dr terms; 1 + (d - r)/r = d/r), the zeta terms only with a
+/// `dashpot`. Zero at r = 0 (no normal to turn: the force is zero there,
+/// `contact::pair_geometry`).
 #[inline(always)]
-pub fn normal_change(
+pub fn linearised_pair_force(
     c: &ContactGeometry,
     diameter: f64,
-    drij: &Vector3<f64>,
-) -> Option<NormalChange> {
+    stiffness: f64,
+    dr: &Vector3<f64>,
+    dashpot: Option<LinearisedDashpot>,
+) -> Vector3<f64> {
     let r = diameter - c.overlap;
     if r <= 0.0 {
-        return None;
+        return Vector3::zeros();
     }
-    let radial = c.normal.dot(drij);
-    Some(NormalChange {
-        radial,
-        turn: (drij - c.normal * radial) * (1.0 / r),
-    })
+    let inv_r = 1.0 / r;
+    let rho = c.normal.dot(dr);
+    let elastic = -(stiffness * diameter * rho) * inv_r;
+    let (a, b) = match dashpot {
+        Some(LinearisedDashpot { zeta, g, dg }) => {
+            let gn = normal_velocity(c, g);
+            (
+                elastic - zeta * (normal_velocity(c, dg) + (g.dot(dr) - 2.0 * rho * gn) * inv_r),
+                (stiffness * c.overlap - zeta * gn) * inv_r,
+            )
+        }
+        None => (elastic, stiffness * c.overlap * inv_r),
+    };
+    c.normal * a + dr * b
 }
 
-/// The linearisation of the elastic force k (d - r) rhat (Eq. (31); `contact::elastic_force`)
-/// along a change of the separation with normal change `dn`: k [(d - r) drhat - (rhat . dr) rhat].
-#[inline(always)]
-pub fn linearised_elastic_force(
-    c: &ContactGeometry,
-    stiffness: f64,
-    dn: &NormalChange,
-) -> Vector3<f64> {
-    (dn.turn * c.overlap - c.normal * dn.radial) * stiffness
-}
-
-/// The linearisation of the dashpot force -zeta (g . rhat) rhat (Eq. (32);
-/// `contact::viscous_force`) along (`dn`, `dgij`):
-/// -zeta [(dg . rhat + g . drhat) rhat + (g . rhat) drhat].
-#[inline(always)]
-pub fn linearised_viscous_force(
-    c: &ContactGeometry,
-    gij: &Vector3<f64>,
-    dgij: &Vector3<f64>,
-    dn: &NormalChange,
-    zeta: f64,
-) -> Vector3<f64> {
-    let dgn = normal_velocity(c, dgij) + gij.dot(&dn.turn);
-    (c.normal * dgn + dn.turn * normal_velocity(c, gij)) * (-zeta)
+/// The dashpot's part of [`linearised_pair_force`]: its `zeta`, the pair's relative velocity
+/// `g` and its change `dg`.
+#[derive(Debug, Clone, Copy)]
+pub struct LinearisedDashpot<'a> {
+    /// zeta.
+    pub zeta: f64,
+    /// g_ij.
+    pub g: &'a Vector3<f64>,
+    /// dg_ij.
+    pub dg: &'a Vector3<f64>,
 }
 
 impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
@@ -124,8 +123,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     }
 
     /// The contact's part of J(Gamma) delta: the linearised spring (31) and dashpot (32)
-    /// forces of pair `c` (momenta `p`, stiffness `k`) along d r_ij = `dr` and dg_ij = `dg`,
-    /// one [`NormalChange`] for both.
+    /// forces of pair `c` (momenta `p`, stiffness `k`) along d r_ij = `dr` and dg_ij = `dg`
+    /// ([`linearised_pair_force`]; the dashpot's terms only with a dashpot).
     #[inline(always)]
     fn linearised_contact_force(
         &self,
@@ -135,15 +134,13 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         dr: &Vector3<f64>,
         dg: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let Some(dn) = normal_change(&c.geometry, self.diameter(), dr) else {
-            return Vector3::zeros();
-        };
-        let mut f = linearised_elastic_force(&c.geometry, k, &dn);
-        if D::ACTIVE {
-            let g = self.relative_velocity(c, p);
-            f += linearised_viscous_force(&c.geometry, &g, dg, &dn, self.dashpot.zeta());
-        }
-        f
+        let g = self.relative_velocity(c, p);
+        let dashpot = D::ACTIVE.then(|| LinearisedDashpot {
+            zeta: self.dashpot.zeta(),
+            g: &g,
+            dg,
+        });
+        linearised_pair_force(&c.geometry, self.diameter(), k, dr, dashpot)
     }
 
     /// The tangent of the exact drift over `dt` (`Split::drift`): the drift of the
@@ -201,7 +198,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// holds: the state's kick leaves it in `rate`, computed from the same contacts and h).
     /// J is linear in dg, so the
     /// linearised dashpot force (32) splits into the part along dr at fixed momenta
-    /// ([`linearised_viscous_force`] with dg = gdot dr_y xhat), summed once with the elastic
+    /// ([`linearised_pair_force`] with dg = gdot dr_y xhat), summed once with the elastic
     /// part in one pass over the contacts ([`Granular::linearised_contact_force`]), and the
     /// dashpot force of dg = (dp_i - dp_j)/m itself
     /// ([`viscous_force`], the contact kernel), the only part iterated. Leaves
@@ -507,6 +504,13 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
             .unwrap_or_else(|| crate::dynamics::Model::contraction(model, state, t))
     }
 
+    /// [`Split::remember_point`] with the rate the step left at `state`.
+    fn at_output(&self, model: &Granular<D, S, K>, state: &Configuration, t: f64) {
+        if let Some(rate) = &self.cached {
+            model.remember_point(rate, state, t);
+        }
+    }
+
     fn reset(&mut self) {
         self.cached = None;
         self.scratch.jv_current = false;
@@ -569,6 +573,61 @@ mod tests {
     use crate::ensemble::granular::{prepare, MetropolisParams, Preparation};
     use crate::granular::options::{LinearDashpot, Sheared};
     use crate::granular::paper;
+
+    /// Relative error allowed of [`linearised_pair_force`] against the central difference of
+    /// the pair force with step h = 1e-6: truncation O(h^2) times the third derivative, ~1e-12,
+    /// and round-off eps |F| / h ~ 1e-10 of |dF| ~ 1, so 1e-7 is far above both and far below
+    /// any wrong term (each term of A and B is O(1) at these parameters).
+    const PAIR_JACOBIAN_TOL: f64 = 1e-7;
+
+    /// The pair's Jacobian A rhat + B dr is the derivative of the spring (31) plus dashpot (32)
+    /// force, with and without the dashpot, at 200 random touching geometries (r from 0.5 d
+    /// to 0.99 d; zeta = 0.5 so that the dashpot's terms are as large as the spring's), by
+    /// the central difference along random (dr, dg): worst 2.2e-10. Planted: `2 rho g_n` as
+    /// `rho g_n` (0.79) and -k rho for -k d rho / r (0.80); each fails.
+    #[test]
+    fn the_pair_jacobian_is_the_derivative_of_the_pair_force() {
+        use crate::granular::contact::{contact_geometry, elastic_force};
+        use rand::Rng;
+        let (d, k, zeta, h) = (1.0, 1.0, 0.5, 1e-6);
+        let mut rng = crate::ensemble::seeded(41);
+        let unit = |rng: &mut rand_pcg::Pcg64| {
+            Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+        };
+        let force = |rij: &Vector3<f64>, g: &Vector3<f64>, with_dashpot: bool| {
+            let c = contact_geometry(rij, d).expect("touching");
+            let mut f = elastic_force(&c, k);
+            if with_dashpot {
+                f += viscous_force(&c, g, zeta);
+            }
+            f
+        };
+        let mut worst = 0.0f64;
+        for _ in 0..200 {
+            let r = rng.random_range(0.5..0.99) * d;
+            let rij = unit(&mut rng).normalize() * r;
+            let (g, dr, dg) = (unit(&mut rng), unit(&mut rng), unit(&mut rng));
+            let c = contact_geometry(&rij, d).expect("touching");
+            for with_dashpot in [false, true] {
+                let dashpot = with_dashpot.then_some(LinearisedDashpot {
+                    zeta,
+                    g: &g,
+                    dg: &dg,
+                });
+                let exact = linearised_pair_force(&c, d, k, &dr, dashpot);
+                let difference = (force(&(rij + dr * h), &(g + dg * h), with_dashpot)
+                    - force(&(rij - dr * h), &(g - dg * h), with_dashpot))
+                    / (2.0 * h);
+                worst = worst.max((exact - difference).norm() / difference.norm().max(1.0));
+            }
+        }
+        eprintln!("pair Jacobian against the central difference: worst {worst:.2e}");
+        assert!(worst < PAIR_JACOBIAN_TOL, "worst relative error {worst:e}");
+    }
 
     /// The residual allowed, in eps |dp'|: as the state's kick (tests/step_kernel.rs
     /// KICK_RESIDUAL_EPS), the stopping rule leaves q/(1-q) |change| <= 2 eps |dp'|, the last

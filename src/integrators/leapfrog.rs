@@ -70,6 +70,13 @@ impl<M: Split> Integrator<M> for Leapfrog<M::MomentumRate> {
             .unwrap_or_else(|| model.contraction(state, t))
     }
 
+    /// [`Split::remember_point`] with the rate the step left at `state`.
+    fn at_output(&self, model: &M, state: &M::State, t: f64) {
+        if let Some(rate) = &self.cached {
+            model.remember_point(rate, state, t);
+        }
+    }
+
     fn reset(&mut self) {
         self.cached = None;
     }

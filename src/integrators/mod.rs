@@ -27,6 +27,11 @@ pub trait Integrator<M: Model> {
         model.contraction(state, t)
     }
 
+    /// At an output time, the state the last [`Integrator::step`] left (`state`, at its end
+    /// time `t`): let the model keep what the step computed there for the observables of
+    /// this point ([`crate::dynamics::Split::remember_point`]); nothing by default.
+    fn at_output(&self, _model: &M, _state: &M::State, _t: f64) {}
+
     /// Forget anything cached from the previous step (call after the state or the
     /// dynamics was changed from outside, e.g. at a shear-rate switch).
     fn reset(&mut self) {}
