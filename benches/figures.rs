@@ -185,6 +185,14 @@ fn backward_tangent_block<'a>(
     }
 }
 
+/// The case whose name starts with `prefix`.
+fn named<'c, 'a>(cases: &'c [Case<'a>], prefix: &str) -> &'c Case<'a> {
+    cases
+        .iter()
+        .find(|c| c.name.starts_with(prefix))
+        .unwrap_or_else(|| panic!("no case {prefix}"))
+}
+
 fn time_all(cases: &mut [Case]) {
     for _ in 0..ROUNDS {
         for case in cases.iter_mut() {
@@ -445,10 +453,7 @@ fn main() {
     print(&cases, yardstick);
     // A sweep inside the shared-chain start (thinning sweeps plus the anneal's share), and
     // the cost of one effectively independent start: 2 tau_int(U) such sweeps.
-    let shared_start = cases
-        .iter()
-        .find(|c| c.name.starts_with("start from a shared chain"))
-        .expect("the shared-chain case");
+    let shared_start = named(&cases, "start from a shared chain");
     let sweep = shared_start.median() / (SHARED_THINNING as f64 + 4000.0 / 1000.0);
     let per_start = 2.0 * tau * sweep;
     println!(
@@ -503,6 +508,6 @@ fn main() {
     // fig2 and fig5-t5 spend most of their time here (I and dI/dt of a prepared start).
     println!(
         "the backward tangent step / the full step (same run): {:.3}",
-        cases[8].median() / f
+        named(&cases, "backward tangent step").median() / f
     );
 }
