@@ -63,8 +63,8 @@ pub enum Observable {
     EnergyTtcf,
     /// The exact response of <sigma_xy(t)> under Lees-Edwards from a canonical start at
     /// s = 0 (docs/physics.md 3.6): per sample sigma_xy(0) + int_0^t [Omega(0) sigma_xy(tau) +
-    /// gdot1 (beta W(0) sigma_xy(tau) + d sigma_xy(tau)/ds)] dtau, the last term from two
-    /// companion paths whose start is tilted affinely by +-[`STRAIN_RESPONSE_TILT`].
+    /// gdot1 (beta W(0) sigma_xy(tau) + d sigma_xy(tau)/ds)] dtau, the last term from one
+    /// companion path whose start is tilted affinely by [`STRAIN_RESPONSE_TILT`].
     StressXyTtcfLe,
     /// The Green-Kubo integral of the stress autocorrelation (paper Eq. (38) up to t,
     /// docs/physics.md 3.6, "The zero-shear viscosity (38)"): per sample
@@ -74,11 +74,23 @@ pub enum Observable {
     GreenKuboViscosity,
 }
 
-/// The affine tilt of the companion paths of [`Observable::StressXyTtcfLe`]: positions move by
-/// at most eps L = 2.4e-5, so the central difference's truncation (eps^2 times the third strain
-/// derivative) and the chance that the tilt flips a contact at a step are negligible, while
-/// round-off eps_mach |sigma| / eps ~ 1e-12 is far below the statistical error.
-pub const STRAIN_RESPONSE_TILT: f64 = 1e-5;
+/// The affine tilt eps of the companion path of [`Observable::StressXyTtcfLe`]: d sigma/ds is
+/// the one-sided difference (sigma_eps - sigma)/eps of the companion path and the sample's own
+/// path (which is the companion at eps = 0), one extra path per sample instead of the two of
+/// a central difference. Its truncation, eps/2 <d^2 sigma/ds^2>, was measured at eps = 1e-5
+/// as the paired difference to the central difference of the same samples (4000 canonical
+/// starts of paper-fig5-t0): 1.6e-6 +- 0.6e-6 at t = 0.5 and 2.4e-6 +- 0.8e-6 at t = 1 in
+/// X_LE, 0.19 and 0.15 of X_LE's standard error at the paper's 800,000 samples (8.4e-6,
+/// 1.7e-5). At eps = 1e-6 it is ten times smaller (2 % of that error). A smaller eps buys
+/// nothing more: the variance a contact event between the two paths adds grows like 1/eps
+/// (per-sample spread of the difference to the central one 5e-5 at eps = 1e-5, 2.5e-4 at
+/// 1e-6, against X_LE's own 1.5e-2 at t = 1: 3e-4 of its variance), and round-off,
+/// eps_mach |sigma| / eps ~ 1e-12, stays far below both. Measured with `noneq run
+/// paper-fig5-t0 --samples 4000` (per-sample X_LE at t = 0.5, 1) of both estimators, the
+/// central one before this change; gated at eps = 1e-6 by
+/// `ttcf::the_one_sided_strain_difference_is_within_its_truncation_bound` (measured there
+/// 4.6e-8 +- 6.3e-8 against the bound 8.3e-7, 5 % of the paper-scale error).
+pub const STRAIN_RESPONSE_TILT: f64 = 1e-6;
 
 /// Which kind of system a scene simulates (for [`Observable::defined_for`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

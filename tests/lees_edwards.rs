@@ -6,7 +6,9 @@
 //! 2. the Lees-Edwards cell list and all pairs find the same contact set and the same forces
 //!    to round-off;
 //! 3. under steady shear the peculiar-momentum profile <p_x>(y) is flat; the lab-frame
-//!    velocity profile p_x/m + gdot y is linear with slope gdot.
+//!    velocity profile p_x/m + gdot y is linear with slope gdot;
+//! 4. every step leaves every position in the primary cell [0, L)^3 (exact, at every step of
+//!    a hot sheared cell whose particles cross all six faces).
 //!
 //! Tolerances: (1) moving a particle by L rounds its coordinates at eps L; the separation, and
 //! so the overlap and the elastic force, change by <= 4 eps L k per pair; the normal changes
@@ -256,4 +258,53 @@ fn steady_shear_profile_is_flat_in_peculiar_momenta() {
     );
     // Negative control: the estimator sees the lab-frame gradient.
     assert!((ml / sl).abs() > 10.0 * Z_MAX);
+}
+
+/// Claim 4: every step leaves every position in the primary cell [0, L)^3 (`Model::wrap`,
+/// whose fast path skips the shift when a branch-free test finds all particles inside).
+/// The paper's sheared cell (N = 18, phi = 0.66, gdot = 0.1) from a hot start (kT = 0.05,
+/// 12 times the paper's temperature, so that particles cross every face often) for 2000
+/// steps of dt = 0.003; exact check at every step. The test can fail on each axis: it also
+/// requires that particles crossed the faces normal to x, y and z (a crossing is a jump of
+/// more than L/2 in that coordinate within one step), counted and printed.
+#[test]
+fn every_step_leaves_the_positions_in_the_primary_cell() {
+    const STEPS: u64 = 2000;
+    const HOT: f64 = 0.05;
+    let model = common::paper_sheared(0.1);
+    let l = model.length;
+    let mut s = common::random_configuration(&model, HOT, &mut common::rng(64));
+    let mut previous = s.r.clone();
+    let mut crossings = [0u64; 3];
+    let mut outside = Vec::new();
+    run_steps(
+        &model,
+        &mut Leapfrog::new(),
+        &mut s,
+        0.0,
+        0.003,
+        STEPS,
+        |step, _, x: &Configuration| {
+            for (i, (r, r0)) in x.r.iter().zip(&previous).enumerate() {
+                for a in 0..3 {
+                    if !(0.0..l).contains(&r[a]) {
+                        outside.push((step, i, a, r[a]));
+                    }
+                    crossings[a] += u64::from((r[a] - r0[a]).abs() > 0.5 * l);
+                }
+            }
+            previous.clone_from(&x.r);
+        },
+    )
+    .expect("the hot cell runs");
+    eprintln!("face crossings in x, y, z over {STEPS} steps: {crossings:?}");
+    assert!(
+        outside.is_empty(),
+        "outside the cell: {:?}",
+        &outside[..outside.len().min(5)]
+    );
+    assert!(
+        crossings.iter().all(|&c| c > 0),
+        "no crossing on some axis: {crossings:?}"
+    );
 }

@@ -141,10 +141,28 @@ fn too_large_dt_zeta_is_a_blow_up() {
     assert!(Leapfrog::new().step(&ok, &mut s, 0.0, DT).is_ok());
 }
 
-/// `Model::check_finite` catches a NaN momentum with SimError::BlowUp naming the particle (7), the
-/// step (12) and the cause (momentum), and catches a NaN position carried through a leapfrog step.
-#[test]
-fn nan_is_caught_naming_the_particle() {
+/// Which coordinate a non-finite value is planted in.
+#[derive(Debug, Clone, Copy)]
+enum Planted {
+    Position,
+    Momentum,
+}
+
+/// `Model::check_finite` catches a non-finite coordinate (NaN, +inf, -inf, in a position or a
+/// momentum, in any component) with SimError::BlowUp naming the particle (7), the step (12)
+/// and the cause (position or momentum), and a NaN position carried through a leapfrog step.
+/// The check first sums x - x over all coordinates (NaN exactly when one is not finite) and
+/// only then looks for the particle, so each kind of value and place is a case.
+#[rstest]
+#[case::nan_momentum(Planted::Momentum, 1, f64::NAN)]
+#[case::inf_momentum(Planted::Momentum, 2, f64::INFINITY)]
+#[case::minus_inf_position(Planted::Position, 0, f64::NEG_INFINITY)]
+#[case::nan_position(Planted::Position, 2, f64::NAN)]
+fn a_non_finite_coordinate_is_caught_naming_the_particle(
+    #[case] place: Planted,
+    #[case] component: usize,
+    #[case] value: f64,
+) {
     let model = common::paper_model(
         LinearDashpot {
             zeta: common::ZETA_PAPER,
@@ -156,7 +174,16 @@ fn nan_is_caught_naming_the_particle() {
     let mut s =
         common::random_configuration(&model, common::TEMPERATURE_PAPER, &mut common::rng(46));
     assert!(model.check_finite(&s, 0, 0.0).is_ok());
-    s.p[7].y = f64::NAN;
+    // The largest finite values pass.
+    let mut big = s.clone();
+    big.r[5].x = f64::MAX;
+    big.p[6].z = -f64::MAX;
+    assert!(model.check_finite(&big, 0, 0.0).is_ok());
+    let (vectors, what) = match place {
+        Planted::Position => (&mut s.r, "position"),
+        Planted::Momentum => (&mut s.p, "momentum"),
+    };
+    vectors[7][component] = value;
     let err = model.check_finite(&s, 12, 0.036).unwrap_err();
     eprintln!("{err}");
     let SimError::BlowUp {
@@ -169,7 +196,7 @@ fn nan_is_caught_naming_the_particle() {
         panic!("a blow-up, got {err}")
     };
     assert_eq!((*particle, *step), (7, 12));
-    assert!(cause.contains("momentum") && err.to_string().contains("particle 7"));
+    assert!(cause.contains(what) && err.to_string().contains("particle 7"));
     // A NaN propagated by a step is caught too.
     let mut s =
         common::random_configuration(&model, common::TEMPERATURE_PAPER, &mut common::rng(47));

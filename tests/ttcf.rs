@@ -232,7 +232,8 @@ fn fig5_direct_simulation_and_green_kubo_differ_under_lees_edwards() {
 /// with M(tau; s) the mean of A(tau) from canonical starts at strain s: in the affine
 /// coordinates of 3.1 the start density at tilt s has d ln rho/ds = beta (W - <W>_s), and
 /// the pathwise derivative follows the same start tilted affinely (x_i -> x_i + eps y_i, the
-/// image lattice at eps, momenta kept) by central differences (`STRAIN_RESPONSE_TILT`).
+/// image lattice at eps, momenta kept) by the one-sided difference of the tilted companion
+/// path and the sample's own path (`STRAIN_RESPONSE_TILT`, whose doc gives its truncation).
 /// <W>_0 = 0 (ln Z is even in s). The scene runner records it per sample as
 /// `stress_xy_ttcf_le` beside `stress_xy` (DS) and `stress_xy_ttcf` (GK), from the same 1000
 /// canonical starts (output every step, so the trapezoid is the step lattice's).
@@ -371,4 +372,112 @@ fn ttcf_is_exact_for_granular_cooling_after_a_sudden_switch_of_zeta() {
             .check_equal(&no_lambda, 0.0)
             .assert_fail();
     }
+}
+
+/// The production tilt times this is where [`one_sided_truncation`] measures: at the
+/// production tilt the truncation (~2e-7 in X_LE(1)) is below the noise of a test-sized
+/// sample, and both its terms are linear in eps (the Taylor term eps/2 sigma'' and the contact
+/// events met by one path of the pair and not the other, probability ~eps), so the measured
+/// truncation divided by this factor is the production one.
+const TRUNCATION_TILT_FACTOR: f64 = 10.0;
+
+/// Per-sample standard deviation of X_LE(1) on paper-fig5-t0 (`noneq run paper-fig5-t0
+/// --samples 4000`, per-sample CSV at t = 1: 1.487e-2).
+const LE_PER_SAMPLE_SD: f64 = 1.49e-2;
+
+/// The largest bias of X_LE(1) from the one-sided difference allowed, as a fraction of
+/// X_LE's standard error at the paper's 800,000 samples (1.7e-5): a bias of 0.05 se shifts a
+/// two-sided z-gate at alpha = 1e-3 (z = 3.29) by 0.05, which changes its false-alarm rate by
+/// about 1 % (e^{+-0.05 x 3.29} on the two tails).
+const LE_TRUNCATION_FRACTION: f64 = 0.05;
+
+/// Per-start truncation of the one-sided difference in X_LE(t = 0.999) at tilt `eps`:
+/// gdot1 int_0^t (A_eps - 2 A_0 + A_-eps)/(2 eps) dtau, the one-sided strain term minus the
+/// central one, A = sigma_xy along the paths of the paper's system (gdot1 = 0.2, dt = 0.003,
+/// 333 steps, trapezoid on the step lattice) from the tilted starts of `paper_canonical`
+/// (seed 61, starts `0..starts`).
+fn one_sided_truncation(starts: u64, eps: f64) -> Vec<f64> {
+    use noneq::granular::options::{LinearDashpot, Sheared};
+    use noneq::granular::paper;
+    use noneq::integrators::Leapfrog;
+    use noneq::observables::Observe;
+    use rayon::prelude::*;
+    const STEPS: usize = 333;
+    let model = paper::system(
+        LinearDashpot { zeta: paper::ZETA },
+        Sheared { gdot: paper::GDOT1 },
+    );
+    let stress = |s: &noneq::granular::Configuration| -> Vec<f64> {
+        let mut x = s.clone();
+        let mut a = Vec::with_capacity(STEPS + 1);
+        common::run_observed(
+            &model,
+            &mut Leapfrog::new(),
+            &mut x,
+            paper::DT,
+            STEPS,
+            |_, t, y| {
+                let mut v = Vec::with_capacity(1);
+                model.observe(y, t, &[Observable::StressXy], &mut v);
+                a.push(v[0]);
+            },
+        )
+        .expect("the paper's system runs");
+        a
+    };
+    (0..starts)
+        .into_par_iter()
+        .map(|i| {
+            let s = common::paper_canonical(61, i);
+            let tilt = |e: f64| stress(&model.tilted(&s, e).expect("a sheared cell"));
+            let (plus, zero, minus) = (tilt(eps), stress(&s), tilt(-eps));
+            let d: Vec<f64> = (0..=STEPS)
+                .map(|k| (plus[k] - 2.0 * zero[k] + minus[k]) / (2.0 * eps))
+                .collect();
+            let integral: f64 = d.windows(2).map(|w| 0.5 * paper::DT * (w[0] + w[1])).sum();
+            paper::GDOT1 * integral
+        })
+        .collect()
+}
+
+/// Claim: the one-sided difference of `stress_xy_ttcf_le` (one tilted companion path and the
+/// sample's own path, tilt `STRAIN_RESPONSE_TILT` = 1e-6) biases X_LE(1) by at most
+/// LE_TRUNCATION_FRACTION of its standard error at the paper's 800,000 samples
+/// (LE_PER_SAMPLE_SD / sqrt(800,000) = 1.7e-5, so 8.3e-7). Estimator: the per-start one-sided
+/// minus central strain term of X_LE(0.999) at TRUNCATION_TILT_FACTOR times the production
+/// tilt (2000 canonical starts), divided by that factor; error: its standard error over the
+/// independent starts, likewise divided. Gate: one-sided z-test (`check_at_most`),
+/// DEFAULT_ALPHA; it detects a truncation of bound + min_detectable_violation (printed).
+/// Measured: 4.6e-8 +- 6.3e-8 (detects 2.9e-7 above the bound; through the scene runner,
+/// 4000 other starts of paper-fig5-t0 gave 2.4e-7 +- 0.8e-7, `STRAIN_RESPONSE_TILT`'s doc).
+/// Negative control: a production tilt of 1e-4 (measured at 1e-3, 500 starts): 1.6e-6 +-
+/// 0.1e-6, fails.
+#[test]
+fn the_one_sided_strain_difference_is_within_its_truncation_bound() {
+    let eps = noneq::observables::STRAIN_RESPONSE_TILT;
+    let bound = LE_TRUNCATION_FRACTION * LE_PER_SAMPLE_SD / 800_000f64.sqrt();
+    let gate = Gate::new("one-sided strain truncation", DEFAULT_ALPHA);
+    let measured = |starts: u64, production_tilt: f64| {
+        let t = one_sided_truncation(starts, TRUNCATION_TILT_FACTOR * production_tilt);
+        let e = mean(&t);
+        Estimate::new(
+            e.value / TRUNCATION_TILT_FACTOR,
+            e.std_error / TRUNCATION_TILT_FACTOR,
+            e.n_eff,
+        )
+    };
+    let production = measured(2000, eps);
+    eprintln!(
+        "one-sided truncation of X_LE(1) at eps = {eps:e}: {:.2e} +- {:.2e} against the bound {bound:.2e} (detects {:.2e} above it)",
+        production.value,
+        production.std_error,
+        noneq::stats::gate::min_detectable_violation(production.std_error, DEFAULT_ALPHA, 0.9)
+    );
+    gate.check_at_most(&production, bound).assert_pass();
+    let too_large = measured(500, 1e-4);
+    eprintln!(
+        "control, eps = 1e-4: {:.2e} +- {:.2e}",
+        too_large.value, too_large.std_error
+    );
+    gate.check_at_most(&too_large, bound).assert_fail();
 }

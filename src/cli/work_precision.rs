@@ -26,7 +26,7 @@
 //!
 //! DS against TTCF. The direct average of `stress_xy` and the TTCF estimates of <sigma_xy(t)>
 //! come from the same paths of the same run, so they cost the same (`stress_xy_ttcf_le` adds
-//! its two tilted companion paths to the run of every estimator). What separates them is
+//! its tilted companion path to the run of every estimator). What separates them is
 //! the statistical error: per estimator and row the command reports its standard error at
 //! the run's sample count (the engine's, over the statistical units), the largest over the
 //! output times and at the end of the run, and the variance-time product se^2 x run s of

@@ -344,8 +344,8 @@ where
 }
 
 /// The strain-response term of the exact Lees-Edwards TTCF for the start `state` (canonical
-/// at s = 0, a single segment): W(0) and the stress along the two companion paths tilted by
-/// +-[`STRAIN_RESPONSE_TILT`] (docs/physics.md 3.6), through the one path loop.
+/// at s = 0, a single segment): W(0) and the stress along the companion path tilted by
+/// [`STRAIN_RESPONSE_TILT`] (docs/physics.md 3.6), through the one path loop.
 fn strain_response<M, G>(
     plan: &Plan,
     dynamics: &(dyn Fn(f64) -> M + Sync),
@@ -362,31 +362,27 @@ where
     let mut w0 = Vec::with_capacity(1);
     first.observe(state, t_start, &[Observable::TiltDerivative], &mut w0);
     let eps = STRAIN_RESPONSE_TILT;
-    let companion = |eps: f64| -> Result<Vec<f64>, SimError> {
-        let mut x = first
-            .tilted(state, eps)
-            .expect("the plan admits the strain response only for sheared cells");
-        let mut rec = BaseSeries {
-            base: Observable::StressXy,
-            values: Vec::with_capacity(plan.times.len()),
-        };
-        run_path(
-            dynamics,
-            &mut new_integrator(),
-            &NoInformation,
-            &FixedSteps,
-            &plan.segments,
-            &mut x,
-            &mut rec,
-        )?;
-        Ok(rec.values)
+    let mut x = first
+        .tilted(state, eps)
+        .expect("the plan admits the strain response only for sheared cells");
+    let mut rec = BaseSeries {
+        base: Observable::StressXy,
+        values: Vec::with_capacity(plan.times.len()),
     };
+    run_path(
+        dynamics,
+        &mut new_integrator(),
+        &NoInformation,
+        &FixedSteps,
+        &plan.segments,
+        &mut x,
+        &mut rec,
+    )?;
     Ok(StrainResponse {
         gdot_beta_w0: gdot1 * plan.beta * w0[0],
         gdot1,
         eps,
-        plus: companion(eps)?,
-        minus: companion(-eps)?,
+        tilted: rec.values,
     })
 }
 

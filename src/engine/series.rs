@@ -89,7 +89,8 @@ impl Ttcf {
 }
 
 /// The strain-response term of [`Observable::StressXyTtcfLe`] (docs/physics.md 3.6):
-/// gdot1 (beta W(0) A(tau) + dA(tau)/ds), dA/ds from the companion paths tilted by +-eps.
+/// gdot1 (beta W(0) A(tau) + dA(tau)/ds), dA/ds the one-sided difference of the companion
+/// path tilted by eps and the sample's own path (the companion at eps = 0).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StrainResponse {
     /// gdot1 beta W(0) of the sample.
@@ -98,16 +99,16 @@ pub struct StrainResponse {
     pub gdot1: f64,
     /// The tilt eps.
     pub eps: f64,
-    /// A at the output times along the path tilted by +eps, and by -eps.
-    pub plus: Vec<f64>,
-    /// Likewise for -eps.
-    pub minus: Vec<f64>,
+    /// A at the output times along the path tilted by eps.
+    pub tilted: Vec<f64>,
 }
 
 impl StrainResponse {
-    /// The extra integrand at output index k with A = a.
+    /// The extra integrand at output index k with A = a (the sample's own path):
+    /// gdot1 beta W(0) a + gdot1 (A_eps - a)/eps ([`crate::observables::STRAIN_RESPONSE_TILT`]
+    /// gives the truncation of the one-sided difference).
     fn extra(&self, k: usize, a: f64) -> f64 {
-        self.gdot_beta_w0 * a + self.gdot1 * (self.plus[k] - self.minus[k]) / (2.0 * self.eps)
+        self.gdot_beta_w0 * a + self.gdot1 * (self.tilted[k] - a) / self.eps
     }
 }
 

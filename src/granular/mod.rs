@@ -641,6 +641,35 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     }
 }
 
+/// True if every position of `r` lies in the primary cell [0, L)^3 (false for NaN), tested
+/// without a branch per particle.
+#[inline]
+pub(crate) fn inside_cell(r: &[Vector3<f64>], length: f64) -> bool {
+    let mut inside = true;
+    for x in r {
+        inside &= (x.x >= 0.0) & (x.x < length);
+        inside &= (x.y >= 0.0) & (x.y < length);
+        inside &= (x.z >= 0.0) & (x.z < length);
+    }
+    inside
+}
+
+/// True if every component of `v` is finite: x - x is +0 for a finite x and NaN for an
+/// infinite or NaN one, so a sum of them is NaN exactly when some x is not finite. The
+/// three sums are lane-wise and need no early exit, so the loop vectorises (the per-component
+/// test with its branches was 1.5-2 % of a paper step; `Model::check_finite` names the
+/// particle only when this fails).
+#[inline]
+fn all_finite(v: &[Vector3<f64>]) -> bool {
+    let mut sum = Vector3::zeros();
+    for x in v {
+        #[allow(clippy::eq_op, reason = "x - x is NaN exactly when x is not finite")]
+        let zero_or_nan = x - x;
+        sum += zero_or_nan;
+    }
+    sum.iter().all(|s| !s.is_nan())
+}
+
 /// Pair forces summed into per-particle totals, `out[i] += f` and `out[j] -= f` pair by pair
 /// in the order given: the same additions in the same order (bit for bit), with the total
 /// of the current pair's first particle held in a register while consecutive pairs share it
@@ -763,6 +792,12 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
     }
 
     fn wrap(&self, s: &mut Configuration) {
+        // The shift is the identity in the primary cell, where nearly every particle is after
+        // a step: one branch-free test of all of them first (the per-particle tests with
+        // their branches, and the cell's offset, were 1.5-2 % of a paper step).
+        if inside_cell(&s.r, self.length) {
+            return;
+        }
         let le = self.cell(s.strain);
         for r in &mut s.r {
             le.shift(r);
@@ -770,6 +805,9 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Model for Granular<D, S, K> {
     }
 
     fn check_finite(&self, s: &Configuration, step: u64, time: f64) -> Result<(), SimError> {
+        if all_finite(&s.r) && all_finite(&s.p) {
+            return Ok(());
+        }
         for (i, (r, p)) in s.r.iter().zip(&s.p).enumerate() {
             let cause = if !r.iter().all(|x| x.is_finite()) {
                 format!("non-finite position {r:?}")

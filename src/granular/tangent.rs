@@ -25,7 +25,8 @@ use super::contact::{normal_velocity, viscous_force, ContactGeometry};
 use super::lees_edwards::image_index;
 use super::options::{Dashpot, Shear, SpringLaw};
 use super::{
-    Configuration, Contact, Granular, GranularRate, PairSums, ViscousHistory, IMPLICIT_MAX_SWEEPS,
+    inside_cell, Configuration, Contact, Granular, GranularRate, PairSums, ViscousHistory,
+    IMPLICIT_MAX_SWEEPS,
 };
 use crate::dynamics::{LeapfrogTangent, Split, TangentIntegrator};
 use crate::error::SimError;
@@ -456,21 +457,25 @@ impl<D: Dashpot, S: Shear, K: SpringLaw, const EVENTS: bool> Integrator<Granular
         model.kick(state, rate, h);
         model.drift(state, t, dt);
         model.linearised_drift(&mut self.delta, dt);
-        let y_before = &mut self.scratch.y_before;
-        y_before.clear();
-        y_before.extend(state.r.iter().map(|r| r.y));
-        crate::dynamics::Model::wrap(model, state);
-        let inv_length = 1.0 / model.length;
-        for ((dr, r), y) in self
-            .delta
-            .r
-            .iter_mut()
-            .zip(&state.r)
-            .zip(&self.scratch.y_before)
-        {
-            // y - r.y is n_y L up to round-off: times 1/L rounds to n_y as over L does.
-            let ny = image_index((y - r.y) * inv_length);
-            dr.x -= ny * model.length * self.delta.strain;
+        // In most steps no particle leaves the cell: the wrap is then the identity, and every
+        // n_y below would be 0.
+        if !inside_cell(&state.r, model.length) {
+            let y_before = &mut self.scratch.y_before;
+            y_before.clear();
+            y_before.extend(state.r.iter().map(|r| r.y));
+            crate::dynamics::Model::wrap(model, state);
+            let inv_length = 1.0 / model.length;
+            for ((dr, r), y) in self
+                .delta
+                .r
+                .iter_mut()
+                .zip(&state.r)
+                .zip(&self.scratch.y_before)
+            {
+                // y - r.y is n_y L up to round-off: times 1/L rounds to n_y as over L does.
+                let ny = image_index((y - r.y) * inv_length);
+                dr.x -= ny * model.length * self.delta.strain;
+            }
         }
         model.implicit_kick(state, t + dt, h, rate)?;
         model.linearised_implicit_kick(
