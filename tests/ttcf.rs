@@ -239,6 +239,15 @@ fn fig5_direct_simulation_and_green_kubo_differ_under_lees_edwards() {
 /// canonical starts (output every step, so the trapezoid is the step lattice's).
 /// Gate (DEFAULT_ALPHA, paired): LE - DS = 0 at t = 0.501 and 0.999. Negative control: the
 /// plain TTCF (the strain term dropped) fails at t = 0.501.
+/// The violation of LE = DS that the gate of
+/// [`an_exact_response_formula_under_lees_edwards_reproduces_the_direct_simulation`] must
+/// detect at DEFAULT_ALPHA with power 0.9, at t = 0.501 and 0.999: 1.25 times what its paired
+/// errors give (0.00017 and 0.00045, i.e. 0.00078 and 0.0021), a margin well above the
+/// sampling error of an error bar from 1000 samples. A per-sample term broken into noise
+/// (e.g. gdot1 beta W(0) + A for gdot1 beta W(0) A, found by cargo-mutants) leaves the mean
+/// gate passing with a huge error bar; this bound makes such a gate fail as undecided.
+const LE_GATE_RESOLUTION: [(f64, f64); 2] = [(0.501, 0.001), (0.999, 0.0026)];
+
 #[test]
 fn an_exact_response_formula_under_lees_edwards_reproduces_the_direct_simulation() {
     let mut s = fig1_response(
@@ -253,7 +262,7 @@ fn an_exact_response_formula_under_lees_edwards_reproduces_the_direct_simulation
     );
     s.seed = 7;
     let (times, series) = common::sample_series(&s);
-    for t in [0.501, 0.999] {
+    for (t, resolution) in LE_GATE_RESOLUTION {
         let k = index(&times, t);
         let at = |f: &dyn Fn(&Series) -> f64| -> Estimate {
             mean(&series.iter().map(f).collect::<Vec<f64>>())
@@ -273,6 +282,12 @@ fn an_exact_response_formula_under_lees_edwards_reproduces_the_direct_simulation
         Gate::new(format!("LE response = DS at t = {t}"), DEFAULT_ALPHA)
             .check_equal(&gap_le, 0.0)
             .assert_pass();
+        let detects =
+            noneq::stats::gate::min_detectable_violation(gap_le.std_error, DEFAULT_ALPHA, 0.9);
+        assert!(
+            detects <= resolution,
+            "the LE = DS gate at t = {t} detects only {detects:.5} (designed: {resolution}): too noisy to decide what it claims"
+        );
         if t < 0.6 {
             Gate::new("control: GK = DS at t = 0.501", DEFAULT_ALPHA)
                 .check_equal(&gap_gk, 0.0)
