@@ -31,6 +31,9 @@
 //!    Omega(0) = Omega_eq = -2 beta R - Lambda is exact for <H(t)>. Gate (DEFAULT_ALPHA,
 //!    paired per-sample TTCF - DS). Negative controls: Omega(0) with the wrong sign, and
 //!    Omega(0) without Lambda (beta dH/dt alone), both fail.
+//! 4. Under Lees-Edwards the exact response (TTCF plus the strain-response term,
+//!    `stress_xy_ttcf_le`) reproduces DS, and its one-sided strain difference biases it by at
+//!    most 5 % of its paper-scale error (the tests' own docs give the gates).
 
 mod common;
 
@@ -461,17 +464,20 @@ fn one_sided_truncation(starts: u64, eps: f64) -> Vec<f64> {
 /// (LE_PER_SAMPLE_SD / sqrt(800,000) = 1.7e-5, so 8.3e-7). Estimator: the per-start one-sided
 /// minus central strain term of X_LE(0.999) at TRUNCATION_TILT_FACTOR times the production
 /// tilt (2000 canonical starts), divided by that factor; error: its standard error over the
-/// independent starts, likewise divided. Gate: one-sided z-test (`check_at_most`),
-/// DEFAULT_ALPHA; it detects a truncation of bound + min_detectable_violation (printed).
-/// Measured: 4.6e-8 +- 6.3e-8 (detects 2.9e-7 above the bound; through the scene runner,
+/// independent starts, likewise divided. Gate: |truncation| <= bound by two one-sided
+/// z-tests (`check_at_most` bound, `check_at_least` -bound) at DEFAULT_ALPHA / 2 each; it
+/// detects a truncation of bound + min_detectable_violation beyond either side (printed).
+/// Measured: 4.6e-8 +- 6.3e-8 (detects 3.0e-7 beyond the bound; through the scene runner,
 /// 4000 other starts of paper-fig5-t0 gave 2.4e-7 +- 0.8e-7, `STRAIN_RESPONSE_TILT`'s doc).
-/// Negative control: a production tilt of 1e-4 (measured at 1e-3, 500 starts): 1.6e-6 +-
-/// 0.1e-6, fails.
+/// Negative controls: a production tilt of 1e-4 (measured at 1e-3, 500 starts): 1.6e-6 +-
+/// 0.1e-6, fails the upper side; the same with its sign flipped fails the lower side.
 #[test]
 fn the_one_sided_strain_difference_is_within_its_truncation_bound() {
     let eps = noneq::observables::STRAIN_RESPONSE_TILT;
     let bound = LE_TRUNCATION_FRACTION * LE_PER_SAMPLE_SD / 800_000f64.sqrt();
-    let gate = Gate::new("one-sided strain truncation", DEFAULT_ALPHA);
+    // |truncation| <= bound: two one-sided z-tests at DEFAULT_ALPHA / 2 each.
+    let gate = Gate::new("one-sided strain truncation", DEFAULT_ALPHA / 2.0);
+    let within = |e: &Estimate| [gate.check_at_most(e, bound), gate.check_at_least(e, -bound)];
     let measured = |starts: u64, production_tilt: f64| {
         let t = one_sided_truncation(starts, TRUNCATION_TILT_FACTOR * production_tilt);
         let e = mean(&t);
@@ -483,16 +489,19 @@ fn the_one_sided_strain_difference_is_within_its_truncation_bound() {
     };
     let production = measured(2000, eps);
     eprintln!(
-        "one-sided truncation of X_LE(1) at eps = {eps:e}: {:.2e} +- {:.2e} against the bound {bound:.2e} (detects {:.2e} above it)",
+        "one-sided truncation of X_LE(1) at eps = {eps:e}: {:.2e} +- {:.2e} against the bound +-{bound:.2e} (detects {:.2e} beyond it)",
         production.value,
         production.std_error,
-        noneq::stats::gate::min_detectable_violation(production.std_error, DEFAULT_ALPHA, 0.9)
+        noneq::stats::gate::min_detectable_violation(production.std_error, DEFAULT_ALPHA / 2.0, 0.9)
     );
-    gate.check_at_most(&production, bound).assert_pass();
+    within(&production).iter().for_each(|v| v.assert_pass());
     let too_large = measured(500, 1e-4);
     eprintln!(
         "control, eps = 1e-4: {:.2e} +- {:.2e}",
         too_large.value, too_large.std_error
     );
-    gate.check_at_most(&too_large, bound).assert_fail();
+    within(&too_large)[0].assert_fail();
+    // The lower side can fail too: the same control with its sign flipped.
+    let flipped = Estimate::new(-too_large.value, too_large.std_error, too_large.n_eff);
+    within(&flipped)[1].assert_fail();
 }
