@@ -13,6 +13,7 @@ use noneq::ensemble::granular::{
     MetropolisParams, Preparation, SharedChain,
 };
 use noneq::ensemble::{sample_rng, seeded};
+use noneq::granular::adjoint::AdjointLeapfrog;
 use noneq::granular::neighbors::PairSearch;
 use noneq::granular::options::{
     Dashpot, Elastic, LinearDashpot, NoShear, Shear, Sheared, SpringLaw, SpringRamp,
@@ -182,6 +183,28 @@ fn backward_tangent_block<'a>(
                 Integrator::<Granular<LinearDashpot, Sheared>>::contraction(&tangent, sys, &c, t);
         }
         black_box((c, lambda));
+    }
+}
+
+/// `STEPS` steps of the first dynamics `sys` along a preparation ending at t = 0 from a copy
+/// of `start`, carrying the gradient of the prepared start's information
+/// (`noneq::granular::adjoint::AdjointLeapfrog`): what a TTCF-only scene of a t0 > 0 start
+/// pays per preparation step instead of the backward tangent run at the switch.
+fn adjoint_block<'a>(
+    sys: &'a Granular<LinearDashpot, Sheared>,
+    start: &Configuration,
+) -> impl FnMut() + 'a {
+    let start = start.clone();
+    move || {
+        let mut c = start.clone();
+        let mut adjoint = AdjointLeapfrog::new(paper::BETA, true);
+        for k in 0..STEPS {
+            let t = -((STEPS - k) as f64) * paper::DT;
+            adjoint
+                .step(sys, black_box(&mut c), t, paper::DT)
+                .expect("stable");
+        }
+        black_box(c);
     }
 }
 
@@ -372,6 +395,12 @@ fn main() {
             None,
             backward_tangent_block(&backward, &backward_start, &shear_generator),
         ),
+        Case::new(
+            "preparation step carrying dI (t0 > 0, TTCF only)",
+            STEPS as f64,
+            None,
+            adjoint_block(&first, &start),
+        ),
         Case::new("Metropolis sweep (N = 18 moves)", 200.0, None, {
             let mut c = chain.clone();
             move || {
@@ -509,5 +538,11 @@ fn main() {
     println!(
         "the backward tangent step / the full step (same run): {:.3}",
         named(&cases, "backward tangent step").median() / f
+    );
+    // fig5-t5: a preparation step carrying the gradient of I, against a plain step plus a
+    // backward tangent step (what the backward run at the switch cost per preparation step).
+    println!(
+        "the preparation step carrying dI / the full step (same run): {:.3}",
+        named(&cases, "preparation step carrying dI").median() / f
     );
 }

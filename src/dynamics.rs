@@ -173,6 +173,33 @@ pub trait LeapfrogTangent: Split + Sized {
 
     /// dH(Gamma, t) . delta, the derivative of [`Model::energy`] along `delta`.
     fn energy_derivative(&self, s: &Self::State, delta: &Self::State, t: f64) -> f64;
+
+    /// The gradient of the information of a start prepared by this (first) dynamics from a
+    /// canonical ensemble at `beta`, at the end `s` of a preparation whose integrator carried
+    /// it forward (`crate::granular::adjoint`), with the jump of int Lambda weighted by
+    /// `jump_weight`; `None` if no such preparation ended at `s` on this thread (the
+    /// information then runs the backward flow with its tangent).
+    fn prepared_gradient(
+        &self,
+        _s: &Self::State,
+        _beta: f64,
+        _jump_weight: f64,
+    ) -> Option<PreparedGradient<Self::State>> {
+        None
+    }
+}
+
+/// What a preparation carried forward to its end Gamma(0): the point Gamma(-t0) it
+/// started from, int Lambda along it and the gradient of I at Gamma(0), so that
+/// I = beta H(Gamma(-t0)) + int Lambda and dI . w = <gradient, w> (docs/physics.md 3.7(g)).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PreparedGradient<S> {
+    /// Gamma(-t0).
+    pub past: S,
+    /// int_{-t0}^0 Lambda along the preparation (the path loop's trapezoid).
+    pub int_lambda: f64,
+    /// dI at Gamma(0), as a vector of the phase space (<gradient, w> = dI . w).
+    pub gradient: S,
 }
 
 /// An integrator that carries a tangent vector along the path it steps.

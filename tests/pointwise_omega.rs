@@ -41,7 +41,7 @@ use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::prepared_start::PointwiseRate;
 use noneq::identities::{dissipation_function, PreparedStart};
-use noneq::protocol::{Segment, ShearSchedule, Stretch};
+use noneq::protocol::{Segment, Stretch};
 use std::time::Instant;
 
 type Paper = Granular<LinearDashpot, Sheared>;
@@ -66,12 +66,7 @@ fn dynamics(gdot: f64) -> Paper {
 
 /// The preparation segment of the paper's schedule with t0 and the paper's dt.
 fn preparation(t0: f64) -> Segment {
-    let schedule = ShearSchedule {
-        gdot0: paper::GDOT0,
-        t0,
-        gdot1: paper::GDOT1,
-    };
-    schedule.segments(0.0, paper::DT, 0.03).remove(0)
+    common::paper_preparation(t0, paper::DT, 0.03)
 }
 
 /// Gamma(0) of the paper's preparation from canonical start (seed, i).

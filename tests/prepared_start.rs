@@ -29,7 +29,7 @@ use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::prepared_start::PointwiseRate;
 use noneq::identities::{dissipation_function, BetaH, Information, PreparedStart};
 use noneq::integrators::Leapfrog;
-use noneq::protocol::{Segment, ShearSchedule, Stretch};
+use noneq::protocol::{Segment, Stretch};
 use noneq::shards::run_scene;
 use std::sync::Mutex;
 
@@ -55,12 +55,7 @@ fn preparation(t0: f64) -> Segment {
 
 /// The same with nominal step `dt`.
 fn preparation_with(t0: f64, dt: f64) -> Segment {
-    let schedule = ShearSchedule {
-        gdot0: 0.1,
-        t0,
-        gdot1: 0.2,
-    };
-    schedule.segments(0.0, dt, 0.03).remove(0)
+    common::paper_preparation(t0, dt, 0.03)
 }
 
 /// Gamma(0) and the exact forward I: beta H(Gamma(-t0)) + int Lambda of the preparation.

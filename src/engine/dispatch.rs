@@ -15,6 +15,7 @@ use crate::ensemble::granular::{prepare_sample, reflected};
 use crate::ensemble::sample_rng;
 use crate::ensemble::toy::GaussianStart;
 use crate::error::{RunError, SimError};
+use crate::granular::adjoint::AdjointLeapfrog;
 use crate::granular::options::{
     Dashpot, Elastic, LinearDashpot, NoShear, Shear, Sheared, SpringLaw,
 };
@@ -172,9 +173,28 @@ where
         start: &reverse_start,
     });
     match prepared_start(plan, dynamics) {
+        // Only Omega(0) of a prepared start: its gradient carried along the preparation
+        // instead of a backward run at the switch (docs/physics.md 3.7(g)).
+        Some(info) if carries_gradient(plan) => with_information(
+            job,
+            dynamics,
+            &|| AdjointLeapfrog::new(beta, !info.drop_contraction),
+            &start,
+            reverse,
+            &info,
+        ),
         Some(info) => with_integrator(job, dynamics, &start, reverse, &info),
         None => with_integrator(job, dynamics, &start, reverse, &BetaH(beta)),
     }
+}
+
+/// True if the plan needs the information's rate only at the switch, by the event-timed
+/// tangent, with the leapfrog: the preparation then carries the gradient of I forward
+/// ([`AdjointLeapfrog`]), one transposed tangent step per preparation step instead of a
+/// backward run carrying the tangent. Where I is tracked at every output time the backward
+/// runs are needed anyway (the one at t = 0 is one of many), so the plain leapfrog runs.
+fn carries_gradient(plan: &Plan) -> bool {
+    plan.omega_at_switch && !plan.tracks_information && plan.integrator == IntegratorKind::Leapfrog
 }
 
 /// The information (40) of a start prepared by the plan's first segment (shear.t0 > 0:

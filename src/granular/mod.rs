@@ -12,6 +12,7 @@
 //! [`options::SpringRamp`] the elastic force, the potential and H use k(t) at the time of
 //! each kick (the leapfrog passes t to the first half kick and t + dt to the implicit one).
 
+pub mod adjoint;
 pub mod batch;
 pub mod contact;
 pub mod lanes;

@@ -317,24 +317,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         let (was, delta_before) = (&before.contacts, &before.delta);
         let before = &before.state;
         let k = self.stiffness(t);
-        let key = |c: &Contact| (c.i, c.j);
-        // Both lists come from the same pair search, so a pair that kept its contact sits at
-        // the same place unless contacts before it changed: only the windows between the
-        // common head and the common tail can differ (a pair is listed once, so none of the
-        // head or tail is in the other list's window).
-        let same = |(a, b): &(&Contact, &Contact)| key(a) == key(b);
-        let head = was.iter().zip(now).take_while(same).count();
-        if head == was.len() && head == now.len() {
-            return None;
-        }
-        let (was, now) = (&was[head..], &now[head..]);
-        let tail = was
-            .iter()
-            .rev()
-            .zip(now.iter().rev())
-            .take_while(same)
-            .count();
-        let (was, now) = (&was[..was.len() - tail], &now[..now.len() - tail]);
+        let (was, now) = changed_windows(was, now)?;
         let lambda_1 = self.phase_contraction(1);
         let (d, zeta) = (self.diameter(), self.dashpot.zeta());
         let mut jump = 0.0;
@@ -366,17 +349,51 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             delta.p[c.j] -= stiffening - force * (sign * shift);
             jump -= sign * lambda_1 * shift;
         };
-        for c in now {
-            if !was.iter().any(|b| key(b) == key(c)) {
-                event(c, after, 1.0);
-            }
-        }
-        for c in was {
-            if !now.iter().any(|b| key(b) == key(c)) {
-                event(c, before, -1.0);
-            }
-        }
+        for_each_event(was, now, |c, sign| {
+            event(c, if sign > 0.0 { after } else { before }, sign)
+        });
         Some(jump)
+    }
+}
+
+/// The parts of the contact lists `was` (a step's start) and `now` (its end) that can
+/// differ, or `None` if they are the same pairs. Both lists come from the same pair search,
+/// so a pair that kept its contact sits at the same place unless contacts before it changed:
+/// only the windows between the common head and the common tail can differ (a pair is listed
+/// once, so none of the head or tail is in the other list's window).
+pub(crate) fn changed_windows<'a>(
+    was: &'a [Contact],
+    now: &'a [Contact],
+) -> Option<(&'a [Contact], &'a [Contact])> {
+    let same = |(a, b): &(&Contact, &Contact)| (a.i, a.j) == (b.i, b.j);
+    let head = was.iter().zip(now).take_while(same).count();
+    if head == was.len() && head == now.len() {
+        return None;
+    }
+    let (was, now) = (&was[head..], &now[head..]);
+    let tail = was
+        .iter()
+        .rev()
+        .zip(now.iter().rev())
+        .take_while(same)
+        .count();
+    Some((&was[..was.len() - tail], &now[..now.len() - tail]))
+}
+
+/// Calls `f(contact, sign)` for each contact event between the windows `was` and `now` of
+/// [`changed_windows`], in the order the tangent applies them: the pairs that switched on
+/// (sign +1, in `now` order), then those that switched off (-1, in `was` order).
+pub(crate) fn for_each_event(was: &[Contact], now: &[Contact], mut f: impl FnMut(&Contact, f64)) {
+    let key = |c: &Contact| (c.i, c.j);
+    for c in now {
+        if !was.iter().any(|b| key(b) == key(c)) {
+            f(c, 1.0);
+        }
+    }
+    for c in was {
+        if !now.iter().any(|b| key(b) == key(c)) {
+            f(c, -1.0);
+        }
     }
 }
 
@@ -548,6 +565,16 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> LeapfrogTangent for Granular<D, S, K> {
             d_int_lambda: 0.0,
             scratch: TangentScratch::default(),
         }
+    }
+
+    /// The gradient an [`super::adjoint::AdjointLeapfrog`] preparation left at `s`.
+    fn prepared_gradient(
+        &self,
+        s: &Configuration,
+        beta: f64,
+        jump_weight: f64,
+    ) -> Option<crate::dynamics::PreparedGradient<Configuration>> {
+        super::adjoint::published_gradient(self, s, beta, jump_weight)
     }
 
     /// dH . delta = sum_i p_i . dp_i / m - sum_pairs F_el,ij . dr_ij (H = K + U, U = sum k (d - r)^2 / 2).

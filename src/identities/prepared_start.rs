@@ -99,6 +99,15 @@ pub enum PointwiseRate {
     EventTangent,
 }
 
+/// The dot product of two phase points, coordinate by coordinate.
+fn dot<S: PhasePoint>(a: &S, b: &S) -> f64 {
+    a.coordinates()
+        .iter()
+        .zip(b.coordinates())
+        .map(|(x, y)| x * y)
+        .sum()
+}
+
 /// Slack for "this stretch ends at or before t" (absorbs the round-off of stretch ends).
 const LATTICE_SLACK: f64 = 1e-9;
 
@@ -288,7 +297,26 @@ impl<M: LeapfrogTangent + Clone> PreparedStart<M> {
 
     /// I(Gamma) (energy of `model` at `t`) and iL0 I + d/deps I(Gamma + eps w), both from one
     /// backward run carrying the tangent along w (or without one when w = 0).
+    ///
+    /// With the event-timed tangent, a gradient the preparation carried forward to `s`
+    /// ([`LeapfrogTangent::prepared_gradient`], docs/physics.md 3.7(g)) replaces the backward
+    /// run: dI . w = <gradient, w>, I = beta H(Gamma(-t0)) + int Lambda of the preparation.
     fn tangent_rate<const EVENTS: bool>(&self, model: &M, s: &M::State, t: f64) -> (f64, f64) {
+        let carried = EVENTS
+            .then(|| {
+                self.first
+                    .prepared_gradient(s, self.beta, self.jump_weight())
+            })
+            .flatten();
+        if let Some(g) = carried {
+            let past = Some((g.past, g.int_lambda));
+            let value = self.information_of(model, past.as_ref(), t);
+            let d_info = match self.shear_direction(s) {
+                Some(w) => dot(&g.gradient, &w),
+                None => 0.0,
+            };
+            return (value, self.along_first(s, past.as_ref()) + d_info);
+        }
         match self.shear_direction(s) {
             Some(w) => match self.information_tangent::<EVENTS>(s, &w) {
                 Some((past, int_lambda, d_info)) => {
@@ -322,11 +350,7 @@ impl<M: LeapfrogTangent + Clone> PreparedStart<M> {
             .ok()?;
         // H is even in the momenta: dH(T x) . T delta = dH(x) . delta, so the conjugate frame
         // serves; int Lambda = -int Lambda^c.
-        let d_int_lambda = if self.drop_contraction {
-            0.0
-        } else {
-            -tangent.contraction_derivative()
-        };
+        let d_int_lambda = self.jump_weight() * tangent.contraction_derivative();
         let d_info =
             self.beta * self.first.energy_derivative(&x, tangent.tangent(), 0.0) + d_int_lambda;
         Some((self.first.time_reversal(&x), int_lambda, d_info))
@@ -334,6 +358,16 @@ impl<M: LeapfrogTangent + Clone> PreparedStart<M> {
 }
 
 impl<M: Split + Clone> PreparedStart<M> {
+    /// The weight of int Lambda^c's derivative in dI: -1 (int Lambda = -int Lambda^c), 0
+    /// with the contraction dropped.
+    pub fn jump_weight(&self) -> f64 {
+        if self.drop_contraction {
+            0.0
+        } else {
+            -1.0
+        }
+    }
+
     /// w = v1(Gamma) - v0(Gamma), the difference of the phase-space velocities of the two
     /// dynamics ((gdot1 - gdot0) times the shear generator G of docs/physics.md 3.7(b)), or
     /// `None` when the rates agree (w = 0 exactly).

@@ -44,8 +44,21 @@ impl<R> Leapfrog<R> {
     }
 }
 
-impl<M: Split> Integrator<M> for Leapfrog<M::MomentumRate> {
-    fn step(&mut self, model: &M, state: &mut M::State, t: f64, dt: f64) -> Result<(), SimError> {
+impl<R> Leapfrog<R> {
+    /// [`Integrator::step`], calling `between(rate)` after the drift and the wrap, just
+    /// before the implicit kick refills the rate: the rate then still holds what was computed
+    /// at the step's start (its contacts), for a caller that needs both ends of the step.
+    ///
+    /// # Errors
+    /// The implicit kick's.
+    pub fn step_with<M: Split<MomentumRate = R>>(
+        &mut self,
+        model: &M,
+        state: &mut M::State,
+        t: f64,
+        dt: f64,
+        between: impl FnOnce(&mut R),
+    ) -> Result<(), SimError> {
         let h = 0.5 * dt;
         let rate = self.cached.get_or_insert_with(|| {
             let mut r = model.new_momentum_rate(state);
@@ -57,8 +70,14 @@ impl<M: Split> Integrator<M> for Leapfrog<M::MomentumRate> {
         // Wrapped before the implicit kick, so the rate it leaves (and its contacts) belong
         // to the state the step returns.
         model.wrap(state);
-        model.implicit_kick(state, t + dt, h, rate)?;
-        Ok(())
+        between(rate);
+        model.implicit_kick(state, t + dt, h, rate)
+    }
+}
+
+impl<M: Split> Integrator<M> for Leapfrog<M::MomentumRate> {
+    fn step(&mut self, model: &M, state: &mut M::State, t: f64, dt: f64) -> Result<(), SimError> {
+        self.step_with(model, state, t, dt, |_| {})
     }
 
     /// From the rate the step left at `state` ([`Split::rate_contraction`]) if the model

@@ -66,6 +66,17 @@ pub fn paper_sheared(gdot: f64) -> Granular<LinearDashpot, noneq::granular::opti
     )
 }
 
+/// The preparation segment of the paper's shear schedule (gdot0 = 0.1 for `t0`, then
+/// gdot1 = 0.2) with nominal step `dt` and output interval `interval`.
+pub fn paper_preparation(t0: f64, dt: f64, interval: f64) -> noneq::protocol::Segment {
+    let schedule = noneq::protocol::ShearSchedule {
+        gdot0: paper::GDOT0,
+        t0,
+        gdot1: paper::GDOT1,
+    };
+    schedule.segments(0.0, dt, interval).remove(0)
+}
+
 /// Gamma(0) of the paper's preparation `prep` (one segment of the shear schedule) run by
 /// the leapfrog from `start`, and int Lambda along it.
 pub fn run_preparation(

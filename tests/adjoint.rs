@@ -1,0 +1,284 @@
+//! Claim (docs/physics.md 3.7(g)): the gradient of a prepared start's information at
+//! Gamma(0), carried forward along the preparation by the transposes of the backward
+//! path's event-timed tangent steps (`granular::adjoint::AdjointLeapfrog`), gives the same
+//! dI . w as the backward run carrying the tangent (`PreparedStart::information_tangent`),
+//! while the preparation's path stays bitwise the leapfrog's.
+//!
+//! Gates (deterministic: fixed seeds, no randomness after the starts):
+//! - one transposed step is the transpose of one tangent step: for random tangents delta
+//!   and cotangents lambda, <lambda, B delta> - jump = <B^T lambda, delta> to round-off, at
+//!   every step of a path with contact events and face crossings (STEP_TRANSPOSE_TOL);
+//! - along the whole preparation (t0 = 0.3, 1, 5; four starts each) the carried dI . w
+//!   equals the backward run's within CARRIED_TOL, and the pointwise Omega(0) the
+//!   information returns from the carried gradient equals, to the same tolerance, the one a
+//!   thread without it computes by the backward run; the end state is bitwise the leapfrog's;
+//! - NEGATIVE CONTROLS: the carried gradient without the jumps of int Lambda (weight 0), and
+//!   the backward run's naive tangent (no events), each miss by more than CONTROL_FACTOR
+//!   CARRIED_TOL at some start: the gate resolves the event terms.
+//!
+//! Planted by hand (each caught; see the closing note of this change): listed in
+//! VERIFICATION.md next to the claim.
+
+mod common;
+
+use noneq::dynamics::{LeapfrogTangent, Model, PhasePoint, TangentIntegrator};
+use noneq::engine::path::{run_path, FixedSteps, LastPoint};
+use noneq::granular::adjoint::{AdjointLeapfrog, AdjointScratch, BackwardPoint, BackwardStep};
+use noneq::granular::options::{LinearDashpot, Sheared};
+use noneq::granular::{paper, Configuration, Granular};
+use noneq::identities::information::BetaH;
+use noneq::identities::prepared_start::PointwiseRate;
+use noneq::identities::{dissipation_function, PreparedStart};
+use noneq::integrators::Integrator;
+use noneq::protocol::Segment;
+use rand::Rng;
+
+type Paper = Granular<LinearDashpot, Sheared>;
+
+/// Relative agreement of <lambda, B delta> - jump with <B^T lambda, delta> for one step:
+/// both sides are sums of ~10^3 products of O(1) terms rounded at eps = 2.2e-16, and the
+/// implicit kick's two fixed points (the tangent's and the transposed one) each stop at
+/// round-off by the kick's rule, so a few 1e-14 relative; 1e-11 leaves a factor ~100 and is
+/// far below any wrong term (a dropped or mis-signed term changes the product by O(h k) or
+/// O(h zeta / m) ~ 1e-3 to 1e-6 relative).
+const STEP_TRANSPOSE_TOL: f64 = 1e-11;
+
+/// Agreement of the carried dI . w with the backward run's, relative to max(1, |dI . w|):
+/// both are the same linear functional of the same discrete map, taken at points that differ
+/// by the backward path's round-off (1e-13 relative after t0 = 5, PREPARED_START_ROUNDOFF),
+/// amplified along the tangent like e^{lambda t0} (~12 at t0 = 5); 1e-8 is ~10^3 above that
+/// and far below the event terms the controls drop (1e-4 to 1e-1 of dI . w).
+const CARRIED_TOL: f64 = 1e-8;
+
+/// A negative control must miss by more than this many CARRIED_TOL.
+const CONTROL_FACTOR: f64 = 100.0;
+
+fn dynamics(gdot: f64) -> Paper {
+    common::paper_sheared(gdot)
+}
+
+/// The preparation segment of the paper's schedule with t0 and the paper's dt.
+fn preparation(t0: f64) -> Segment {
+    common::paper_preparation(t0, paper::DT, 0.1)
+}
+
+/// The information of a start prepared by `prep` (the default event-timed rate).
+fn info(prep: &Segment, drop_contraction: bool) -> PreparedStart<Paper> {
+    PreparedStart {
+        beta: paper::BETA,
+        first: dynamics(prep.gdot),
+        second: dynamics(paper::GDOT1),
+        preparation: prep.stretches.clone(),
+        drop_contraction,
+        rate: PointwiseRate::EventTangent,
+    }
+}
+
+/// Runs the preparation from `start` through the path loop with `integrator`.
+fn run<G: Integrator<Paper>>(
+    start: &Configuration,
+    prep: &Segment,
+    integrator: &mut G,
+) -> Configuration {
+    let mut s = start.clone();
+    let mut last = LastPoint(None);
+    run_path(
+        dynamics,
+        integrator,
+        &BetaH(paper::BETA),
+        &FixedSteps,
+        std::slice::from_ref(prep),
+        &mut s,
+        &mut last,
+    )
+    .expect("runs");
+    s
+}
+
+fn dot(a: &Configuration, b: &Configuration) -> f64 {
+    a.coordinates()
+        .iter()
+        .zip(b.coordinates())
+        .map(|(x, y)| x * y)
+        .sum()
+}
+
+/// A random phase-space vector shaped like `like` (components uniform in [-1, 1]).
+fn random_like(like: &Configuration, rng: &mut impl Rng) -> Configuration {
+    let mut c = like.clone();
+    let coords: Vec<f64> = like
+        .coordinates()
+        .iter()
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    c.set_coordinates(&coords);
+    c
+}
+
+/// One transposed step is the transpose of one event-timed tangent step, at every step of a
+/// conjugate path (the backward flow of a preparation) with contact events and face
+/// crossings: <lambda, delta'> - jump = <B^T lambda, delta> within STEP_TRANSPOSE_TOL of
+/// the larger side's scale. Four paths from the paper's state: as it is, and shifted in y
+/// (every particle, wrapped) so that the particle with the k-th largest |p_y| (k = 1, 2, 3)
+/// is two steps from the face it moves towards (the caged particles of the dense packing
+/// rarely cross a face by themselves).
+#[test]
+fn one_transposed_step_is_the_transpose_of_one_tangent_step() {
+    /// Steps of each conjugate path checked.
+    const STEPS: u64 = 250;
+    let prep = preparation(1.0);
+    let first = dynamics(prep.gdot);
+    let conj = first.conjugate();
+    let gamma0 = run(
+        &common::paper_canonical(91, 0),
+        &prep,
+        &mut noneq::integrators::Leapfrog::new(),
+    );
+    let mut rng = noneq::ensemble::seeded(92);
+    let dt = paper::DT;
+    let mut scratch = AdjointScratch::default();
+    let (mut worst, mut events, mut crossings) = (0.0f64, 0, 0);
+    let x0 = first.time_reversal(&gamma0);
+    let mut by_speed: Vec<usize> = (0..x0.p.len()).collect();
+    by_speed.sort_by(|&a, &b| x0.p[b].y.abs().total_cmp(&x0.p[a].y.abs()));
+    let length = conj.length;
+    let shifts = by_speed[..3].iter().map(|&i| {
+        let step = x0.p[i].y / conj.mass() * dt;
+        let target = if step > 0.0 {
+            length - 2.0 * step
+        } else {
+            -2.0 * step
+        };
+        target - x0.r[i].y
+    });
+    for shift in std::iter::once(0.0).chain(shifts) {
+        let mut x = x0.clone();
+        for r in &mut x.r {
+            r.y = (r.y + shift).rem_euclid(length);
+        }
+        for k in 0..STEPS {
+            let tau = k as f64 * dt;
+            let delta = random_like(&x, &mut rng);
+            let lambda_end = random_like(&x, &mut rng);
+            let mut tangent = conj.tangent_leapfrog::<true>(delta.clone());
+            let mut next = x.clone();
+            tangent.step(&conj, &mut next, tau, dt).expect("stable");
+            let jump = TangentIntegrator::<Paper>::contraction_derivative(&tangent);
+            let delta_end = TangentIntegrator::<Paper>::tangent(&tangent).clone();
+            let (c_start, c_end) = (conj.contacts(&x), conj.contacts(&next));
+            events += usize::from(
+                c_start
+                    .iter()
+                    .map(|c| (c.i, c.j))
+                    .ne(c_end.iter().map(|c| (c.i, c.j))),
+            );
+            crossings += usize::from(
+                x.r.iter()
+                    .zip(&next.r)
+                    .any(|(a, b)| (a.y - b.y).abs() > 0.5 * conj.length),
+            );
+            let mut lambda = lambda_end.clone();
+            let step = BackwardStep {
+                start: BackwardPoint {
+                    r: &x.r,
+                    p: &x.p,
+                    strain: x.strain,
+                    contacts: &c_start,
+                    contraction_bound: None,
+                },
+                end: BackwardPoint {
+                    r: &next.r,
+                    p: &next.p,
+                    strain: next.strain,
+                    contacts: &c_end,
+                    contraction_bound: None,
+                },
+                tau,
+                dt,
+            };
+            conj.transposed_tangent_step(&step, -1.0, &mut lambda, &mut scratch)
+                .expect("converges");
+            let forward = dot(&lambda_end, &delta_end) - jump;
+            let backward = dot(&lambda, &delta);
+            let scale = forward.abs().max(backward.abs()).max(1.0);
+            worst = worst.max((forward - backward).abs() / scale);
+            x = next;
+        }
+    }
+    println!(
+        "4 x {STEPS} steps ({events} with contact events, {crossings} crossing a face in y): max relative |<lambda, B delta> - jump - <B^T lambda, delta>| = {worst:.2e}"
+    );
+    assert!(
+        events >= 20 && crossings >= 3,
+        "{events} events, {crossings} crossings"
+    );
+    assert!(worst <= STEP_TRANSPOSE_TOL, "{worst:e}");
+}
+
+/// The carried gradient at the end of the preparation gives the backward run's dI . w
+/// (t0 = 0.3, 1, 5; four starts each) within CARRIED_TOL, and the information's Omega(0)
+/// from it equals the backward run's (a thread without the carried gradient); the end state
+/// is bitwise the leapfrog's. Controls: no jumps of int Lambda in the carried gradient, and
+/// the naive tangent's backward run, miss by more than CONTROL_FACTOR CARRIED_TOL.
+#[rstest::rstest]
+#[case::t0_0_3(0.3, 93)]
+#[case::t0_1(1.0, 94)]
+#[case::t0_5(5.0, 95)]
+fn the_carried_gradient_is_the_backward_runs(#[case] t0: f64, #[case] seed: u64) {
+    let prep = preparation(t0);
+    let info = info(&prep, false);
+    let (mut worst, mut omega_worst, mut no_jumps, mut naive) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for i in 0..4 {
+        let start = common::paper_canonical(seed, i);
+        let plain = run(&start, &prep, &mut noneq::integrators::Leapfrog::new());
+        let carried_without = {
+            let mut a = AdjointLeapfrog::new(paper::BETA, false);
+            run(&start, &prep, &mut a);
+            let g = info
+                .first
+                .prepared_gradient(&plain, paper::BETA, 0.0)
+                .expect("published");
+            g.gradient
+        };
+        let s = run(&start, &prep, &mut AdjointLeapfrog::new(paper::BETA, true));
+        assert_eq!(
+            s, plain,
+            "the adjoint leapfrog steps the state as the leapfrog"
+        );
+        let g = info
+            .first
+            .prepared_gradient(&s, paper::BETA, -1.0)
+            .expect("published");
+        assert_eq!(g.past, start, "the preparation's start");
+        let w = info.shear_direction(&s).expect("gdot1 != gdot0");
+        let backward = info.information_tangent::<true>(&s, &w).expect("runs").2;
+        let scale = backward.abs().max(1.0);
+        let carried = dot(&g.gradient, &w);
+        worst = worst.max((carried - backward).abs() / scale);
+        no_jumps = no_jumps.max((dot(&carried_without, &w) - backward).abs() / scale);
+        let naive_tangent = info.information_tangent::<false>(&s, &w).expect("runs").2;
+        naive = naive.max((naive_tangent - backward).abs() / scale);
+        // Omega(0) through the information: here from the carried gradient, on a fresh
+        // thread (nothing carried there) by the backward run.
+        let here = dissipation_function(&info, &info.second, &s, 0.0);
+        let there = std::thread::scope(|scope| {
+            scope
+                .spawn(|| dissipation_function(&info, &info.second, &s, 0.0))
+                .join()
+                .expect("runs")
+        });
+        omega_worst = omega_worst.max((here - there).abs() / there.abs().max(1.0));
+        println!("t0 = {t0}, start {i}: dI.w carried {carried:.12}, backward {backward:.12}; Omega(0) {here:.12} / {there:.12}");
+    }
+    println!(
+        "t0 = {t0}: max relative |carried - backward| = {worst:.2e}, Omega(0) {omega_worst:.2e}; controls: no int Lambda jumps {no_jumps:.2e}, naive tangent {naive:.2e}"
+    );
+    assert!(worst <= CARRIED_TOL, "{worst:e}");
+    assert!(omega_worst <= CARRIED_TOL, "{omega_worst:e}");
+    for (name, miss) in [("no int Lambda jumps", no_jumps), ("naive tangent", naive)] {
+        assert!(
+            miss > CONTROL_FACTOR * CARRIED_TOL,
+            "control `{name}` not caught: {miss:e}"
+        );
+    }
+}
