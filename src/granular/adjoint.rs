@@ -649,3 +649,84 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Integrator<Granular<D, S, K>> for Adjoi
         self.scratch.has_deferred = false;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::granular::contact::contact_geometry;
+    use crate::granular::options::{LinearDashpot, Sheared};
+    use crate::granular::tangent::{linearised_pair_force, LinearisedDashpot};
+    use crate::granular::Material;
+    use rand::Rng;
+
+    /// Relative agreement of u . dF with a_dr . dr + a_dg . dg: the same O(1) terms summed
+    /// in another order, so a few eps; 1e-12 is far below any wrong term.
+    const PAIR_TRANSPOSE_TOL: f64 = 1e-12;
+
+    /// The pair Jacobian's transpose is its transpose: u . dF(dr, dg) = a_dr . dr + a_dg . dg
+    /// for random u, dr, dg at 200 touching geometries (r from 0.5 d to 0.99 d), with and
+    /// without the dashpot, away from the paper's units (d = 1.3, k = 0.7, m = 2,
+    /// zeta = 0.5, gdot = 0.3), where a d or m in the wrong place shows (at d = m = 1 the
+    /// tests along paths cannot see `k d` written `k / d`: a cargo-mutants survivor).
+    #[test]
+    fn the_pair_jacobians_transpose_is_its_transpose() {
+        let material = Material {
+            mass: 2.0,
+            diameter: 1.3,
+            stiffness: 0.7,
+        };
+        let (zeta, gdot) = (0.5, 0.3);
+        let elastic = Granular::new(2, 5.0, material).with_shear(Sheared { gdot });
+        let damped = elastic.with_dashpot(LinearDashpot { zeta });
+        let mut rng = crate::ensemble::seeded(43);
+        let v = |rng: &mut rand_pcg::Pcg64| {
+            Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+        };
+        let d = material.diameter;
+        let mut worst = 0.0f64;
+        for _ in 0..200 {
+            let r = rng.random_range(0.5..0.99) * d;
+            let rij = v(&mut rng).normalize() * r;
+            let c = Contact {
+                i: 0,
+                j: 1,
+                rij,
+                geometry: contact_geometry(&rij, d).expect("touching"),
+            };
+            let p = [v(&mut rng), v(&mut rng)];
+            let (u, dr, dg) = (v(&mut rng), v(&mut rng), v(&mut rng));
+            let g = damped.relative_velocity(&c, &p);
+            let dashpot = LinearisedDashpot {
+                zeta,
+                g: &g,
+                dg: &dg,
+            };
+            for (with_dashpot, (a_dr, a_dg)) in [
+                (
+                    false,
+                    elastic.pair_force_transpose(&c, &p, material.stiffness, &u),
+                ),
+                (
+                    true,
+                    damped.pair_force_transpose(&c, &p, material.stiffness, &u),
+                ),
+            ] {
+                let df = linearised_pair_force(
+                    &c.geometry,
+                    d,
+                    material.stiffness,
+                    &dr,
+                    with_dashpot.then_some(dashpot),
+                );
+                let (left, right) = (u.dot(&df), a_dr.dot(&dr) + a_dg.dot(&dg));
+                worst = worst.max((left - right).abs() / left.abs().max(1.0));
+            }
+        }
+        eprintln!("pair Jacobian transpose: worst relative {worst:.2e}");
+        assert!(worst <= PAIR_TRANSPOSE_TOL, "{worst:e}");
+    }
+}
