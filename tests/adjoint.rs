@@ -16,8 +16,13 @@
 //!   the backward run's naive tangent (no events), each miss by more than CONTROL_FACTOR
 //!   CARRIED_TOL at some start: the gate resolves the event terms.
 //!
-//! Planted by hand (each caught; see the closing note of this change): listed in
-//! VERIFICATION.md next to the claim.
+//! Planted by hand in src/granular/adjoint.rs, each caught by both gates (the step gate's
+//! relative miss): the image correction's transpose dropped (0.45), the
+//! jump's sign flipped (0.17), the stiffening term dropped (3.3e-3), the drift's shear term
+//! dropped (1.2e-3), the transposed implicit kick's shear term dropped (6.8e-4); seen only
+//! along whole paths: the deferred explicit-kick pass not summed into the next step's (0.11)
+//! or not flushed at the switch (3.4e-3). A wrong starting guess of the transposed kick
+//! (x 1.5) passes, as it must: it changes only the path to the fixed point.
 
 mod common;
 
