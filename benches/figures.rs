@@ -284,6 +284,7 @@ fn main() {
             steps: 333,
             dt: paper::DT,
         }],
+        backward_stride: 1,
         drop_contraction: false,
         rate: PointwiseRate::EventTangent,
     };

@@ -44,6 +44,9 @@ pub struct Plan {
     pub times: Vec<f64>,
     /// Which integrator.
     pub integrator: IntegratorKind,
+    /// The backward flow of a prepared start's information takes steps this many times the
+    /// preparation's from t = 0 on (`integrator.information_stride`; 1: its own lattice).
+    pub information_stride: u64,
     /// The recorded observables.
     pub observables: Vec<Observable>,
     /// True if any observable needs the path integrals of the information function (the
@@ -205,7 +208,7 @@ impl Plan {
                 ));
             }
         }
-        let warnings = costs(scene, &system, &shear)?;
+        let mut warnings = costs(scene, &system, &shear)?;
         let tracks_information =
             observables.iter().any(|o| o.needs_path_integrals()) || scene.analysis.conjugate;
         let omega_at_switch =
@@ -218,6 +221,11 @@ impl Plan {
                 tracks_information || omega_at_switch,
             )?;
         }
+        warnings.extend(information_stride_check(
+            scene,
+            shear.t0,
+            tracks_information,
+        )?);
         let segments = shear.segments(scene.duration, scene.integrator.dt, scene.output.interval);
         let times = output_times(&segments);
         let per_sample = per_sample_plan(scene, &times)?;
@@ -238,6 +246,7 @@ impl Plan {
             segments,
             times,
             integrator: scene.integrator.kind,
+            information_stride: scene.integrator.information_stride.unwrap_or(1),
             observables,
             tracks_information,
             omega_at_switch,
@@ -568,6 +577,15 @@ fn costs(
         IntegratorKind::Rk4 => ("RK4", limits::RK4_STABILITY),
     };
     limits::stable_step("integrator.dt", dt, omega, stability, name)?;
+    if let Some(stride) = scene.integrator.information_stride {
+        let field = "integrator.information_stride";
+        limits::stable_step(field, dt * stride as f64, omega, stability, name).map_err(|e| {
+            SceneError::new(
+                field,
+                format!("the backward step {stride} x integrator.dt: {}", e.reason),
+            )
+        })?;
+    }
     let tracked = scene
         .output
         .observables
@@ -702,6 +720,27 @@ fn prepared_start_check(
         }
     }
     Ok(())
+}
+
+/// `integrator.information_stride`: at least 1; above 1 without a prepared start's
+/// information evaluated at the output times it has nothing to coarsen, which is a warning
+/// (a scene derived from paper-fig2 with other observables still runs). Its stability is
+/// checked with the step's in [`costs`].
+fn information_stride_check(
+    scene: &Scene,
+    t0: f64,
+    tracks_information: bool,
+) -> Result<Option<Warning>, SceneError> {
+    let field = "integrator.information_stride";
+    match scene.integrator.information_stride {
+        None | Some(1) => Ok(None),
+        Some(0) => Err(SceneError::new(field, "must be at least 1 (1: the preparation's own lattice)")),
+        Some(_) if t0 <= 0.0 || !tracks_information => Ok(Some(Warning {
+            field: field.into(),
+            message: "no effect: only a prepared start (system.granular.shear.t0 > 0) whose information is evaluated at the output times (path-integral observables) has a backward flow to coarsen".into(),
+        })),
+        Some(_) => Ok(None),
+    }
 }
 
 /// Reflected pairs (`start.reflected_pairs`) need a granular canonical start at strain 0

@@ -258,6 +258,13 @@ pub struct IntegratorSpec {
     pub kind: IntegratorKind,
     /// Time step.
     pub dt: f64,
+    /// With a prepared start (`system.granular.shear.t0` > 0) whose information I is
+    /// evaluated at the output times: the backward flow that evaluates I from t = 0 on takes
+    /// steps this many times longer than the preparation's (ceil(n / stride) equal steps over
+    /// t0 instead of the preparation's n). Absent or 1: the preparation's own lattice
+    /// reversed, the exact inverse of the forward map (docs/physics.md 3.7(c), (h)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub information_stride: Option<u64>,
 }
 
 /// What is recorded.

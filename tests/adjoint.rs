@@ -74,6 +74,7 @@ fn info(prep: &Segment, drop_contraction: bool) -> PreparedStart<Paper> {
         first: dynamics(prep.gdot),
         second: dynamics(paper::GDOT1),
         preparation: prep.stretches.clone(),
+        backward_stride: 1,
         drop_contraction,
         rate: PointwiseRate::EventTangent,
     }

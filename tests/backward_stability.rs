@@ -155,6 +155,7 @@ fn information_error(start: &Configuration, t0: f64) -> f64 {
         first: dynamics(0.1),
         second: dynamics(0.2),
         preparation: prep.stretches,
+        backward_stride: 1,
         drop_contraction: false,
         rate: PointwiseRate::ShearGenerator,
     };

@@ -14,9 +14,10 @@
 //! (e) per-sample output streams every sample in sample order, whatever the thread count,
 //!     with the values the runner accumulated.
 
+mod common;
+
 use approx::assert_relative_eq;
 use noneq::engine::dispatch::Observers;
-use noneq::engine::series::Series;
 use noneq::identities::{run_ensemble, BetaH};
 use noneq::integrators::Leapfrog;
 use noneq::scene::Scene;
@@ -26,7 +27,6 @@ use noneq::stats::gate::Gate;
 use noneq::stats::tolerances::DEFAULT_ALPHA;
 use noneq::toy::DampedOscillator;
 use std::process::Command;
-use std::sync::Mutex;
 
 /// Relative round-off tolerance between two cuts of one time lattice: the step sizes differ
 /// by a few ulps (len/steps against dt), which perturbs each of ~5000 steps by ~1e-16
@@ -128,23 +128,6 @@ fn the_scene_runner_and_the_identities_api_agree_sample_by_sample() {
     }
 }
 
-/// Collects every sample's series through the observers.
-fn collected(s: &Scene) -> (noneq::results::RunResult, Vec<(u64, Series)>) {
-    let seen = Mutex::new(Vec::new());
-    let sample = |i: u64, x: &Series| seen.lock().expect("lock").push((i, x.clone()));
-    let r = run_scene(
-        s,
-        &Observers {
-            sample: &sample,
-            ..Observers::NONE
-        },
-    )
-    .expect("runs");
-    let mut v = seen.into_inner().expect("lock");
-    v.sort_by_key(|(i, _)| *i);
-    (r, v)
-}
-
 /// Samples of the Lambda gate: int Lambda at zeta = 0.05 is -0.43 at t = 0.1 (n_c ~ 43
 /// contacts); at 200 samples the error of Delta F(0.1) is 0.009 (measured), so the dropped
 /// Lambda is 46 standard errors off (detectable violation at alpha = 1e-3, power 0.9: 0.04).
@@ -159,7 +142,7 @@ fn the_runners_verdicts_see_lambda() {
     let mut s = scene("dissipative-spheres");
     s.samples = LAMBDA_GATE_SAMPLES;
     s.duration = 0.1;
-    let (r, samples) = collected(&s);
+    let (r, samples) = common::scene_series(&s);
     let row = r.identities.last().expect("judged at the last time");
     let exact = row.verdict("ift.exact").expect("ift.exact judged");
     println!("t = {}: Delta F = {:?}; {exact:?}", row.t, row.delta_f);
@@ -239,7 +222,7 @@ fn the_strain_observable_is_the_accumulated_strain() {
 fn per_sample_output_is_in_sample_order_with_the_runs_values() {
     let mut s = scene("damped-oscillator");
     s.samples = 20;
-    let (r, samples) = collected(&s);
+    let (r, samples) = common::scene_series(&s);
     let indices: Vec<u64> = samples.iter().map(|(i, _)| *i).collect();
     assert_eq!(indices, (0..20).collect::<Vec<u64>>());
     let kept = r.observables["energy"].per_sample.as_ref().expect("kept");

@@ -90,6 +90,7 @@ fn info(prep: &Segment, refine: u64, rate: PointwiseRate) -> PreparedStart<Paper
                 ..*s
             })
             .collect(),
+        backward_stride: 1,
         drop_contraction: false,
         rate,
     }

@@ -22,16 +22,12 @@
 mod common;
 
 use noneq::dynamics::Model;
-use noneq::engine::dispatch::Observers;
-use noneq::engine::series::Series;
 use noneq::granular::options::{LinearDashpot, Sheared};
 use noneq::granular::{paper, Configuration, Granular};
 use noneq::identities::prepared_start::PointwiseRate;
 use noneq::identities::{dissipation_function, BetaH, Information, PreparedStart};
 use noneq::integrators::Leapfrog;
 use noneq::protocol::{Segment, Stretch};
-use noneq::shards::run_scene;
-use std::sync::Mutex;
 
 /// Absolute tolerance of I(Gamma(0)) by the backward flow against the forward value (file doc).
 const SWITCH_TOL: f64 = 1e-9;
@@ -71,6 +67,7 @@ fn info(prep: &Segment) -> PreparedStart<Paper> {
         first: dynamics(prep.gdot),
         second: dynamics(0.2),
         preparation: prep.stretches.clone(),
+        backward_stride: 1,
         drop_contraction: false,
         rate: PointwiseRate::EventTangent,
     }
@@ -131,6 +128,8 @@ fn the_backward_flow_gives_back_the_preparations_information() {
 #[test]
 fn the_scene_runner_refers_int_omega_to_the_switch() {
     let mut scene = noneq::scenes::load("paper-fig2").expect("built-in");
+    // The preparation's own lattice (the scene's stride 3 is tests/information_stride.rs's).
+    scene.integrator.information_stride = None;
     scene.samples = 4;
     scene.duration = 0.2;
     scene.output.interval = 0.1;
@@ -138,19 +137,10 @@ fn the_scene_runner_refers_int_omega_to_the_switch() {
         noneq::observables::Observable::IntOmega,
         noneq::observables::Observable::Omega,
     ];
-    let seen = Mutex::new(Vec::<(u64, Series)>::new());
-    let sample = |i: u64, x: &Series| seen.lock().expect("lock").push((i, x.clone()));
-    let r = run_scene(
-        &scene,
-        &Observers {
-            sample: &sample,
-            ..Observers::NONE
-        },
-    )
-    .expect("runs");
+    let (r, seen) = common::scene_series(&scene);
     let mut worst = 0.0f64;
     let mut after = Vec::new();
-    for (_, x) in seen.into_inner().expect("lock") {
+    for (_, x) in seen {
         for (k, t) in r.times.iter().enumerate() {
             if *t <= 1e-12 {
                 worst = worst.max(x.values[0][k].abs());

@@ -305,6 +305,7 @@ fn failures_write_nothing_and_say_what_is_wrong() {
 #[case::past_random_close_packing("paper-fig1", &[], "system.granular.volume_fraction")]
 #[case::zero_sweeps("elastic-spheres", &[("\"sweeps\": 4000", "\"sweeps\": 0")], "start.preparation.metropolis.sweeps")]
 #[case::one_sample("damped-oscillator", &[("\"samples\": 1000", "\"samples\": 1")], "samples")]
+#[case::information_stride_with_nothing_to_coarsen("paper-fig1", &[("\"dt\": 0.003", "\"dt\": 0.003, \"information_stride\": 3")], "integrator.information_stride")]
 #[case::none("damped-oscillator", &[], "")]
 fn scenes_that_need_care_warn(
     #[case] name: &str,

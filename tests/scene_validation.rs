@@ -153,6 +153,24 @@ fn every_builtin_scene_is_valid() {
 #[case::n_1e12(PAPER, "\"n\": 18", "\"n\": 1000000000000", "system.granular.n")]
 #[case::n_200000(PAPER, "\"n\": 18", "\"n\": 200000", "system.granular.n")]
 #[case::n_as_text(PAPER, "\"n\": 18", "\"n\": \"18\"", "system.granular.n")]
+#[case::zero_information_stride(
+    FIG2,
+    "\"information_stride\": 3",
+    "\"information_stride\": 0",
+    "integrator.information_stride"
+)]
+#[case::negative_information_stride(
+    FIG2,
+    "\"information_stride\": 3",
+    "\"information_stride\": -3",
+    "integrator.information_stride"
+)]
+#[case::unstable_information_stride(
+    FIG2,
+    "\"information_stride\": 3",
+    "\"information_stride\": 1000",
+    "integrator.information_stride"
+)]
 #[case::t0_1e7(FIG2, "\"t0\": 1.0", "\"t0\": 1e7", "system.granular.shear.t0")]
 #[case::interval_1e7_below_dt(PAPER, "\"interval\": 0.03", "\"interval\": 1e-7", "integrator.dt")]
 #[case::dt_past_interval(PAPER, "\"dt\": 0.003", "\"dt\": 0.05", "integrator.dt")]

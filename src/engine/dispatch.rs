@@ -212,6 +212,7 @@ fn prepared_start<M: Model + Clone>(
         first: dynamics(first.gdot),
         second: dynamics(second.gdot),
         preparation: first.stretches.clone(),
+        backward_stride: plan.information_stride,
         drop_contraction: false,
         // The event-timed tangent: second order in the backward step and ~2 backward runs per
         // evaluation (docs/physics.md 3.7(f)).

@@ -243,9 +243,14 @@ where
             // What the last step computed at this point serves its observables and I.
             integrator.at_output(&model, state, t_now);
             let with_rate = recorder.wants_info_rate();
-            let at = point(
+            let mut at = point(
                 &model, info, state, t_now, step, info0, int_lambda, with_rate,
             )?;
+            if I::TRACKED && info.rereferences_at(t_now) {
+                // int Omega from here on: I(Gamma(u)) - (I(Gamma(t)) - int Lambda(t)) - int Lambda(u).
+                info0 += at.int_omega;
+                at.int_omega = 0.0;
+            }
             recorder.record(&model, state, &at)?;
         }
     }

@@ -42,6 +42,15 @@ pub trait Information<M: Model>: Sync {
     fn failure(&self, _model: &M, _s: &M::State, _t: f64) -> Option<SimError> {
         None
     }
+
+    /// True if int Omega is referred anew to I at the output time t: the information in
+    /// use from t on is then another function than the one whose integral ended there (a
+    /// prepared start's coarser backward lattice from t = 0 on, docs/physics.md 3.7(h)), so
+    /// int_t^u Omega = I(Gamma(u)) - I(Gamma(t)) - int_t^u Lambda with the new one. Never, by
+    /// default.
+    fn rereferences_at(&self, _t: f64) -> bool {
+        false
+    }
 }
 
 /// Omega(Gamma, t) = dI/dt - Lambda (paper Eq. (16)): the dissipation function of the start

@@ -67,6 +67,12 @@ pub struct PreparedStart<M> {
     /// The preparation's stretches, in forward order from -t0 to 0: the backward flow runs
     /// them in reverse, so that the discrete backward map inverts the forward one.
     pub preparation: Vec<Stretch>,
+    /// From t = 0 on, the backward flow takes ceil(n / `backward_stride`) equal steps over
+    /// t0 instead of the preparation's n (docs/physics.md 3.7(h)): I and its rate then carry
+    /// the O(dt^2) error of the coarser map (second order in its step), and int Omega at t = 0
+    /// is that error instead of round-off. 1: the preparation's own lattice, the exact
+    /// inverse. Before t = 0 the preparation's own lattice always.
+    pub backward_stride: u64,
     /// Drop the int Lambda term of I (a deliberately wrong information: negative control).
     pub drop_contraction: bool,
     /// How the pointwise Omega is taken from t = 0 on.
@@ -121,6 +127,15 @@ impl<M: Split + Clone> PreparedStart<M> {
     /// they are run (the preparation's stretches that end by t, reversed, from time 0): all
     /// of them from t = 0 on.
     fn backward_lattice(&self, t: f64) -> Vec<Stretch> {
+        if t >= 0.0 && self.backward_stride > 1 {
+            let steps: u64 = self.preparation.iter().map(|s| s.steps).sum();
+            let coarse = steps.div_ceil(self.backward_stride);
+            return vec![Stretch {
+                start: 0.0,
+                steps: coarse,
+                dt: self.t0() / coarse as f64,
+            }];
+        }
         let mut from = 0.0;
         self.preparation
             .iter()
@@ -255,6 +270,15 @@ impl<M: LeapfrogTangent + Clone> Information<M> for PreparedStart<M> {
         }
     }
 
+    /// At the switch t = 0 with a coarser backward lattice: I from then on is the coarse
+    /// map's, whose value at Gamma(0) differs from the preparation's beta H(Gamma(-t0)) +
+    /// int Lambda by its O(dt_b^2) error, so int_0^t Omega is referred to it
+    /// (docs/physics.md 3.7(h)). With the preparation's own lattice the two agree to
+    /// round-off and nothing is re-referred.
+    fn rereferences_at(&self, t: f64) -> bool {
+        self.backward_stride > 1 && t.abs() <= LATTICE_SLACK
+    }
+
     /// The error that stopped the backward flow of I_t(Gamma) (rerun without a tangent),
     /// with its step counted from the start of the backward flow; `None` if it runs.
     fn failure(&self, _model: &M, s: &M::State, t: f64) -> Option<SimError> {
@@ -298,11 +322,12 @@ impl<M: LeapfrogTangent + Clone> PreparedStart<M> {
     /// I(Gamma) (energy of `model` at `t`) and iL0 I + d/deps I(Gamma + eps w), both from one
     /// backward run carrying the tangent along w (or without one when w = 0).
     ///
-    /// With the event-timed tangent, a gradient the preparation carried forward to `s`
-    /// ([`LeapfrogTangent::prepared_gradient`], docs/physics.md 3.7(g)) replaces the backward
-    /// run: dI . w = <gradient, w>, I = beta H(Gamma(-t0)) + int Lambda of the preparation.
+    /// With the event-timed tangent and the preparation's own lattice, a gradient the
+    /// preparation carried forward to `s` ([`LeapfrogTangent::prepared_gradient`],
+    /// docs/physics.md 3.7(g)) replaces the backward run: dI . w = <gradient, w>,
+    /// I = beta H(Gamma(-t0)) + int Lambda of the preparation.
     fn tangent_rate<const EVENTS: bool>(&self, model: &M, s: &M::State, t: f64) -> (f64, f64) {
-        let carried = EVENTS
+        let carried = (EVENTS && self.backward_stride == 1)
             .then(|| {
                 self.first
                     .prepared_gradient(s, self.beta, self.jump_weight())

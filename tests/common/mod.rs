@@ -342,3 +342,28 @@ pub fn mean_estimate(x: &[f64]) -> noneq::stats::summary::Estimate {
     let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0);
     noneq::stats::summary::Estimate::new(m, (var / n).sqrt(), n)
 }
+
+/// Runs `scene` through the scene runner and collects every sample's series through the
+/// observers, in sample order.
+pub fn scene_series(
+    scene: &noneq::scene::Scene,
+) -> (
+    noneq::results::RunResult,
+    Vec<(u64, noneq::engine::series::Series)>,
+) {
+    use noneq::engine::dispatch::Observers;
+    use noneq::engine::series::Series;
+    let seen = std::sync::Mutex::new(Vec::new());
+    let sample = |i: u64, x: &Series| seen.lock().expect("lock").push((i, x.clone()));
+    let r = noneq::shards::run_scene(
+        scene,
+        &Observers {
+            sample: &sample,
+            ..Observers::NONE
+        },
+    )
+    .expect("runs");
+    let mut v = seen.into_inner().expect("lock");
+    v.sort_by_key(|(i, _)| *i);
+    (r, v)
+}
