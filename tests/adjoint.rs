@@ -288,3 +288,31 @@ fn the_carried_gradient_is_the_backward_runs(#[case] t0: f64, #[case] seed: u64)
         );
     }
 }
+
+/// The carried gradient belongs to the preparation's own lattice: an information on a
+/// coarser backward lattice (`backward_stride` 3, tests/information_stride.rs) does not take
+/// it, and gives on the thread that carried it the bits of a fresh thread, which runs the
+/// coarse backward flow. Control: at stride 1 the same thread takes the carried gradient,
+/// whose Omega(0) differs from the fresh thread's backward run in the last bits.
+#[test]
+fn a_coarser_backward_lattice_does_not_take_the_carried_gradient() {
+    let prep = preparation(1.0);
+    let exact = info(&prep, false);
+    let coarse = PreparedStart {
+        backward_stride: 3,
+        ..exact.clone()
+    };
+    let start = common::paper_canonical(23, 0);
+    let s = run(&start, &prep, &mut AdjointLeapfrog::new(paper::BETA, true));
+    let omega = |i: &PreparedStart<Paper>| dissipation_function(i, &i.second, &s, 0.0);
+    let (coarse_here, exact_here) = (omega(&coarse), omega(&exact));
+    let (coarse_there, exact_there) = std::thread::scope(|scope| {
+        scope
+            .spawn(|| (omega(&coarse), omega(&exact)))
+            .join()
+            .expect("runs")
+    });
+    println!("Omega(0): stride 3 {coarse_here:.15} / {coarse_there:.15}; stride 1 {exact_here:.15} / {exact_there:.15}");
+    assert_eq!(coarse_here.to_bits(), coarse_there.to_bits());
+    assert_ne!(exact_here.to_bits(), exact_there.to_bits(), "control");
+}
