@@ -45,7 +45,8 @@ pub struct Plan {
     /// Which integrator.
     pub integrator: IntegratorKind,
     /// The backward flow of a prepared start's information takes steps this many times the
-    /// preparation's from t = 0 on (`integrator.information_stride`; 1: its own lattice).
+    /// preparation's from t = 0 on (`integrator.information_stride`; 1: its own lattice, and
+    /// always 1 where the scene evaluates no I at the output times).
     pub information_stride: u64,
     /// The recorded observables.
     pub observables: Vec<Observable>,
@@ -246,7 +247,11 @@ impl Plan {
             segments,
             times,
             integrator: scene.integrator.kind,
-            information_stride: scene.integrator.information_stride.unwrap_or(1),
+            // Inert (and warned about) without a prepared start's I at the output times.
+            information_stride: match scene.integrator.information_stride {
+                Some(k) if shear.t0 > 0.0 && tracks_information => k,
+                _ => 1,
+            },
             observables,
             tracks_information,
             omega_at_switch,

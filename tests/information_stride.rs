@@ -166,6 +166,16 @@ fn paper_fig2_at_its_stride_is_within_its_bias_budget() {
         .warnings
         .iter()
         .all(|w| w.field != "integrator.information_stride"));
+    // A TTCF-only prepared start (paper-fig5-t5) evaluates I at the switch alone, from the
+    // carried gradient: there the stride is inert, warned about and not applied.
+    let mut ttcf = noneq::scenes::load("paper-fig5-t5").expect("built-in");
+    ttcf.integrator.information_stride = Some(3);
+    let plan = ttcf.plan().expect("valid");
+    assert_eq!(plan.information_stride, 1);
+    assert!(plan
+        .warnings
+        .iter()
+        .any(|w| w.field == "integrator.information_stride"));
     let (exact, switch) = fig2(1);
     let mut fractions = Vec::new();
     for stride in [3u64, 8] {
