@@ -9,7 +9,8 @@
 //!     t0 = 1 and continued 0.3 along the second dynamics; I and Omega at strides 2, 4, 8
 //!     against stride 1 (the preparation's own lattice, the exact inverse). With
 //!     e(k) = C ((k dt)^2 - dt^2) the measured order log2(e(8)/e(4)) is log2(63/15) = 2.07;
-//!     gated within ORDER_BAND for I. A first-order error would give log2(7/3) = 1.22. Omega
+//!     gated within ORDER_BAND for I. A first-order error would give log2(7/3) = 1.22; the
+//!     control is the rate itself, whose pointwise order (0.33) the band rejects. Omega
 //!     is printed, not gated pointwise: it holds Lambda(Gamma_0(-t0)) = -(2 zeta/m) n_c at
 //!     the end of the backward path, which jumps by 2 zeta/m = 9e-4 where a contact there
 //!     flips, so its largest change over four starts is one such jump at any stride (its
@@ -45,8 +46,11 @@ const ORDER_BAND: f64 = 0.5;
 /// z-gate at alpha = 1e-3 (z = 3.29) to 1.5e-3 at most.
 const BIAS_FRACTION: f64 = 0.25;
 /// z of the bias's own noise in (b): the paired difference's mean plus 3 of its standard
-/// errors is what must fit the budget (one-sided false alarm 1.3e-3 per time and quantity
-/// if the bias sat exactly at the budget).
+/// errors is what must fit the budget, an upper confidence bound on the bias. A bias at the
+/// budget passes only if the noise pulls the mean below it by more than 3 standard errors:
+/// probability 1.3e-3 per time and quantity (the miss rate the gate is built on). The other
+/// side, a harmless bias failing, needs the bound above the budget: at 32 samples the whole
+/// bound at stride 3 is 0.146, so the noise term alone is below that.
 const NOISE_Z: f64 = 3.0;
 /// The paper's sample count at t0 = 1 (Sec. IV), which sets the standard error of (b).
 const PAPER_SAMPLES: f64 = 24_000.0;
@@ -103,6 +107,13 @@ fn a_coarser_backward_lattice_converges_at_second_order() {
     assert!(
         (order - expected).abs() < ORDER_BAND,
         "I: order {order:.2} against {expected:.2} +- {ORDER_BAND}"
+    );
+    // Control: the same band rejects a quantity that is not second order pointwise, the rate
+    // (one jump of Lambda at the backward end at every stride, file doc: order 0.33).
+    let rate_order = (worst[2][1] / worst[1][1]).log2();
+    assert!(
+        (rate_order - expected).abs() >= ORDER_BAND,
+        "control: the rate's order {rate_order:.2} passed the band"
     );
 }
 
