@@ -1,7 +1,7 @@
 #!/bin/bash
 # The paper's scale on a Slurm cluster: SCENE as `noneq reproduce --scale paper` runs it (the
 # paper's sample count, canonical starts from the shared Metropolis chains of
-# scenes::PAPER_CHAIN) as SHARDS array tasks, then one dependent job that merges them into
+# scenes::PAPER_CHAIN, the step and output interval of scenes::paper_scale_of) as SHARDS array tasks, then one dependent job that merges them into
 # OUT/results.json (bitwise equal to a single run of all samples: sample i draws from the
 # stream (seed, i), merged along a fixed tree).
 #
@@ -9,11 +9,12 @@
 #   SCENE=paper-fig2 SHARDS=120 scripts/slurm-paper-scale.sh       # 24,000 samples
 #   SCENE=my-scene.json SCALE=default SAMPLES=24000 SHARDS=10 OUT=runs/mine scripts/slurm-paper-scale.sh
 #
-# Expected time per shard (paper-fig1, 8000 samples: starts from 40 chains, then 1667 leapfrog
-# steps with the path-integral observables): 7.2 s wall on 2 cores, 14.1 CPU-s (measured with
-# `noneq run paper-fig1 --scale paper --shard 0/100`, VERIFICATION.md "Speed"); CPU time
-# scales with the samples per shard, and paper-fig2 costs ~60x more per sample, paper-fig5-t5
-# ~2.7x. The limit below leaves a wide margin.
+# Expected time per shard (paper-fig1, 8000 samples: starts from 40 chains, then 500 leapfrog
+# steps of dt = 0.01 with the path-integral observables): about 4.5 s wall on 2 cores, twice
+# the 2.0-2.4 s of `noneq run paper-fig1 --scale paper --shard 0/200` (VERIFICATION.md
+# "Speed", 2026-12-24, last round); CPU time scales with the samples per shard, and
+# paper-fig2 costs ~28x more per sample, paper-fig5-t5 ~1.9x. The limit below leaves a wide
+# margin.
 # Build first: cargo build --release (the jobs run target/release/noneq).
 set -euo pipefail
 

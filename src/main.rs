@@ -64,10 +64,15 @@ enum Command {
         #[arg(long)]
         resume: bool,
         /// `paper`: one of the paper's scenes as `noneq reproduce --scale paper` runs it (the
-        /// paper's sample count and the shared Metropolis chains of its starts), before
-        /// `--samples` and `--seed`; with `--shard`, a part of the paper's run.
+        /// paper's sample count, the shared Metropolis chains of its starts, and the step and
+        /// output interval of `scenes::paper_scale_of`), before `--samples`, `--seed` and
+        /// `--dt`; with `--shard`, a part of the paper's run.
         #[arg(long, value_enum, default_value_t = Scale::Default)]
         scale: Scale,
+        /// Override the integrator's step `integrator.dt` (after `--scale`: `--scale paper
+        /// --dt 0.003` runs paper-fig1 or paper-fig5-t5 at the paper's own step).
+        #[arg(long, allow_hyphen_values = true)]
+        dt: Option<f64>,
     },
     /// Combine the shard files of one run (files, or directories holding shard-*.json)
     /// into DIR/results.json, bitwise equal to the single run.
@@ -117,7 +122,8 @@ enum Command {
 enum Scale {
     /// The scene files' own counts.
     Default,
-    /// The paper's counts ([`scenes::paper_samples`]) for the paper's scenes.
+    /// The paper's counts for the paper's scenes, at the step and output interval
+    /// [`scenes::paper_scale_of`] sets.
     Paper,
 }
 
@@ -614,6 +620,7 @@ fn execute(command: Command) -> Result<(), CliError> {
             quiet,
             resume,
             scale,
+            dt,
         } => {
             let mut s = load_scene(&scene)?;
             if scale == Scale::Paper {
@@ -637,6 +644,9 @@ fn execute(command: Command) -> Result<(), CliError> {
             }
             if let Some(seed) = seed {
                 s.seed = seed;
+            }
+            if let Some(dt) = dt {
+                s.integrator.dt = dt;
             }
             let started = std::time::Instant::now();
             let (path, _) = run_into(&s, shard, &out, quiet, resume)?;

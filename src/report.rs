@@ -71,7 +71,7 @@ pub struct Study {
     pub table: Option<String>,
 }
 
-/// One scene's summary row: samples, steps, wall time and the tally of its verdicts.
+/// One scene's summary row: samples, step, steps, wall time and the tally of its verdicts.
 fn summary_row(r: &RunResult, seconds: f64) -> String {
     let all: Vec<&VerdictRecord> = r
         .identities
@@ -91,8 +91,8 @@ fn summary_row(r: &RunResult, seconds: f64) -> String {
         )
     };
     format!(
-        "| [{0}](#{0}) | {1} | {2} | {seconds:.2} | {tally} |\n",
-        r.scene.name, r.samples, r.steps_per_sample
+        "| [{0}](#{0}) | {1} | {2} | {3} | {seconds:.2} | {tally} |\n",
+        r.scene.name, r.samples, r.scene.integrator.dt, r.steps_per_sample
     )
 }
 
@@ -191,7 +191,7 @@ bound on Delta F.\n";
 pub fn render(runs: &[ReportedRun], studies: &[Study]) -> String {
     let mut md = String::from("# noneq reproduce\n\nProduced by `noneq reproduce`; every number below is in the results.json beside it, every figure is drawn from it (PNG shown, SVG linked).\n\n");
     md.push_str(
-        "| scene | samples | steps/sample | wall time (s) | verdicts |\n|---|---|---|---|---|\n",
+        "| scene | samples | dt | steps/sample | wall time (s) | verdicts |\n|---|---|---|---|---|---|\n",
     );
     for run in runs {
         md.push_str(&summary_row(run.result, run.seconds));

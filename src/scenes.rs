@@ -54,18 +54,6 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ),
 ];
 
-/// The sample count of the paper's ensemble a built-in scene reproduces (Sec. IV: 800,000
-/// paths from equilibrium for Figs 1, 3 and 5 at t0 = 0, 24,000 from the t0 = 1 start of
-/// Figs 2 and 4, 800,000 from the t0 = 5 start of Fig 5), or `None` for a scene that is not
-/// one of the paper's (`noneq reproduce --scale paper` keeps its default scale).
-pub fn paper_samples(name: &str) -> Option<u64> {
-    match name {
-        "paper-fig1" | "paper-fig5-t0" | "paper-fig5-t5" => Some(800_000),
-        "paper-fig2" => Some(24_000),
-        _ => None,
-    }
-}
-
 /// The shared Metropolis chains the paper-scale runs draw their canonical starts from:
 /// 200 starts per chain (800,000 and 24,000 are multiples: 4000 and 120 chains, the
 /// statistical units), 100 sweeps apart. At 100 sweeps the starts' statistical inefficiency
@@ -79,14 +67,88 @@ pub const PAPER_CHAIN: SharedChain = SharedChain {
     thinning: 100,
 };
 
-/// A built-in scene at the paper's scale: the paper's sample count ([`paper_samples`]) with
-/// its canonical starts from [`PAPER_CHAIN`]; a scene that is not one of the paper's is
-/// left as it is.
+/// How `--scale paper` runs one of the paper's scenes ([`paper_scale`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperScale {
+    /// The paper's sample count (Sec. IV).
+    pub samples: u64,
+    /// The leapfrog step, where it differs from the scene file's (the paper's dt = 0.003).
+    pub dt: Option<f64>,
+    /// The output interval, where it differs from the scene file's.
+    pub output_interval: Option<f64>,
+}
+
+/// The leapfrog step of a paper-scale run where the work-precision study lets it differ
+/// from the paper's dt = 0.003: three times the paper's step, a third of the dynamics.
+///
+/// On paper-fig1 and paper-fig5-t5 (`noneq work-precision SCENE --dt 0.01,0.006
+/// --integrators leapfrog --reference leapfrog:0.003 --samples 64`) the leapfrog's error at
+/// dt = 0.01 is second order in dt and a few percent of the paper-scale standard error of
+/// every recorded estimate; tests/paper_scale.rs bounds that bias, paired over the same
+/// starts, below a quarter of the paper-scale standard error of each gated quantity at every
+/// output time (docs/scenes.md, "Choosing dt"). A contact still takes ~220 steps of it per
+/// collision time pi/omega, and the network's linear stability ends near dt = 0.9.
+pub const PAPER_SCALE_DT: f64 = 0.01;
+
+/// The output interval of paper-fig2 at the paper's scale: every other output time of the
+/// scene file's 0.03, 84 points of t in (0, 5] instead of 167. A fig2 sample's cost is one
+/// backward run of t0 per output time (I and its rate, docs/physics.md 3.7), so this halves
+/// it. Every quantity fig2 records is a value at its time (int Omega = I(t) - I(0) - int
+/// Lambda is not a quadrature over the output grid), so the kept points are the same numbers
+/// up to the round-off of where the steps between output times end, amplified by the chaotic
+/// dynamics (tests/paper_scale.rs: a bias bound of 1.8e-3 of the paper-scale standard error).
+pub const PAPER_SCALE_FIG2_INTERVAL: f64 = 0.06;
+
+/// How `--scale paper` runs a built-in scene (Sec. IV: 800,000 paths from equilibrium for
+/// Figs 1, 3 and 5 at t0 = 0, 24,000 from the t0 = 1 start of Figs 2 and 4, 800,000 from the
+/// t0 = 5 start of Fig 5), or `None` for a scene that is not one of the paper's (`noneq
+/// reproduce --scale paper` keeps its default scale). The step is [`PAPER_SCALE_DT`] for
+/// paper-fig1 and paper-fig5-t5 and the paper's own for
+/// - paper-fig2, whose cost is its backward runs; they already take steps of 3 dt = 0.009
+///   (`integrator.information_stride`, gated at that backward step in
+///   tests/information_stride.rs), so at dt = 0.01 they would need stride 1: 100 backward
+///   steps per output time against 111, for a second bias to gate. Its output interval is
+///   [`PAPER_SCALE_FIG2_INTERVAL`] instead;
+/// - paper-fig5-t0, whose exact Lees-Edwards estimate (`stress_xy_ttcf_le`) carries a
+///   one-sided strain difference at eps = 1e-6, a per-sample jump noise (jump / eps with
+///   probability ~eps) that differs between steps: its paired difference at dt = 0.01 is
+///   2.2e-5 +- 1.4e-5 at 64 samples against a paper-scale standard error of 1.5e-5, so a
+///   bound on its bias would need ~70,000 paired samples (undecidable at test cost); and its
+///   TTCF integrals are trapezoids on its output grid, which therefore stays.
+pub fn paper_scale_of(name: &str) -> Option<PaperScale> {
+    let (samples, dt, output_interval) = match name {
+        "paper-fig1" => (800_000, Some(PAPER_SCALE_DT), None),
+        "paper-fig2" => (24_000, None, Some(PAPER_SCALE_FIG2_INTERVAL)),
+        "paper-fig5-t0" => (800_000, None, None),
+        "paper-fig5-t5" => (800_000, Some(PAPER_SCALE_DT), None),
+        _ => return None,
+    };
+    Some(PaperScale {
+        samples,
+        dt,
+        output_interval,
+    })
+}
+
+/// The sample count of the paper's ensemble a built-in scene reproduces ([`paper_scale_of`]).
+pub fn paper_samples(name: &str) -> Option<u64> {
+    paper_scale_of(name).map(|p| p.samples)
+}
+
+/// A built-in scene at the paper's scale ([`paper_scale_of`]): the paper's sample count, its
+/// canonical starts from [`PAPER_CHAIN`], and the step and output interval where those differ
+/// from the scene file's; a scene that is not one of the paper's is left as it is.
 pub fn paper_scale(scene: &mut Scene) {
-    let Some(samples) = paper_samples(&scene.name) else {
+    let Some(paper) = paper_scale_of(&scene.name) else {
         return;
     };
-    scene.samples = samples;
+    scene.samples = paper.samples;
+    if let Some(dt) = paper.dt {
+        scene.integrator.dt = dt;
+    }
+    if let Some(interval) = paper.output_interval {
+        scene.output.interval = interval;
+    }
     if let PreparationSpec::Metropolis(m) = &mut scene.start.preparation {
         m.chain = Some(PAPER_CHAIN);
     }

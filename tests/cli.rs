@@ -366,42 +366,57 @@ fn reproduce_projects_the_papers_scale() {
 }
 
 /// `noneq run SCENE --scale paper` runs the scene as `noneq reproduce --scale paper` does:
-/// the shard file's scene has the paper's count and the starts from `scenes::PAPER_CHAIN`
-/// (shard 0 of 2000: 400 of its samples, two chains). Negative control: a scene that is not
-/// one of the paper's is refused, named, with the scenes that are.
+/// the shard file's scene has the paper's count, the starts from `scenes::PAPER_CHAIN`
+/// (shard 0 of 2000: 400 of its samples, two chains) and the step `scenes::paper_scale_of`;
+/// `--dt` overrides that step after the scale (the paper's own 0.003), and a negative one is
+/// refused naming `integrator.dt`. Negative control: a scene that is not one of the paper's
+/// is refused, named, with the scenes that are.
 #[test]
 fn run_at_the_papers_scale() {
-    let dir = temp("paper-scale-run");
-    let out = noneq()
-        .args([
-            "run",
-            "paper-fig1",
-            "--scale",
-            "paper",
-            "--shard",
-            "0/2000",
-            "--quiet",
-        ])
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = std::fs::read_to_string(dir.join("shard-0-of-2000.json")).expect("shard file");
-    let shard: serde_json::Value = serde_json::from_str(&text).expect("json");
-    let scene = &shard["scene"];
+    // Shard 0 of 2000 of paper-fig1 at the paper's scale with `extra` arguments: the run's
+    // output and, where it succeeded, the shard file's scene.
+    let shard = |tag: &str, extra: &[&str]| {
+        let dir = temp(tag);
+        let out = noneq()
+            .args(["run", "paper-fig1", "--scale", "paper", "--shard", "0/2000"])
+            .args(extra)
+            .args(["--quiet", "--out"])
+            .arg(&dir)
+            .output()
+            .expect("runs");
+        let scene = std::fs::read_to_string(dir.join("shard-0-of-2000.json"))
+            .ok()
+            .map(|text| {
+                let shard: serde_json::Value = serde_json::from_str(&text).expect("json");
+                shard["scene"].clone()
+            });
+        std::fs::remove_dir_all(&dir).ok();
+        (out, scene)
+    };
+    let (out, scene) = shard("paper-scale-run", &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let scene = scene.expect("shard file");
     assert_eq!(scene["samples"], 800_000);
     let chain = &scene["start"]["preparation"]["metropolis"]["chain"];
     let paper = noneq::scenes::PAPER_CHAIN;
     assert_eq!(chain["starts"], paper.starts, "{chain}");
     assert_eq!(chain["thinning"], paper.thinning, "{chain}");
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(scene["integrator"]["dt"], noneq::scenes::PAPER_SCALE_DT);
     assert!(stderr.contains("800000 samples"), "{stderr}");
-    std::fs::remove_dir_all(&dir).ok();
+    let (own, scene) = shard("paper-scale-run-at-the-papers-step", &["--dt", "0.003"]);
+    assert!(
+        own.status.success(),
+        "{}",
+        String::from_utf8_lossy(&own.stderr)
+    );
+    let scene = scene.expect("shard file");
+    assert_eq!(scene["integrator"]["dt"], noneq::granular::paper::DT);
+    assert_eq!(scene["samples"], 800_000);
+    let (negative, _) = shard("paper-scale-negative-step", &["--dt", "-0.003"]);
+    assert!(!negative.status.success());
+    let msg = String::from_utf8_lossy(&negative.stderr);
+    assert!(msg.contains("integrator.dt"), "{msg}");
     let bad = noneq()
         .args(["run", "damped-oscillator", "--scale", "paper", "--out"])
         .arg(temp("paper-scale-refused"))

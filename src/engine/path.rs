@@ -40,6 +40,10 @@ pub struct PathPoint {
     /// output time when I is tracked and the recorder asks for it
     /// ([`Recorder::wants_info_rate`]); `None` elsewhere.
     pub info_rate: Option<f64>,
+    /// Lambda at this point where the path loop has it: with I tracked, the value the
+    /// trapezoid of int Lambda took here ([`Integrator::contraction`], from what the last step
+    /// computed); `None` elsewhere (a recorder then asks the model).
+    pub contraction: Option<f64>,
 }
 
 /// What a path reports to. Hooks a recorder does not need cost nothing: `PER_STEP = false`
@@ -177,6 +181,11 @@ where
         let Some(first) = seg.stretches.first() else {
             continue;
         };
+        let mut lambda_prev = if I::TRACKED {
+            model.contraction(state, first.start)
+        } else {
+            0.0
+        };
         if !std::mem::replace(&mut started, true) {
             let t = first.start;
             let (l, o) = if I::TRACKED {
@@ -194,14 +203,10 @@ where
                 int_lambda: l,
                 int_omega: o,
                 info_rate: None,
+                contraction: I::TRACKED.then_some(lambda_prev),
             };
             recorder.record(&model, state, &at)?;
         }
-        let mut lambda_prev = if I::TRACKED {
-            model.contraction(state, first.start)
-        } else {
-            0.0
-        };
         for stretch in &seg.stretches {
             let mut taken = 0;
             let mut t_now = stretch.start;
@@ -235,6 +240,7 @@ where
                         int_lambda: if I::TRACKED { int_lambda } else { untracked },
                         int_omega: untracked,
                         info_rate: None,
+                        contraction: I::TRACKED.then_some(lambda_prev),
                     };
                     recorder.after_step(&model, state, &at, h)?;
                 }
@@ -246,6 +252,7 @@ where
             let mut at = point(
                 &model, info, state, t_now, step, info0, int_lambda, with_rate,
             )?;
+            at.contraction = I::TRACKED.then_some(lambda_prev);
             if I::TRACKED && info.rereferences_at(t_now) {
                 // int Omega from here on: I(Gamma(u)) - (I(Gamma(t)) - int Lambda(t)) - int Lambda(u).
                 info0 += at.int_omega;
@@ -291,6 +298,7 @@ fn point<M: Model, I: Information<M>>(
             int_lambda,
             int_omega: value - info0 - int_lambda,
             info_rate,
+            contraction: None,
         })
     } else {
         Ok(PathPoint {
@@ -299,6 +307,7 @@ fn point<M: Model, I: Information<M>>(
             int_lambda: f64::NAN,
             int_omega: f64::NAN,
             info_rate: None,
+            contraction: None,
         })
     }
 }

@@ -189,9 +189,11 @@ where
         self.row.clear();
         model.observe(s, at.t, self.which, &mut self.row);
         let at_switch = self.awaits_switch && at.t >= -SWITCH_SLACK;
-        // Lambda once per record, for Omega, Omega_eq and the contraction itself.
+        // Lambda once per record, for Omega, Omega_eq and the contraction itself: the path
+        // loop's where it has it (the value int Lambda took here), else the model's.
         let lambda = std::cell::OnceCell::new();
-        let contraction = || *lambda.get_or_init(|| model.contraction(s, at.t));
+        let contraction =
+            || *lambda.get_or_init(|| at.contraction.unwrap_or_else(|| model.contraction(s, at.t)));
         let omega = match at.info_rate {
             Some(rate) if self.tracked => dissipation_from_rate(rate, contraction()),
             _ if self.tracked || at_switch => dissipation_function(self.info, model, s, at.t),

@@ -163,6 +163,7 @@ where
                 int_lambda: 0.0,
                 int_omega: 0.0,
                 info_rate: None,
+                contraction: None,
             };
             Recorder::<M>::record(&mut rec, model, start, &at)?;
         }
