@@ -2,9 +2,10 @@
 //! what `--scale paper` changes besides the sample count and the shared chains of the starts
 //! costs the paper's results nothing above a quarter of their paper-scale standard error.
 //!
-//! (a) `the_papers_scale_changes_only_what_is_gated`: the step is `PAPER_SCALE_DT` on
-//!     paper-fig1 and paper-fig5-t5 and the output interval `PAPER_SCALE_FIG2_INTERVAL` on
-//!     paper-fig2; every other setting of every built-in scene is the scene file's.
+//! (a) `the_papers_scale_changes_only_what_is_gated`: the paper's four scenes get the
+//!     paper's sample counts (Sec. IV), the step `PAPER_SCALE_DT` on paper-fig1 and
+//!     paper-fig5-t5 and the output interval `PAPER_SCALE_FIG2_INTERVAL` on paper-fig2;
+//!     every other setting of every built-in scene is the scene file's.
 //! (b) `the_papers_scale_step_is_within_its_bias_budget` (one rstest case per scene): at the
 //!     paper's scale, paper-fig1 and paper-fig5-t5 run the leapfrog at dt = 0.01 instead of
 //!     the paper's 0.003. The scene as `--scale paper` runs it (`scenes::paper_scale`: the
@@ -176,8 +177,16 @@ fn the_papers_scale_changes_only_what_is_gated() {
     for mut scene in noneq::scenes::builtin() {
         let mut expected = scene.clone();
         noneq::scenes::paper_scale(&mut scene);
-        if noneq::scenes::paper_samples(&scene.name).is_some() {
-            expected.samples = scene.samples;
+        // Sec. IV: 800,000 paths from equilibrium (Figs 1, 3, 5 at t0 = 0) and from t0 = 5
+        // (Fig 5), 24,000 from t0 = 1 (Figs 2, 4); no other scene is the paper's.
+        let papers = match scene.name.as_str() {
+            "paper-fig1" | "paper-fig5-t0" | "paper-fig5-t5" => Some(800_000),
+            "paper-fig2" => Some(24_000),
+            _ => None,
+        };
+        assert_eq!(noneq::scenes::paper_samples(&scene.name), papers);
+        if let Some(samples) = papers {
+            expected.samples = samples;
             expected.start = scene.start;
         }
         match scene.name.as_str() {
