@@ -25,6 +25,8 @@
 
 mod common;
 
+use common::BIAS_FRACTION;
+
 use noneq::dynamics::Model;
 use noneq::engine::series::Series;
 use noneq::granular::options::{LinearDashpot, Sheared};
@@ -40,18 +42,6 @@ type Paper = Granular<LinearDashpot, Sheared>;
 /// starts of a chaotic path, so the ratio of two of them scatters; 0.5 still excludes first
 /// order (1.22) by more than the band.
 const ORDER_BAND: f64 = 0.5;
-/// Largest bias of a coarser backward lattice, as a fraction of the paper-scale standard
-/// error s of the same quantity at the same time: a bias b = s/4 widens the root-mean-square
-/// error by sqrt(1 + (b/s)^2) - 1 = 3 %, and raises the false-alarm rate of a two-sided
-/// z-gate at alpha = 1e-3 (z = 3.29) to 1.5e-3 at most.
-const BIAS_FRACTION: f64 = 0.25;
-/// z of the bias's own noise in (b): the paired difference's mean plus 3 of its standard
-/// errors is what must fit the budget, an upper confidence bound on the bias. A bias at the
-/// budget passes only if the noise pulls the mean below it by more than 3 standard errors:
-/// probability 1.3e-3 per time and quantity (the miss rate the gate is built on). The other
-/// side, a harmless bias failing, needs the bound above the budget: at 32 samples the whole
-/// bound at stride 3 is 0.146, so the noise term alone is below that.
-const NOISE_Z: f64 = 3.0;
 /// The paper's sample count at t0 = 1 (Sec. IV), which sets the standard error of (b).
 const PAPER_SAMPLES: f64 = 24_000.0;
 /// Samples of (b).
@@ -133,34 +123,17 @@ fn fig2(stride: u64) -> (Vec<Series>, usize) {
     (seen.into_iter().map(|(_, x)| x).collect(), switch)
 }
 
-/// The largest (|mean d| + NOISE_Z se(d)) / se_paper over the output times t > 0 (index >=
-/// `first`) of the paired differences d of `pick` between `coarse` and `exact`.
+/// The largest bias fraction ([`common::worst_bias_fraction`]) over the output times t > 0
+/// (index >= `first`) of `pick` between `coarse` and `exact`.
 fn worst_bias(
     coarse: &[Series],
     exact: &[Series],
     first: usize,
     pick: impl Fn(&Series) -> &[f64],
 ) -> f64 {
-    let n = exact.len() as f64;
-    let times = pick(&exact[0]).len();
-    let mut worst = 0.0f64;
-    for k in first..times {
-        let x: Vec<f64> = exact.iter().map(|s| pick(s)[k]).collect();
-        let d: Vec<f64> = coarse
-            .iter()
-            .zip(exact)
-            .map(|(c, e)| pick(c)[k] - pick(e)[k])
-            .collect();
-        let mean = |v: &[f64]| v.iter().sum::<f64>() / n;
-        let sd = |v: &[f64]| {
-            let m = mean(v);
-            (v.iter().map(|y| (y - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-        };
-        let se_paper = sd(&x) / PAPER_SAMPLES.sqrt();
-        let bias = mean(&d).abs() + NOISE_Z * sd(&d) / n.sqrt();
-        worst = worst.max(bias / se_paper);
-    }
-    worst
+    let after =
+        |s: &[Series]| -> Vec<Vec<f64>> { s.iter().map(|x| pick(x)[first..].to_vec()).collect() };
+    common::worst_bias_fraction(&after(coarse), &after(exact), PAPER_SAMPLES)
 }
 
 /// (b): paper-fig2's stride 3 against stride 1 within the bias budget; stride 8 outside it.

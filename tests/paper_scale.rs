@@ -44,20 +44,11 @@
 
 mod common;
 
+use common::BIAS_FRACTION;
 use noneq::engine::series::Series;
 use noneq::observables::Observable;
 use rstest::rstest;
 
-/// Largest bias of the paper-scale step, as a fraction of the paper-scale standard error s
-/// of the same quantity at the same time (as tests/information_stride.rs's budget): a bias
-/// b = s/4 widens the root-mean-square error by sqrt(1 + (b/s)^2) - 1 = 3 %, and raises the
-/// false-alarm rate of a two-sided z-gate at alpha = 1e-3 (z = 3.29) to 1.5e-3 at most.
-const BIAS_FRACTION: f64 = 0.25;
-/// z of the bias's own noise: the bound is the paired mean difference plus 3 of its
-/// standard errors, an upper confidence bound. A bias at the budget passes only if the
-/// noise pulls the mean below it by more than 3 standard errors: probability 1.3e-3 per
-/// time and quantity (the miss rate the gate is built on).
-const NOISE_Z: f64 = 3.0;
 /// Samples per run: two of the paper scale's shared chains (`scenes::PAPER_CHAIN`, 200
 /// starts each), the least a chained run takes.
 const SAMPLES: u64 = 400;
@@ -110,30 +101,6 @@ fn printed() -> Vec<(&'static str, Pick)> {
     ]
 }
 
-/// The largest (|mean d| + NOISE_Z se(d)) / se_paper over the output times of the paired
-/// differences d between `coarse` and `fine` (one value per sample and time each); a time
-/// at which q does not vary (before the switch of a TTCF estimate) bounds nothing and is
-/// skipped where d vanishes too.
-fn worst_fraction(coarse: &[Vec<f64>], fine: &[Vec<f64>], paper_samples: f64) -> f64 {
-    let n = fine.len() as f64;
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / n;
-    let sd = |v: &[f64]| {
-        let m = mean(v);
-        (v.iter().map(|y| (y - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-    };
-    let mut worst = 0.0f64;
-    for k in 0..fine[0].len() {
-        let x: Vec<f64> = fine.iter().map(|s| s[k]).collect();
-        let d: Vec<f64> = coarse.iter().zip(fine).map(|(c, f)| c[k] - f[k]).collect();
-        let bias = mean(&d).abs() + NOISE_Z * sd(&d) / n.sqrt();
-        if bias == 0.0 {
-            continue;
-        }
-        worst = worst.max(bias / (sd(&x) / paper_samples.sqrt()));
-    }
-    worst
-}
-
 /// Per-sample series of `name` as the paper scale runs it, at `dt` (the paper scale's own if
 /// `None`), cut to SAMPLES; and the observables recorded.
 fn paper_scale_run(name: &str, dt: Option<f64>) -> (Vec<Series>, Vec<Observable>) {
@@ -163,7 +130,7 @@ fn fraction_of(
         if f[0].is_empty() {
             continue;
         }
-        let w = worst_fraction(&c, &f, PAPER_SAMPLES);
+        let w = common::worst_bias_fraction(&c, &f, PAPER_SAMPLES);
         println!("  {name}: bias bound / paper-scale se at most {w:.3}");
         worst = worst.max(w);
     }
@@ -288,7 +255,7 @@ fn fig2_fraction(
     for q in 0..f[0].len() {
         let cq: Vec<Vec<f64>> = c.iter().map(|s| s[q].clone()).collect();
         let fq: Vec<Vec<f64>> = f.iter().map(|s| s[q].clone()).collect();
-        worst = worst.max(worst_fraction(&cq, &fq, FIG2_PAPER_SAMPLES));
+        worst = worst.max(common::worst_bias_fraction(&cq, &fq, FIG2_PAPER_SAMPLES));
     }
     worst
 }

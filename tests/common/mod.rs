@@ -367,3 +367,41 @@ pub fn scene_series(
     v.sort_by_key(|(i, _)| *i);
     (r, v)
 }
+
+/// Largest bias a run-time-saving numerical choice may add (a coarser backward lattice for
+/// I, tests/information_stride.rs; the paper scale's step and output interval,
+/// tests/paper_scale.rs), as a fraction of the paper-scale standard error s of the same
+/// quantity at the same time: a bias b = s/4 widens the root-mean-square error by
+/// sqrt(1 + (b/s)^2) - 1 = 3 %, and raises the false-alarm rate of a two-sided z-gate at
+/// alpha = 1e-3 (z = 3.29) to 1.5e-3 at most.
+pub const BIAS_FRACTION: f64 = 0.25;
+
+/// z of the bias's own noise in the gates of [`BIAS_FRACTION`]: the paired mean difference
+/// plus 3 of its standard errors is what must fit the budget, an upper confidence bound on
+/// the bias. A bias at the budget passes only if the noise pulls the mean below it by more
+/// than 3 standard errors: probability 1.3e-3 per time and quantity (the miss rate the gates
+/// are built on). The other side, a harmless bias failing, needs the whole bound above the
+/// budget.
+pub const NOISE_Z: f64 = 3.0;
+
+/// The largest bias bound over the output times, as a fraction of the paper-scale standard
+/// error: per time k, (|mean d| + NOISE_Z se(d)) / (sd(x) / sqrt(paper_samples)), with d the
+/// paired differences `coarse[i][k] - fine[i][k]` over the samples i and x the values
+/// `fine[i][k]`. A time where d vanishes in every sample bounds nothing and is skipped; one
+/// where d does not vanish but x has no spread gives infinity (fails any budget).
+pub fn worst_bias_fraction(coarse: &[Vec<f64>], fine: &[Vec<f64>], paper_samples: f64) -> f64 {
+    let n = fine.len() as f64;
+    let mut worst = 0.0f64;
+    for k in 0..fine[0].len() {
+        let x: Vec<f64> = fine.iter().map(|s| s[k]).collect();
+        let d: Vec<f64> = coarse.iter().zip(fine).map(|(c, f)| c[k] - f[k]).collect();
+        let d = mean_estimate(&d);
+        let bias = d.value.abs() + NOISE_Z * d.std_error;
+        if bias == 0.0 {
+            continue;
+        }
+        let se_paper = mean_estimate(&x).std_error * (n / paper_samples).sqrt();
+        worst = worst.max(bias / se_paper);
+    }
+    worst
+}
