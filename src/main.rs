@@ -70,7 +70,7 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Scale::Default)]
         scale: Scale,
         /// Override the integrator's step `integrator.dt` (after `--scale`: `--scale paper
-        /// --dt 0.003` runs paper-fig1 or paper-fig5-t5 at the paper's own step).
+        /// --dt 0.003` runs paper-fig1, paper-fig2 or paper-fig5-t5 at the paper's own step).
         #[arg(long, allow_hyphen_values = true)]
         dt: Option<f64>,
     },

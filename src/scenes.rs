@@ -76,12 +76,14 @@ pub struct PaperScale {
     pub dt: Option<f64>,
     /// The output interval, where it differs from the scene file's.
     pub output_interval: Option<f64>,
+    /// `integrator.information_stride`, where it differs from the scene file's.
+    pub information_stride: Option<u64>,
 }
 
 /// The leapfrog step of a paper-scale run where the work-precision study lets it differ
 /// from the paper's dt = 0.003: three times the paper's step, a third of the dynamics.
 ///
-/// On paper-fig1 and paper-fig5-t5 (`noneq work-precision SCENE --dt 0.01,0.006
+/// On paper-fig1, paper-fig2 and paper-fig5-t5 (`noneq work-precision SCENE --dt 0.01,0.006
 /// --integrators leapfrog --reference leapfrog:0.003 --samples 64`) the leapfrog's error at
 /// dt = 0.01 is second order in dt and a few percent of the paper-scale standard error of
 /// every recorded estimate; tests/paper_scale.rs bounds that bias, paired over the same
@@ -103,30 +105,33 @@ pub const PAPER_SCALE_FIG2_INTERVAL: f64 = 0.06;
 /// Figs 1, 3 and 5 at t0 = 0, 24,000 from the t0 = 1 start of Figs 2 and 4, 800,000 from the
 /// t0 = 5 start of Fig 5), or `None` for a scene that is not one of the paper's (`noneq
 /// reproduce --scale paper` keeps its default scale). The step is [`PAPER_SCALE_DT`] for
-/// paper-fig1 and paper-fig5-t5 and the paper's own for
-/// - paper-fig2, whose cost is its backward runs; they already take steps of 3 dt = 0.009
-///   (`integrator.information_stride`, gated at that backward step in
-///   tests/information_stride.rs), so at dt = 0.01 they would need stride 1: 100 backward
-///   steps per output time against 111, for a second bias to gate. Its output interval is
-///   [`PAPER_SCALE_FIG2_INTERVAL`] instead;
-/// - paper-fig5-t0, whose exact Lees-Edwards estimate (`stress_xy_ttcf_le`) carries a
-///   one-sided strain difference at eps = 1e-6, a per-sample jump noise (jump / eps with
-///   probability ~eps) that differs between steps: its paired difference at dt = 0.01 is
-///   2.2e-5 +- 1.4e-5 at 64 samples against a paper-scale standard error of 1.5e-5, so a
-///   bound on its bias would need ~70,000 paired samples (undecidable at test cost); and its
-///   TTCF integrals are trapezoids on its output grid, which therefore stays.
+/// paper-fig1, paper-fig2 and paper-fig5-t5:
+/// - paper-fig2's backward runs of I then take the preparation's own lattice (stride 1, 100
+///   steps of 0.01 per output time), not the scene file's stride 3 of dt = 0.003 (111 steps
+///   of 0.009): against the exact information at dt = 0.003 its bias is the smaller of the
+///   two (tests/paper_scale.rs), and a sample costs 0.78 of one at stride 3. Its output
+///   interval is [`PAPER_SCALE_FIG2_INTERVAL`];
+/// - paper-fig5-t0 keeps the paper's step: its exact Lees-Edwards estimate
+///   (`stress_xy_ttcf_le`) carries a one-sided strain difference at eps = 1e-6, a
+///   per-sample jump noise (jump / eps with probability ~eps) that differs between steps:
+///   its paired difference at dt = 0.01 is 2.2e-5 +- 1.4e-5 at 64 samples against a
+///   paper-scale standard error of 1.5e-5, so a bound on its bias would need ~70,000 paired
+///   samples (undecidable at test cost); and its TTCF integrals are trapezoids on its output
+///   grid, which therefore stays.
 pub fn paper_scale_of(name: &str) -> Option<PaperScale> {
-    let (samples, dt, output_interval) = match name {
-        "paper-fig1" => (800_000, Some(PAPER_SCALE_DT), None),
-        "paper-fig2" => (24_000, None, Some(PAPER_SCALE_FIG2_INTERVAL)),
-        "paper-fig5-t0" => (800_000, None, None),
-        "paper-fig5-t5" => (800_000, Some(PAPER_SCALE_DT), None),
+    let dt = Some(PAPER_SCALE_DT);
+    let (samples, dt, output_interval, information_stride) = match name {
+        "paper-fig1" => (800_000, dt, None, None),
+        "paper-fig2" => (24_000, dt, Some(PAPER_SCALE_FIG2_INTERVAL), Some(1)),
+        "paper-fig5-t0" => (800_000, None, None, None),
+        "paper-fig5-t5" => (800_000, dt, None, None),
         _ => return None,
     };
     Some(PaperScale {
         samples,
         dt,
         output_interval,
+        information_stride,
     })
 }
 
@@ -136,8 +141,9 @@ pub fn paper_samples(name: &str) -> Option<u64> {
 }
 
 /// A built-in scene at the paper's scale ([`paper_scale_of`]): the paper's sample count, its
-/// canonical starts from [`PAPER_CHAIN`], and the step and output interval where those differ
-/// from the scene file's; a scene that is not one of the paper's is left as it is.
+/// canonical starts from [`PAPER_CHAIN`], and the step, output interval and information
+/// stride where those differ from the scene file's; a scene that is not one of the paper's
+/// is left as it is.
 pub fn paper_scale(scene: &mut Scene) {
     let Some(paper) = paper_scale_of(&scene.name) else {
         return;
@@ -148,6 +154,9 @@ pub fn paper_scale(scene: &mut Scene) {
     }
     if let Some(interval) = paper.output_interval {
         scene.output.interval = interval;
+    }
+    if let Some(stride) = paper.information_stride {
+        scene.integrator.information_stride = Some(stride);
     }
     if let PreparationSpec::Metropolis(m) = &mut scene.start.preparation {
         m.chain = Some(PAPER_CHAIN);

@@ -3,24 +3,27 @@
 //! costs the paper's results nothing above a quarter of their paper-scale standard error.
 //!
 //! (a) `the_papers_scale_changes_only_what_is_gated`: the paper's four scenes get the
-//!     paper's sample counts (Sec. IV), the step `PAPER_SCALE_DT` on paper-fig1 and
-//!     paper-fig5-t5 and the output interval `PAPER_SCALE_FIG2_INTERVAL` on paper-fig2;
-//!     every other setting of every built-in scene is the scene file's.
+//!     paper's sample counts (Sec. IV); paper-fig1, paper-fig2 and paper-fig5-t5 the step
+//!     `PAPER_SCALE_DT`; paper-fig2 the information stride 1 and the output interval
+//!     `PAPER_SCALE_FIG2_INTERVAL`; every other setting of every built-in scene is the
+//!     scene file's.
 //! (b) `the_papers_scale_step_is_within_its_bias_budget` (one rstest case per scene): at the
-//!     paper's scale, paper-fig1 and paper-fig5-t5 run the leapfrog at dt = 0.01 instead of
-//!     the paper's 0.003. The scene as `--scale paper` runs it (`scenes::paper_scale`: the
-//!     step, the shared Metropolis chains), cut to SAMPLES samples, is run against the same
-//!     scene at the paper's step with the same seed, hence the same starts (common random
-//!     numbers). For each gated quantity q and each output time, the paired differences d of
-//!     q between the two runs give the bound |mean d| + NOISE_Z se(d) on the bias. This bound
-//!     is divided by the paper-scale standard error sd(q) / sqrt(800,000), where sd(q) is the
-//!     per-sample spread at the paper's step. The largest such fraction over times and
-//!     quantities must stay below BIAS_FRACTION.
+//!     paper's scale, paper-fig1, paper-fig2 and paper-fig5-t5 run the leapfrog at dt = 0.01
+//!     instead of the paper's 0.003. The scene as `--scale paper` runs it
+//!     (`scenes::paper_scale`), cut to SAMPLES samples, is run against the same scene at the
+//!     paper's step with the exact information (stride 1), with the same seed, hence the same
+//!     starts (common random numbers). For each gated quantity q and each output time (after
+//!     the switch for a prepared start), the paired differences d of q between the two runs
+//!     give the bound |mean d| + NOISE_Z se(d) on the bias. This bound is divided by the
+//!     paper-scale standard error sd(q) / sqrt(n_paper) (800,000; fig2 24,000), where sd(q)
+//!     is the per-sample spread at the paper's step. The largest such fraction over times
+//!     and quantities must stay below BIAS_FRACTION (`common::worst_bias_fraction`).
 //!
 //!     The gated quantities are those the paper's figures and the report's gates are made of
 //!     (src/cli/figures.rs, src/analysis.rs), with the energy and the kinetic temperature:
-//!     - paper-fig1: Omega (`omega_eq`), int_0^t Omega, e^{-int Omega}, Omega e^{-int
-//!       Omega}, the energy, sigma_xy and the kinetic temperature;
+//!     - paper-fig1 and paper-fig2: Omega (of I, and `omega_eq`), int_0^t Omega,
+//!       e^{-int Omega}, Omega e^{-int Omega}, the energy, sigma_xy and the kinetic
+//!       temperature;
 //!     - paper-fig5-t5: sigma_xy by direct simulation and by TTCF (Eq. (28)), and the energy.
 //!
 //!     The other recorded observables are discontinuous in the phase point and read by no
@@ -28,7 +31,7 @@
 //!     Rayleigh function (the dashpot's force jumps at contact entry). They jump where one
 //!     pair's contact flips at one step and not at the other. Their paired differences are
 //!     single jumps, so a bound on their bias is noise-limited at any affordable sample count
-//!     (4.7 paper-scale standard errors at 400 samples). Their fractions are printed, not
+//!     (1-4.7 paper-scale standard errors at 400 samples). Their fractions are printed, not
 //!     gated.
 //!
 //!     Negative control, the case `paper_fig1_at_3x_the_step`: dt = 0.03, three times the
@@ -52,9 +55,6 @@ use rstest::rstest;
 /// Samples per run: two of the paper scale's shared chains (`scenes::PAPER_CHAIN`, 200
 /// starts each), the least a chained run takes.
 const SAMPLES: u64 = 400;
-/// The paper's sample count of paper-fig1 and paper-fig5-t5 (Sec. IV), which sets the
-/// standard error of (b).
-const PAPER_SAMPLES: f64 = 800_000.0;
 /// The paper's sample count of paper-fig2 (Sec. IV), which sets the standard error of (c).
 const FIG2_PAPER_SAMPLES: f64 = 24_000.0;
 /// Samples of (c): the scene file's own starts (a full anneal each), 16 of them.
@@ -75,6 +75,7 @@ fn column(s: &Series, which: &[Observable], o: Observable) -> Vec<f64> {
 /// The quantities the figures and gates read, by name.
 fn gated() -> Vec<(&'static str, Pick)> {
     vec![
+        ("Omega of I", |s, _| s.omega.clone()),
         ("omega_eq", |s, w| column(s, w, Observable::OmegaEq)),
         ("int_omega", |s, w| column(s, w, Observable::IntOmega)),
         ("ift_weight", |s, w| column(s, w, Observable::IftWeight)),
@@ -101,44 +102,75 @@ fn printed() -> Vec<(&'static str, Pick)> {
     ]
 }
 
-/// Per-sample series of `name` as the paper scale runs it, at `dt` (the paper scale's own if
-/// `None`), cut to SAMPLES; and the observables recorded.
-fn paper_scale_run(name: &str, dt: Option<f64>) -> (Vec<Series>, Vec<Observable>) {
-    let mut scene = noneq::scenes::load(name).expect("built-in");
-    noneq::scenes::paper_scale(&mut scene);
-    scene.samples = SAMPLES;
-    if let Some(dt) = dt {
-        scene.integrator.dt = dt;
-    }
-    let which = scene.output.observables.clone();
-    let (_, seen) = common::scene_series(&scene);
-    (seen.into_iter().map(|(_, x)| x).collect(), which)
+/// A run of (b): per-sample series, the observables recorded, the index of the first gated
+/// output time and the paper's count. The figures draw a prepared start from the switch on;
+/// at the switch itself its int Omega and e^{-int Omega} are 0 and 1 by construction (to
+/// round-off, with a round-off spread: tests/prepared_start.rs gates that), so a prepared
+/// start (t0 > 0) is gated from the first output time after the switch, a canonical one
+/// from t = 0.
+struct Run {
+    series: Vec<Series>,
+    which: Vec<Observable>,
+    first: usize,
+    paper_samples: f64,
 }
 
-/// The largest fraction over `quantities` (printing each) of the run at `dt` against the
-/// paper's step.
-fn fraction_of(
-    coarse: &[Series],
-    fine: &[Series],
-    which: &[Observable],
-    quantities: &[(&str, Pick)],
-) -> f64 {
+/// `name` as the paper scale runs it, cut to SAMPLES, with `edit` applied to the scene.
+fn paper_scale_run(name: &str, edit: impl Fn(&mut noneq::scene::Scene)) -> Run {
+    let mut scene = noneq::scenes::load(name).expect("built-in");
+    noneq::scenes::paper_scale(&mut scene);
+    let paper_samples = scene.samples as f64;
+    scene.samples = SAMPLES;
+    edit(&mut scene);
+    let which = scene.output.observables.clone();
+    let prepared = match &scene.system {
+        noneq::scene::SystemSpec::Granular(g) => g.shear.t0 > 0.0,
+        noneq::scene::SystemSpec::Oscillator(_) => false,
+    };
+    let (r, seen) = common::scene_series(&scene);
+    let from = if prepared { 1e-9 } else { -1e-9 };
+    let first = r
+        .times
+        .iter()
+        .position(|t| *t > from)
+        .expect("t >= 0 recorded");
+    Run {
+        series: seen.into_iter().map(|(_, x)| x).collect(),
+        which,
+        first,
+        paper_samples,
+    }
+}
+
+/// The largest fraction over `quantities` (printing each) at the output times t >= 0 of
+/// `coarse` against `fine`.
+fn fraction_of(coarse: &Run, fine: &Run, quantities: &[(&str, Pick)]) -> f64 {
     let mut worst = 0.0f64;
     for (name, pick) in quantities {
-        let c: Vec<Vec<f64>> = coarse.iter().map(|s| pick(s, which)).collect();
-        let f: Vec<Vec<f64>> = fine.iter().map(|s| pick(s, which)).collect();
+        let columns = |r: &Run| -> Vec<Vec<f64>> {
+            r.series
+                .iter()
+                .map(|s| {
+                    pick(s, &r.which)
+                        .get(r.first..)
+                        .unwrap_or_default()
+                        .to_vec()
+                })
+                .collect()
+        };
+        let (c, f) = (columns(coarse), columns(fine));
         if f[0].is_empty() {
             continue;
         }
-        let w = common::worst_bias_fraction(&c, &f, PAPER_SAMPLES);
+        let w = common::worst_bias_fraction(&c, &f, fine.paper_samples);
         println!("  {name}: bias bound / paper-scale se at most {w:.3}");
         worst = worst.max(w);
     }
     worst
 }
 
-/// (a): the step on paper-fig1 and paper-fig5-t5, the output interval on paper-fig2, and
-/// nothing else besides the samples and the chains; the scaled scenes are valid.
+/// (a): the step on paper-fig1, paper-fig2 and paper-fig5-t5, fig2's stride and output
+/// interval, and nothing else besides the samples and the chains; the scaled scenes are valid.
 #[test]
 fn the_papers_scale_changes_only_what_is_gated() {
     for mut scene in noneq::scenes::builtin() {
@@ -160,7 +192,11 @@ fn the_papers_scale_changes_only_what_is_gated() {
             "paper-fig1" | "paper-fig5-t5" => {
                 expected.integrator.dt = noneq::scenes::PAPER_SCALE_DT;
             }
-            "paper-fig2" => expected.output.interval = noneq::scenes::PAPER_SCALE_FIG2_INTERVAL,
+            "paper-fig2" => {
+                expected.integrator.dt = noneq::scenes::PAPER_SCALE_DT;
+                expected.integrator.information_stride = Some(1);
+                expected.output.interval = noneq::scenes::PAPER_SCALE_FIG2_INTERVAL;
+            }
             _ => {}
         }
         assert_eq!(scene, expected, "{}", scene.name);
@@ -172,6 +208,7 @@ fn the_papers_scale_changes_only_what_is_gated() {
 
 #[rstest]
 #[case::paper_fig1("paper-fig1", None, true)]
+#[case::paper_fig2("paper-fig2", None, true)]
 #[case::paper_fig5_t5("paper-fig5-t5", None, true)]
 #[case::paper_fig1_at_3x_the_step("paper-fig1", Some(3.0 * noneq::scenes::PAPER_SCALE_DT), false)]
 fn the_papers_scale_step_is_within_its_bias_budget(
@@ -181,13 +218,21 @@ fn the_papers_scale_step_is_within_its_bias_budget(
 ) {
     let paper_dt = noneq::scenes::load(name).expect("built-in").integrator.dt;
     assert_eq!(paper_dt, noneq::granular::paper::DT);
-    let (coarse, which) = paper_scale_run(name, dt);
-    let (fine, _) = paper_scale_run(name, Some(paper_dt));
-    assert_eq!(coarse.len(), fine.len());
+    let coarse = paper_scale_run(name, |s| {
+        if let Some(dt) = dt {
+            s.integrator.dt = dt;
+        }
+    });
+    // The paper's step, and I of the preparation's own lattice (the exact inverse).
+    let fine = paper_scale_run(name, |s| {
+        s.integrator.dt = paper_dt;
+        s.integrator.information_stride = Some(1);
+    });
+    assert_eq!(coarse.series.len(), fine.series.len());
     println!("{name} at dt = {dt:?} (paper scale's if None) against dt = {paper_dt}, gated:");
-    let worst = fraction_of(&coarse, &fine, &which, &gated());
+    let worst = fraction_of(&coarse, &fine, &gated());
     println!(" printed only:");
-    fraction_of(&coarse, &fine, &which, &printed());
+    fraction_of(&coarse, &fine, &printed());
     if within {
         assert!(worst < BIAS_FRACTION, "{name}: {worst:.3}");
     } else {
