@@ -1,7 +1,8 @@
 #!/bin/bash
 # The paper's scale on a Slurm cluster: SCENE as `noneq reproduce --scale paper` runs it (the
 # paper's sample count, canonical starts from the shared Metropolis chains of
-# scenes::PAPER_CHAIN, the step and output interval of scenes::paper_scale_of) as SHARDS array tasks, then one dependent job that merges them into
+# scenes::PAPER_CHAIN, the step, output interval and information stride of
+# scenes::paper_scale_of) as SHARDS array tasks, then one dependent job that merges them into
 # OUT/results.json (bitwise equal to a single run of all samples: sample i draws from the
 # stream (seed, i), merged along a fixed tree).
 #

@@ -64,9 +64,10 @@ enum Command {
         #[arg(long)]
         resume: bool,
         /// `paper`: one of the paper's scenes as `noneq reproduce --scale paper` runs it (the
-        /// paper's sample count, the shared Metropolis chains of its starts, and the step and
-        /// output interval of `scenes::paper_scale_of`), before `--samples`, `--seed` and
-        /// `--dt`; with `--shard`, a part of the paper's run.
+        /// paper's sample count, the shared Metropolis chains of its starts, and the step,
+        /// output interval and information stride of `scenes::paper_scale_of`, each printed
+        /// where it changes the scene), before `--samples`, `--seed` and `--dt`; with
+        /// `--shard`, a part of the paper's run.
         #[arg(long, value_enum, default_value_t = Scale::Default)]
         scale: Scale,
         /// Override the integrator's step `integrator.dt` (after `--scale`: `--scale paper
@@ -122,8 +123,8 @@ enum Command {
 enum Scale {
     /// The scene files' own counts.
     Default,
-    /// The paper's counts for the paper's scenes, at the step and output interval
-    /// [`scenes::paper_scale_of`] sets.
+    /// The paper's counts for the paper's scenes, at the step, output interval and
+    /// information stride [`scenes::paper_scale_of`] sets.
     Paper,
 }
 
@@ -523,6 +524,34 @@ fn study(out: &Path, spec: &StudySpec, quiet: bool) -> Result<report::Study, Cli
     })
 }
 
+/// What `--scale paper` changed in a scene besides the samples and the starts' chains
+/// (`scenes::paper_scale_of`), one line per field, so that a scene file named like a built-in
+/// paper scene does not have its step replaced unannounced.
+fn paper_scale_changes(file: &Scene, scaled: &Scene) -> Vec<String> {
+    let mut notes = Vec::new();
+    let (a, b) = (&file.integrator, &scaled.integrator);
+    if a.dt != b.dt {
+        notes.push(format!(
+            "integrator.dt {} -> {} (--dt overrides it)",
+            a.dt, b.dt
+        ));
+    }
+    if a.information_stride != b.information_stride {
+        notes.push(format!(
+            "integrator.information_stride {} -> {}",
+            a.information_stride.unwrap_or(1),
+            b.information_stride.unwrap_or(1)
+        ));
+    }
+    if file.output.interval != scaled.output.interval {
+        notes.push(format!(
+            "output.interval {} -> {}",
+            file.output.interval, scaled.output.interval
+        ));
+    }
+    notes
+}
+
 /// `noneq reproduce`: every built-in scene (at `scale`) into OUT/SCENE/results.json, its
 /// figures (cli::figures) beside it, the [`STUDIES`], and OUT/report.md. At the paper's
 /// scale the projected time is printed before the runs and the measured time after.
@@ -637,7 +666,11 @@ fn execute(command: Command) -> Result<(), CliError> {
                     )
                     .into());
                 }
+                let file = s.clone();
                 scenes::paper_scale(&mut s);
+                for note in paper_scale_changes(&file, &s) {
+                    eprintln!("--scale paper: {note}");
+                }
             }
             if let Some(n) = samples {
                 s.samples = n;

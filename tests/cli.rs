@@ -368,9 +368,10 @@ fn reproduce_projects_the_papers_scale() {
 /// `noneq run SCENE --scale paper` runs the scene as `noneq reproduce --scale paper` does:
 /// the shard file's scene has the paper's count, the starts from `scenes::PAPER_CHAIN`
 /// (shard 0 of 2000: 400 of its samples, two chains) and the step `scenes::paper_scale_of`;
-/// `--dt` overrides that step after the scale (the paper's own 0.003), and a negative one is
-/// refused naming `integrator.dt`. Negative control: a scene that is not one of the paper's
-/// is refused, named, with the scenes that are.
+/// `--dt` overrides that step after the scale (the paper's own 0.003), and a negative one
+/// is refused naming `integrator.dt`; what the scale changed in the scene is printed.
+/// Negative control: a scene that is not one of the paper's is refused, named, with the
+/// scenes that are.
 #[test]
 fn run_at_the_papers_scale() {
     // Shard 0 of 2000 of paper-fig1 at the paper's scale with `extra` arguments: the run's
@@ -404,6 +405,12 @@ fn run_at_the_papers_scale() {
     assert_eq!(chain["thinning"], paper.thinning, "{chain}");
     assert_eq!(scene["integrator"]["dt"], noneq::scenes::PAPER_SCALE_DT);
     assert!(stderr.contains("800000 samples"), "{stderr}");
+    // What the paper scale changed in the scene file is said, field by field.
+    assert!(
+        stderr.contains("--scale paper: integrator.dt 0.003 -> 0.01"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("output.interval"), "{stderr}");
     let (own, scene) = shard("paper-scale-run-at-the-papers-step", &["--dt", "0.003"]);
     assert!(
         own.status.success(),
