@@ -332,11 +332,18 @@ fn run_observed(
     })
 }
 
-/// The built-in scenes at `scale`.
+/// The built-in scenes at `scale`; at the paper's, each change besides the samples and the
+/// chains is printed (`--scale paper: SCENE: FIELD OLD -> NEW`).
 fn scaled_scenes(scale: Scale) -> Vec<Scene> {
     let mut all = scenes::builtin();
     if scale == Scale::Paper {
-        all.iter_mut().for_each(scenes::paper_scale);
+        for s in &mut all {
+            let file = s.clone();
+            scenes::paper_scale(s);
+            for (field, change) in paper_scale_changes(&file, s) {
+                eprintln!("--scale paper: {}: {field} {change}", s.name);
+            }
+        }
     }
     all
 }
@@ -525,28 +532,28 @@ fn study(out: &Path, spec: &StudySpec, quiet: bool) -> Result<report::Study, Cli
 }
 
 /// What `--scale paper` changed in a scene besides the samples and the starts' chains
-/// (`scenes::paper_scale_of`), one line per field, so that a scene file named like a built-in
-/// paper scene does not have its step replaced unannounced.
-fn paper_scale_changes(file: &Scene, scaled: &Scene) -> Vec<String> {
+/// (`scenes::paper_scale_of`), one (field, "old -> new") per field, so that a scene file named
+/// like a built-in paper scene does not have its step replaced unannounced.
+fn paper_scale_changes(file: &Scene, scaled: &Scene) -> Vec<(&'static str, String)> {
     let mut notes = Vec::new();
     let (a, b) = (&file.integrator, &scaled.integrator);
     if a.dt != b.dt {
-        notes.push(format!(
-            "integrator.dt {} -> {} (--dt overrides it)",
-            a.dt, b.dt
-        ));
+        notes.push(("integrator.dt", format!("{} -> {}", a.dt, b.dt)));
     }
     if a.information_stride != b.information_stride {
-        notes.push(format!(
-            "integrator.information_stride {} -> {}",
-            a.information_stride.unwrap_or(1),
-            b.information_stride.unwrap_or(1)
+        notes.push((
+            "integrator.information_stride",
+            format!(
+                "{} -> {}",
+                a.information_stride.unwrap_or(1),
+                b.information_stride.unwrap_or(1)
+            ),
         ));
     }
     if file.output.interval != scaled.output.interval {
-        notes.push(format!(
-            "output.interval {} -> {}",
-            file.output.interval, scaled.output.interval
+        notes.push((
+            "output.interval",
+            format!("{} -> {}", file.output.interval, scaled.output.interval),
         ));
     }
     notes
@@ -668,8 +675,13 @@ fn execute(command: Command) -> Result<(), CliError> {
                 }
                 let file = s.clone();
                 scenes::paper_scale(&mut s);
-                for note in paper_scale_changes(&file, &s) {
-                    eprintln!("--scale paper: {note}");
+                for (field, change) in paper_scale_changes(&file, &s) {
+                    let hint = if field == "integrator.dt" {
+                        " (--dt overrides it)"
+                    } else {
+                        ""
+                    };
+                    eprintln!("--scale paper: {field} {change}{hint}");
                 }
             }
             if let Some(n) = samples {

@@ -63,6 +63,9 @@ pub struct Plan {
     pub verdict_times: Vec<usize>,
     /// Per-sample file output.
     pub per_sample: Option<PerSamplePlan>,
+    /// The affine tilt of `stress_xy_ttcf_le`'s companion path (`output.strain_response_tilt`,
+    /// else [`crate::observables::STRAIN_RESPONSE_TILT`]).
+    pub strain_response_tilt: f64,
     /// The system and its start.
     pub system: SystemPlan,
     /// The exact value of Delta F(t) = -ln Z_t/Z_0 the IFT is compared with.
@@ -227,6 +230,7 @@ impl Plan {
             shear.t0,
             tracks_information,
         )?);
+        warnings.extend(strain_response_tilt_check(scene, &observables)?);
         let segments = shear.segments(scene.duration, scene.integrator.dt, scene.output.interval);
         let times = output_times(&segments);
         let per_sample = per_sample_plan(scene, &times)?;
@@ -258,6 +262,10 @@ impl Plan {
             keep_series: scene.samples <= PER_SAMPLE_LIMIT,
             verdict_times,
             per_sample,
+            strain_response_tilt: scene
+                .output
+                .strain_response_tilt
+                .unwrap_or(crate::observables::STRAIN_RESPONSE_TILT),
             system,
             reference,
             conjugate,
@@ -746,6 +754,31 @@ fn information_stride_check(
         })),
         Some(_) => Ok(None),
     }
+}
+
+/// `output.strain_response_tilt`: a finite tilt in (0, [`limits::MAX_STRAIN_RESPONSE_TILT`]]; without
+/// `stress_xy_ttcf_le` it has no companion path to tilt, which is a warning.
+fn strain_response_tilt_check(
+    scene: &Scene,
+    observables: &[Observable],
+) -> Result<Option<Warning>, SceneError> {
+    let field = "output.strain_response_tilt";
+    let Some(eps) = scene.output.strain_response_tilt else {
+        return Ok(None);
+    };
+    crate::scene::positive(field, eps)?;
+    if eps > limits::MAX_STRAIN_RESPONSE_TILT {
+        return Err(SceneError::new(
+            field,
+            format!("must be at most {} (a larger tilt is no longer a strain derivative of the start), got {eps}", limits::MAX_STRAIN_RESPONSE_TILT),
+        ));
+    }
+    Ok(
+        (!observables.iter().any(|o| o.needs_strain_response())).then(|| Warning {
+            field: field.into(),
+            message: "no effect: only `stress_xy_ttcf_le` has a companion path to tilt".into(),
+        }),
+    )
 }
 
 /// Reflected pairs (`start.reflected_pairs`) need a granular canonical start at strain 0

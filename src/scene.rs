@@ -280,6 +280,14 @@ pub struct OutputSpec {
     /// (`noneq run` writes DIR/samples.csv or DIR/samples.jsonl).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub per_sample: Option<PerSampleSpec>,
+    /// The affine tilt eps of the companion path of `stress_xy_ttcf_le` (its strain term
+    /// d sigma/ds is the one-sided difference (sigma_eps - sigma)/eps); absent:
+    /// [`crate::observables::STRAIN_RESPONSE_TILT`], whose doc says why 1e-6. A larger tilt
+    /// trades a truncation eps/2 <d^2 sigma/ds^2> for less contact-event noise (that noise's
+    /// variance goes like 1/eps), which is what a paired comparison of two runs wants
+    /// (tests/paper_scale.rs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strain_response_tilt: Option<f64>,
 }
 
 /// Per-sample output.

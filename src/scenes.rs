@@ -72,8 +72,8 @@ pub const PAPER_CHAIN: SharedChain = SharedChain {
 pub struct PaperScale {
     /// The paper's sample count (Sec. IV).
     pub samples: u64,
-    /// The leapfrog step, where it differs from the scene file's (the paper's dt = 0.003).
-    pub dt: Option<f64>,
+    /// The leapfrog step ([`PAPER_SCALE_DT`]; the scene files' is the paper's dt = 0.003).
+    pub dt: f64,
     /// The output interval, where it differs from the scene file's.
     pub output_interval: Option<f64>,
     /// `integrator.information_stride`, where it differs from the scene file's.
@@ -83,13 +83,15 @@ pub struct PaperScale {
 /// The leapfrog step of a paper-scale run where the work-precision study lets it differ
 /// from the paper's dt = 0.003: three times the paper's step, a third of the dynamics.
 ///
-/// On paper-fig1, paper-fig2 and paper-fig5-t5 (`noneq work-precision SCENE --dt 0.01,0.006
-/// --integrators leapfrog --reference leapfrog:0.003 --samples 64`) the leapfrog's error at
-/// dt = 0.01 is second order in dt and a few percent of the paper-scale standard error of
-/// every recorded estimate; tests/paper_scale.rs bounds that bias, paired over the same
-/// starts, below a quarter of the paper-scale standard error of each gated quantity at every
-/// output time (docs/scenes.md, "Choosing dt"). A contact still takes ~220 steps of it per
-/// collision time pi/omega, and the network's linear stability ends near dt = 0.9.
+/// On the paper's four scenes (`noneq work-precision SCENE --dt 0.01,0.006 --integrators
+/// leapfrog --reference leapfrog:0.003 --samples 64`) the leapfrog's error at dt = 0.01 is
+/// second order in dt and a few percent of the paper-scale standard error of every recorded
+/// estimate; tests/paper_scale.rs bounds that bias, paired over the same starts, below a
+/// quarter of the paper-scale standard error of each gated quantity at every output time
+/// (docs/scenes.md, "Choosing dt"). A contact still takes ~220 steps of it per collision
+/// time pi/omega, and the network's linear stability ends near dt = 0.9. It is also the
+/// largest step paper-fig5-t0's output interval (0.01, the grid of its TTCF trapezoids)
+/// admits.
 pub const PAPER_SCALE_DT: f64 = 0.01;
 
 /// The output interval of paper-fig2 at the paper's scale: every other output time of the
@@ -104,32 +106,30 @@ pub const PAPER_SCALE_FIG2_INTERVAL: f64 = 0.06;
 /// How `--scale paper` runs a built-in scene (Sec. IV: 800,000 paths from equilibrium for
 /// Figs 1, 3 and 5 at t0 = 0, 24,000 from the t0 = 1 start of Figs 2 and 4, 800,000 from the
 /// t0 = 5 start of Fig 5), or `None` for a scene that is not one of the paper's (`noneq
-/// reproduce --scale paper` keeps its default scale). The step is [`PAPER_SCALE_DT`] for
-/// paper-fig1, paper-fig2 and paper-fig5-t5:
+/// reproduce --scale paper` keeps its default scale). The step is [`PAPER_SCALE_DT`] for all
+/// four:
 /// - paper-fig2's backward runs of I then take the preparation's own lattice (stride 1, 100
 ///   steps of 0.01 per output time), not the scene file's stride 3 of dt = 0.003 (111 steps
 ///   of 0.009): against the exact information at dt = 0.003 its bias is the smaller of the
 ///   two (tests/paper_scale.rs), and a sample costs 0.78 of one at stride 3. Its output
 ///   interval is [`PAPER_SCALE_FIG2_INTERVAL`];
-/// - paper-fig5-t0 keeps the paper's step: its exact Lees-Edwards estimate
-///   (`stress_xy_ttcf_le`) carries a one-sided strain difference at eps = 1e-6, a
-///   per-sample jump noise (jump / eps with probability ~eps) that differs between steps:
-///   its paired difference at dt = 0.01 is 2.2e-5 +- 1.4e-5 at 64 samples against a
-///   paper-scale standard error of 1.5e-5, so a bound on its bias would need ~70,000 paired
-///   samples (undecidable at test cost); and its TTCF integrals are trapezoids on its output
-///   grid, which therefore stays.
+/// - paper-fig5-t0's exact Lees-Edwards estimate (`stress_xy_ttcf_le`) carries a one-sided
+///   strain difference at eps = 1e-6 whose contact-event noise (jump / eps with probability
+///   ~eps) differs between two steps, so its bias is bounded at the companion tilts 1e-3 and
+///   1e-2 (`output.strain_response_tilt`), where that noise is small, and carried to 1e-6 by
+///   the mean's linear dependence on the tilt (tests/paper_scale.rs: 0.053 of the paper-scale
+///   standard error). The noise itself widens X_LE's per-sample spread by 2e-4 at dt = 0.01
+///   (1.4961e-2 against 1.4958e-2 at 0.003, the same 400 starts). Its output grid, on which
+///   its TTCF integrals are trapezoids, stays.
 pub fn paper_scale_of(name: &str) -> Option<PaperScale> {
-    let dt = Some(PAPER_SCALE_DT);
-    let (samples, dt, output_interval, information_stride) = match name {
-        "paper-fig1" => (800_000, dt, None, None),
-        "paper-fig2" => (24_000, dt, Some(PAPER_SCALE_FIG2_INTERVAL), Some(1)),
-        "paper-fig5-t0" => (800_000, None, None, None),
-        "paper-fig5-t5" => (800_000, dt, None, None),
+    let (samples, output_interval, information_stride) = match name {
+        "paper-fig1" | "paper-fig5-t0" | "paper-fig5-t5" => (800_000, None, None),
+        "paper-fig2" => (24_000, Some(PAPER_SCALE_FIG2_INTERVAL), Some(1)),
         _ => return None,
     };
     Some(PaperScale {
         samples,
-        dt,
+        dt: PAPER_SCALE_DT,
         output_interval,
         information_stride,
     })
@@ -141,7 +141,7 @@ pub fn paper_samples(name: &str) -> Option<u64> {
 }
 
 /// A built-in scene at the paper's scale ([`paper_scale_of`]): the paper's sample count, its
-/// canonical starts from [`PAPER_CHAIN`], and the step, output interval and information
+/// canonical starts from [`PAPER_CHAIN`], its step, and the output interval and information
 /// stride where those differ from the scene file's; a scene that is not one of the paper's
 /// is left as it is.
 pub fn paper_scale(scene: &mut Scene) {
@@ -149,9 +149,7 @@ pub fn paper_scale(scene: &mut Scene) {
         return;
     };
     scene.samples = paper.samples;
-    if let Some(dt) = paper.dt {
-        scene.integrator.dt = dt;
-    }
+    scene.integrator.dt = paper.dt;
     if let Some(interval) = paper.output_interval {
         scene.output.interval = interval;
     }

@@ -330,7 +330,8 @@ fn reproduce_reports_the_verdicts() {
 
 /// `noneq reproduce --scale paper --project-only` prints the projected wall time of every
 /// scene at the paper's sample counts (800,000 for Figs 1, 3, 5; 24,000 for Figs 2, 4) from a
-/// pilot run (its sample count printed), and writes nothing. Negative control: an unknown scale is refused naming the
+/// pilot run (its sample count printed), and each setting it changes besides the samples and
+/// the chains, and writes nothing. Negative control: an unknown scale is refused naming the
 /// values it accepts.
 #[test]
 fn reproduce_projects_the_papers_scale() {
@@ -345,6 +346,7 @@ fn reproduce_projects_the_papers_scale() {
     for (scene, samples) in [
         ("paper-fig1", "800000"),
         ("paper-fig2", "24000"),
+        ("paper-fig5-t0", "800000"),
         ("paper-fig5-t5", "800000"),
     ] {
         let line = text.lines().find(|l| l.trim_start().starts_with(scene));
@@ -356,6 +358,20 @@ fn reproduce_projects_the_papers_scale() {
         assert!(pilot.trim_end_matches(')').parse::<u64>().is_ok(), "{line}");
     }
     assert!(text.contains("total"), "{text}");
+    // Each change besides the samples and the chains, per scene (`scenes::paper_scale_of`).
+    for change in [
+        "paper-fig1: integrator.dt 0.003 -> 0.01",
+        "paper-fig2: integrator.dt 0.003 -> 0.01",
+        "paper-fig2: integrator.information_stride 3 -> 1",
+        "paper-fig2: output.interval 0.03 -> 0.06",
+        "paper-fig5-t0: integrator.dt 0.003 -> 0.01",
+        "paper-fig5-t5: integrator.dt 0.003 -> 0.01",
+    ] {
+        assert!(
+            text.contains(&format!("--scale paper: {change}\n")),
+            "{change}:\n{text}"
+        );
+    }
     assert!(!dir.exists(), "a projection writes nothing");
     let bad = noneq()
         .args(["reproduce", "--scale", "huge", "--project-only"])

@@ -3,13 +3,12 @@
 //! costs the paper's results nothing above a quarter of their paper-scale standard error.
 //!
 //! (a) `the_papers_scale_changes_only_what_is_gated`: the paper's four scenes get the
-//!     paper's sample counts (Sec. IV); paper-fig1, paper-fig2 and paper-fig5-t5 the step
-//!     `PAPER_SCALE_DT`; paper-fig2 the information stride 1 and the output interval
-//!     `PAPER_SCALE_FIG2_INTERVAL`; every other setting of every built-in scene is the
-//!     scene file's.
+//!     paper's sample counts (Sec. IV) and the step `PAPER_SCALE_DT`; paper-fig2 the
+//!     information stride 1 and the output interval `PAPER_SCALE_FIG2_INTERVAL`; every other
+//!     setting of every built-in scene is the scene file's.
 //! (b) `the_papers_scale_step_is_within_its_bias_budget` (one rstest case per scene): at the
-//!     paper's scale, paper-fig1, paper-fig2 and paper-fig5-t5 run the leapfrog at dt = 0.01
-//!     instead of the paper's 0.003. The scene as `--scale paper` runs it
+//!     paper's scale, the paper's four scenes run the leapfrog at dt = 0.01 instead of the
+//!     paper's 0.003. The scene as `--scale paper` runs it
 //!     (`scenes::paper_scale`), cut to SAMPLES samples, is run against the same scene at the
 //!     paper's step with the exact information (stride 1), with the same seed, hence the same
 //!     starts (common random numbers). For each gated quantity q and each output time (after
@@ -19,11 +18,20 @@
 //!     is the per-sample spread at the paper's step. The largest such fraction over times
 //!     and quantities must stay below BIAS_FRACTION (`common::worst_bias_fraction`).
 //!
+//!     paper-fig5-t0's `stress_xy_ttcf_le` is compared with both runs' companion paths tilted
+//!     by PAIRED_TILT = 1e-3 and again by SLOPE_TILT = 1e-2 instead of the production 1e-6:
+//!     at 1e-6 the contact-event noise of its one-sided strain difference, which two steps
+//!     meet differently, makes the paired bound 3.3 paper-scale standard errors (noise, not
+//!     bias). The mean is linear in the tilt, so the two bounds bound the bias at 1e-6
+//!     (`le_bound_at_the_production_tilt`), and that is what is gated.
+//!
 //!     The gated quantities are those the paper's figures and the report's gates are made of
 //!     (src/cli/figures.rs, src/analysis.rs), with the energy and the kinetic temperature:
 //!     - paper-fig1 and paper-fig2: Omega (of I, and `omega_eq`), int_0^t Omega,
 //!       e^{-int Omega}, Omega e^{-int Omega}, the energy, sigma_xy and the kinetic
 //!       temperature;
+//!     - paper-fig5-t0: sigma_xy by direct simulation, by TTCF (Eq. (28)) and by the exact
+//!       Lees-Edwards response, and Omega;
 //!     - paper-fig5-t5: sigma_xy by direct simulation and by TTCF (Eq. (28)), and the energy.
 //!
 //!     The other recorded observables are discontinuous in the phase point and read by no
@@ -36,7 +44,11 @@
 //!
 //!     Negative control, the case `paper_fig1_at_3x_the_step`: dt = 0.03, three times the
 //!     chosen step (nine times its O(dt^2) bias), fails the same budget. The case is
-//!     asserted, so a gate that cannot fail would fail this test.
+//!     asserted, so a gate that cannot fail would fail this test. paper-fig5-t0 admits no
+//!     larger step (its output interval is 0.01); its control,
+//!     `paper_fig5_t0_against_another_tilt`, runs the coarse side's companion at SLOPE_TILT
+//!     against the fine side's PAIRED_TILT, a difference of truncations eps/2 <d^2 sigma/ds^2>
+//!     (13 paper-scale standard errors), which `stress_xy_ttcf_le`'s gate must see.
 //! (c) `paper_fig2_at_the_papers_scale_interval_keeps_its_numbers`: paper-fig2 recorded every
 //!     0.06 instead of every 0.03 (FIG2_SAMPLES samples, the same seed): at every kept output
 //!     time t > 0, every recorded quantity (and Omega and int Omega of the information) within
@@ -44,6 +56,9 @@
 //!     numbers up to the round-off of where the steps between output times end, amplified by
 //!     the chaos; the bound is 1.8e-3 of the standard error. Control: the same comparison
 //!     one output time off (t against t - 0.03) fails it.
+//! (d) `the_companion_tilt_is_a_scene_setting`: `output.strain_response_tilt` reaches the plan
+//!     (absent: `STRAIN_RESPONSE_TILT`) and is warned about where nothing records
+//!     `stress_xy_ttcf_le`.
 
 mod common;
 
@@ -55,6 +70,21 @@ use rstest::rstest;
 /// Samples per run: two of the paper scale's shared chains (`scenes::PAPER_CHAIN`, 200
 /// starts each), the least a chained run takes.
 const SAMPLES: u64 = 400;
+/// The companion tilt of `stress_xy_ttcf_le` (paper-fig5-t0) in both runs of (b), instead of
+/// the production `STRAIN_RESPONSE_TILT` = 1e-6. A contact event that happens on one path of
+/// the pair (the sample's own and its tilted companion) and not on the other adds jump / eps
+/// to the strain term with probability ~eps, and two steps meet different events, so the
+/// paired difference carries a variance that grows like 1/eps: at 1e-6 it is 3.3 paper-scale
+/// standard errors at 400 samples (undecidable at any affordable count), at 1e-3 a thousand
+/// times less in variance.
+const PAIRED_TILT: f64 = 1e-3;
+/// The second tilt of (b)'s `stress_xy_ttcf_le` bound. X_LE's mean is smooth in the tilt
+/// (its truncation eps/2 <d^2 sigma/ds^2> is linear in eps, tests/ttcf.rs), so the step's
+/// bias is b(eps) = b0 + eps s. Bounds B1 at PAIRED_TILT and B2 here bound |s| by
+/// (B1 + B2) / (SLOPE_TILT - PAIRED_TILT) and so the bias at the production tilt:
+/// |b(1e-6)| <= B1 + (B1 + B2) (PAIRED_TILT - 1e-6) / (SLOPE_TILT - PAIRED_TILT)
+/// ([`le_bound_at_the_production_tilt`]).
+const SLOPE_TILT: f64 = 1e-2;
 /// The paper's sample count of paper-fig2 (Sec. IV), which sets the standard error of (c).
 const FIG2_PAPER_SAMPLES: f64 = 24_000.0;
 /// Samples of (c): the scene file's own starts (a full anneal each), 16 of them.
@@ -90,7 +120,22 @@ fn gated() -> Vec<(&'static str, Pick)> {
         ("stress_xy_ttcf", |s, w| {
             column(s, w, Observable::StressXyTtcf)
         }),
+        exact_lees_edwards(),
     ]
+}
+
+/// The exact Lees-Edwards estimate `stress_xy_ttcf_le` (bounded at two tilts).
+fn exact_lees_edwards() -> (&'static str, Pick) {
+    ("stress_xy_ttcf_le", |s, w| {
+        column(s, w, Observable::StressXyTtcfLe)
+    })
+}
+
+/// The bound on the bias of `stress_xy_ttcf_le` at the production tilt from the bounds
+/// `at_paired` (PAIRED_TILT) and `at_slope` (SLOPE_TILT) of its linear dependence on the tilt.
+fn le_bound_at_the_production_tilt(at_paired: f64, at_slope: f64) -> f64 {
+    let production = noneq::observables::STRAIN_RESPONSE_TILT;
+    at_paired + (at_paired + at_slope) * (PAIRED_TILT - production) / (SLOPE_TILT - PAIRED_TILT)
 }
 
 /// The discontinuous observables, printed only.
@@ -169,8 +214,8 @@ fn fraction_of(coarse: &Run, fine: &Run, quantities: &[(&str, Pick)]) -> f64 {
     worst
 }
 
-/// (a): the step on paper-fig1, paper-fig2 and paper-fig5-t5, fig2's stride and output
-/// interval, and nothing else besides the samples and the chains; the scaled scenes are valid.
+/// (a): the step on the paper's four scenes, fig2's stride and output interval, and nothing
+/// else besides the samples and the chains; the scaled scenes are valid.
 #[test]
 fn the_papers_scale_changes_only_what_is_gated() {
     for mut scene in noneq::scenes::builtin() {
@@ -189,7 +234,7 @@ fn the_papers_scale_changes_only_what_is_gated() {
             expected.start = scene.start;
         }
         match scene.name.as_str() {
-            "paper-fig1" | "paper-fig5-t5" => {
+            "paper-fig1" | "paper-fig5-t0" | "paper-fig5-t5" => {
                 expected.integrator.dt = noneq::scenes::PAPER_SCALE_DT;
             }
             "paper-fig2" => {
@@ -207,36 +252,74 @@ fn the_papers_scale_changes_only_what_is_gated() {
 }
 
 #[rstest]
-#[case::paper_fig1("paper-fig1", None, true)]
-#[case::paper_fig2("paper-fig2", None, true)]
-#[case::paper_fig5_t5("paper-fig5-t5", None, true)]
-#[case::paper_fig1_at_3x_the_step("paper-fig1", Some(3.0 * noneq::scenes::PAPER_SCALE_DT), false)]
+#[case::paper_fig1("paper-fig1", None, PAIRED_TILT, true)]
+#[case::paper_fig2("paper-fig2", None, PAIRED_TILT, true)]
+#[case::paper_fig5_t0("paper-fig5-t0", None, PAIRED_TILT, true)]
+#[case::paper_fig5_t5("paper-fig5-t5", None, PAIRED_TILT, true)]
+#[case::paper_fig1_at_3x_the_step("paper-fig1", Some(3.0 * noneq::scenes::PAPER_SCALE_DT), PAIRED_TILT, false)]
+#[case::paper_fig5_t0_against_another_tilt("paper-fig5-t0", None, SLOPE_TILT, false)]
 fn the_papers_scale_step_is_within_its_bias_budget(
     #[case] name: &str,
     #[case] dt: Option<f64>,
+    #[case] tilt: f64,
     #[case] within: bool,
 ) {
     let paper_dt = noneq::scenes::load(name).expect("built-in").integrator.dt;
     assert_eq!(paper_dt, noneq::granular::paper::DT);
-    let coarse = paper_scale_run(name, |s| {
-        if let Some(dt) = dt {
-            s.integrator.dt = dt;
-        }
-    });
-    // The paper's step, and I of the preparation's own lattice (the exact inverse).
-    let fine = paper_scale_run(name, |s| {
-        s.integrator.dt = paper_dt;
-        s.integrator.information_stride = Some(1);
-    });
-    assert_eq!(coarse.series.len(), fine.series.len());
-    println!("{name} at dt = {dt:?} (paper scale's if None) against dt = {paper_dt}, gated:");
-    let worst = fraction_of(&coarse, &fine, &gated());
+    // The scene at the paper's scale (with `dt` and the companion `tilt`) against the paper's
+    // step with I of the preparation's own lattice (the exact inverse) at `fine_tilt`.
+    let pair = |tilt: f64, fine_tilt: f64| {
+        let coarse = paper_scale_run(name, |s| {
+            with_tilt(s, tilt);
+            if let Some(dt) = dt {
+                s.integrator.dt = dt;
+            }
+        });
+        let fine = paper_scale_run(name, |s| {
+            with_tilt(s, fine_tilt);
+            s.integrator.dt = paper_dt;
+            s.integrator.information_stride = Some(1);
+        });
+        assert_eq!(coarse.series.len(), fine.series.len());
+        (coarse, fine)
+    };
+    let (coarse, fine) = pair(tilt, PAIRED_TILT);
+    let records_le = coarse.which.contains(&Observable::StressXyTtcfLe);
+    let tilts = if records_le {
+        format!(", companion tilt {tilt:e} against {PAIRED_TILT:e}")
+    } else {
+        String::new()
+    };
+    println!(
+        "{name} at dt = {dt:?} (paper scale's if None) against dt = {paper_dt}{tilts}, gated:"
+    );
+    let mut worst = fraction_of(&coarse, &fine, &gated());
     println!(" printed only:");
     fraction_of(&coarse, &fine, &printed());
+    if records_le && within {
+        let at_paired = fraction_of(&coarse, &fine, &[exact_lees_edwards()]);
+        let (coarse, fine) = pair(SLOPE_TILT, SLOPE_TILT);
+        println!(" at the tilt {SLOPE_TILT:e}:");
+        let at_slope = fraction_of(&coarse, &fine, &[exact_lees_edwards()]);
+        let production = le_bound_at_the_production_tilt(at_paired, at_slope);
+        println!(" stress_xy_ttcf_le at the production tilt: at most {production:.3}");
+        worst = worst.max(production);
+    }
     if within {
         assert!(worst < BIAS_FRACTION, "{name}: {worst:.3}");
     } else {
         assert!(worst > BIAS_FRACTION, "control {name}: {worst:.3}");
+    }
+}
+
+/// Sets the companion tilt of a scene that records `stress_xy_ttcf_le`.
+fn with_tilt(scene: &mut noneq::scene::Scene, tilt: f64) {
+    if scene
+        .output
+        .observables
+        .contains(&Observable::StressXyTtcfLe)
+    {
+        scene.output.strain_response_tilt = Some(tilt);
     }
 }
 
@@ -324,4 +407,27 @@ fn paper_fig2_at_the_papers_scale_interval_keeps_its_numbers() {
     println!("paper-fig2 every 0.06 against every 0.03: bias bound / paper-scale se at most {same:.2e}; one output off: {off:.3}");
     assert!(same < BIAS_FRACTION, "{same:.3}");
     assert!(off > BIAS_FRACTION, "control, one output off: {off:.3}");
+}
+
+/// (d): the companion tilt of `stress_xy_ttcf_le` is a scene setting: absent, the production
+/// `STRAIN_RESPONSE_TILT`; set, the plan's; set where nothing records `stress_xy_ttcf_le`, a
+/// warning (it has no companion path to tilt). That (b) runs at the tilt it sets is its
+/// control `paper_fig5_t0_against_another_tilt`.
+#[test]
+fn the_companion_tilt_is_a_scene_setting() {
+    let mut t0 = noneq::scenes::load("paper-fig5-t0").expect("built-in");
+    let field = "output.strain_response_tilt";
+    let plan = t0.plan().expect("valid");
+    assert_eq!(
+        plan.strain_response_tilt,
+        noneq::observables::STRAIN_RESPONSE_TILT
+    );
+    t0.output.strain_response_tilt = Some(PAIRED_TILT);
+    let plan = t0.plan().expect("valid");
+    assert_eq!(plan.strain_response_tilt, PAIRED_TILT);
+    assert!(plan.warnings.iter().all(|w| w.field != field));
+    let mut fig1 = noneq::scenes::load("paper-fig1").expect("built-in");
+    fig1.output.strain_response_tilt = Some(PAIRED_TILT);
+    let plan = fig1.plan().expect("valid");
+    assert!(plan.warnings.iter().any(|w| w.field == field));
 }

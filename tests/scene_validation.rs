@@ -13,6 +13,7 @@ use rstest::rstest;
 const PAPER: &str = include_str!("../scenes/paper-fig1.json");
 const OSC: &str = include_str!("../scenes/damped-oscillator.json");
 const FIG2: &str = include_str!("../scenes/paper-fig2.json");
+const FIG5_T0: &str = include_str!("../scenes/paper-fig5-t0.json");
 const OSC_NONEQ: &str = include_str!("../scenes/damped-oscillator-nonequilibrium.json");
 const RAMP: &str = include_str!("../scenes/stiffness-ramp.json");
 const RESCALING: &str = include_str!("../scenes/paper-velocity-rescaling.json");
@@ -170,6 +171,30 @@ fn every_builtin_scene_is_valid() {
     "\"information_stride\": 3",
     "\"information_stride\": 1000",
     "integrator.information_stride"
+)]
+#[case::negative_strain_response_tilt(
+    FIG5_T0,
+    "\"interval\": 0.01,",
+    "\"interval\": 0.01, \"strain_response_tilt\": -1e-3,",
+    "output.strain_response_tilt"
+)]
+#[case::zero_strain_response_tilt(
+    FIG5_T0,
+    "\"interval\": 0.01,",
+    "\"interval\": 0.01, \"strain_response_tilt\": 0.0,",
+    "output.strain_response_tilt"
+)]
+#[case::strain_response_tilt_past_the_linear_range(
+    FIG5_T0,
+    "\"interval\": 0.01,",
+    "\"interval\": 0.01, \"strain_response_tilt\": 0.05,",
+    "output.strain_response_tilt"
+)]
+#[case::strain_response_tilt_as_text(
+    FIG5_T0,
+    "\"interval\": 0.01,",
+    "\"interval\": 0.01, \"strain_response_tilt\": \"1e-3\",",
+    "output.strain_response_tilt"
 )]
 #[case::t0_1e7(FIG2, "\"t0\": 1.0", "\"t0\": 1e7", "system.granular.shear.t0")]
 #[case::interval_1e7_below_dt(PAPER, "\"interval\": 0.03", "\"interval\": 1e-7", "integrator.dt")]

@@ -23,7 +23,7 @@ use crate::granular::Granular;
 use crate::identities::information::{AtSwitch, BetaH, Information, NoInformation};
 use crate::identities::prepared_start::{PointwiseRate, PreparedStart};
 use crate::integrators::{Integrator, Leapfrog, Rk4};
-use crate::observables::{Observable, Observe, STRAIN_RESPONSE_TILT};
+use crate::observables::{Observable, Observe};
 use crate::plan::{GranularPlan, OscillatorPlan, OscillatorStart, Plan, SystemPlan};
 use crate::protocol::{Reversible, Segment};
 use crate::scene::{FrictionSpec, IntegratorKind, StiffnessSpec};
@@ -365,8 +365,8 @@ where
 }
 
 /// The strain-response term of the exact Lees-Edwards TTCF for the start `state` (canonical
-/// at s = 0, a single segment): W(0) and the stress along the companion path tilted by
-/// [`STRAIN_RESPONSE_TILT`] (docs/physics.md 3.6), through the one path loop.
+/// at s = 0, a single segment): W(0) and the stress along the companion path tilted by the
+/// plan's `strain_response_tilt` (docs/physics.md 3.6), through the one path loop.
 fn strain_response<M, G>(
     plan: &Plan,
     dynamics: &(dyn Fn(f64) -> M + Sync),
@@ -382,7 +382,7 @@ where
     let t_start = plan.times.first().copied().unwrap_or(0.0);
     let mut w0 = Vec::with_capacity(1);
     first.observe(state, t_start, &[Observable::TiltDerivative], &mut w0);
-    let eps = STRAIN_RESPONSE_TILT;
+    let eps = plan.strain_response_tilt;
     let mut x = first
         .tilted(state, eps)
         .expect("the plan admits the strain response only for sheared cells");
