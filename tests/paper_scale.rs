@@ -120,11 +120,11 @@ fn gated() -> Vec<(&'static str, Pick)> {
         ("stress_xy_ttcf", |s, w| {
             column(s, w, Observable::StressXyTtcf)
         }),
-        exact_lees_edwards(),
     ]
 }
 
-/// The exact Lees-Edwards estimate `stress_xy_ttcf_le` (bounded at two tilts).
+/// The exact Lees-Edwards estimate `stress_xy_ttcf_le`, gated apart from [`gated`]: its bound
+/// at the production tilt comes from two tilts ([`le_bound_at_the_production_tilt`]).
 fn exact_lees_edwards() -> (&'static str, Pick) {
     ("stress_xy_ttcf_le", |s, w| {
         column(s, w, Observable::StressXyTtcfLe)
@@ -294,17 +294,23 @@ fn the_papers_scale_step_is_within_its_bias_budget(
         "{name} at dt = {dt:?} (paper scale's if None) against dt = {paper_dt}{tilts}, gated:"
     );
     let mut worst = fraction_of(&coarse, &fine, &gated());
+    if records_le {
+        let at_paired = fraction_of(&coarse, &fine, &[exact_lees_edwards()]);
+        // The control's mismatched tilts are decided by their own difference.
+        let bound = if within {
+            let (coarse, fine) = pair(SLOPE_TILT, SLOPE_TILT);
+            println!(" at the tilt {SLOPE_TILT:e}:");
+            let at_slope = fraction_of(&coarse, &fine, &[exact_lees_edwards()]);
+            let production = le_bound_at_the_production_tilt(at_paired, at_slope);
+            println!(" stress_xy_ttcf_le at the production tilt: at most {production:.3}");
+            production
+        } else {
+            at_paired
+        };
+        worst = worst.max(bound);
+    }
     println!(" printed only:");
     fraction_of(&coarse, &fine, &printed());
-    if records_le && within {
-        let at_paired = fraction_of(&coarse, &fine, &[exact_lees_edwards()]);
-        let (coarse, fine) = pair(SLOPE_TILT, SLOPE_TILT);
-        println!(" at the tilt {SLOPE_TILT:e}:");
-        let at_slope = fraction_of(&coarse, &fine, &[exact_lees_edwards()]);
-        let production = le_bound_at_the_production_tilt(at_paired, at_slope);
-        println!(" stress_xy_ttcf_le at the production tilt: at most {production:.3}");
-        worst = worst.max(production);
-    }
     if within {
         assert!(worst < BIAS_FRACTION, "{name}: {worst:.3}");
     } else {
