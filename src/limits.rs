@@ -59,8 +59,8 @@ pub const RANDOM_CLOSE_PACKING: f64 = 0.64;
 
 /// The largest `output.strain_response_tilt`: inside the strain range where the start's strain
 /// free energy is quadratic (paper-fig5-t0's `strain_curvature` holds up to s = 0.06; the
-/// truncation eps/2 <d^2 sigma/ds^2> of the one-sided difference is then 1.6e-4 at most,
-/// measured 1.6e-6 at 1e-4, tests/ttcf.rs), with a factor 6 to spare, so the difference
+/// truncation eps/2 <d^2 sigma/ds^2> of the one-sided difference, linear in eps, is then
+/// about 1.6e-4, from 1.6e-6 measured at 1e-4, tests/ttcf.rs), with a factor 6 to spare, so the difference
 /// quotient is still the start's linear strain response.
 pub const MAX_STRAIN_RESPONSE_TILT: f64 = 0.01;
 

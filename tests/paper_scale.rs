@@ -6,7 +6,8 @@
 //!     paper's sample counts (Sec. IV) and the step `PAPER_SCALE_DT`; paper-fig2 the
 //!     information stride 1 and the output interval `PAPER_SCALE_FIG2_INTERVAL`; every other
 //!     setting of every built-in scene is the scene file's.
-//! (b) `the_papers_scale_step_is_within_its_bias_budget` (one rstest case per scene): at the
+//! (b) `the_papers_scale_step_is_within_its_bias_budget` (one rstest case per scene, and two
+//!     controls): at the
 //!     paper's scale, the paper's four scenes run the leapfrog at dt = 0.01 instead of the
 //!     paper's 0.003. The scene as `--scale paper` runs it
 //!     (`scenes::paper_scale`), cut to SAMPLES samples, is run against the same scene at the
@@ -83,7 +84,10 @@ const PAIRED_TILT: f64 = 1e-3;
 /// bias is b(eps) = b0 + eps s. Bounds B1 at PAIRED_TILT and B2 here bound |s| by
 /// (B1 + B2) / (SLOPE_TILT - PAIRED_TILT) and so the bias at the production tilt:
 /// |b(1e-6)| <= B1 + (B1 + B2) (PAIRED_TILT - 1e-6) / (SLOPE_TILT - PAIRED_TILT)
-/// ([`le_bound_at_the_production_tilt`]).
+/// ([`le_bound_at_the_production_tilt`]). A curvature r eps^2 of the bias would shift that
+/// extrapolation by PAIRED_TILT SLOPE_TILT r = 1e-5 r: the step's change of a second-order
+/// term of a truncation that is itself about 1.6e-4 at 1e-2 (measured 1.6e-6 at 1e-4,
+/// tests/ttcf.rs), far below the budget of ~4e-6.
 const SLOPE_TILT: f64 = 1e-2;
 /// The paper's sample count of paper-fig2 (Sec. IV), which sets the standard error of (c).
 const FIG2_PAPER_SAMPLES: f64 = 24_000.0;
