@@ -334,6 +334,7 @@ fn main() {
         chain: Some(SharedChain {
             starts: 1000,
             thinning: SHARED_THINNING,
+            seed: None,
         }),
     });
     let mut sweep_rng = sample_rng(2, 0);

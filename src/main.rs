@@ -13,7 +13,7 @@ use noneq::engine::dispatch::Observers;
 use noneq::engine::reducer::ShardSpec;
 use noneq::ensemble::granular::MetropolisParams;
 use noneq::plan::Plan;
-use noneq::scene::{PreparationSpec, Scene};
+use noneq::scene::{PreparationSpec, Scene, SystemSpec};
 use noneq::shards::{merge_shards, run_shard};
 use noneq::{report, scenes};
 use std::path::{Path, PathBuf};
@@ -348,6 +348,10 @@ fn scaled_scenes(scale: Scale) -> Vec<Scene> {
     all
 }
 
+/// Room of the start store `noneq reproduce` keeps its scenes' starts in: the paper
+/// scale's 800,000 starts of 18 particles take 0.35 GB of positions and ~0.15 GB of keys.
+const START_STORE_BYTES: usize = 1 << 30;
+
 /// Wall seconds a projection's pilot runs at least: it doubles its samples (from
 /// [`PILOT_SAMPLES`]) until it has run this long or has run the scene's count. At 16 samples
 /// the pilot of paper-fig1 took 0.02 s and its projections scattered by 2x between runs; a
@@ -356,16 +360,34 @@ const PILOT_SECONDS: f64 = 1.0;
 
 /// The projected wall time of `scene`: the wall time per sample of a pilot ([`pilot`]),
 /// doubled in samples until it runs [`PILOT_SECONDS`], times its sample count; and the
-/// pilot's samples.
-fn projected_seconds(scene: &Scene) -> Result<(f64, u64), CliError> {
+/// pilot's samples. With `shared` (an earlier run of the reproduce computes the scene's
+/// starts and keeps them, [`shared_starts`]) the pilot's starts are taken out.
+fn projected_seconds(scene: &Scene, shared: bool) -> Result<(f64, u64), CliError> {
     let mut samples = PILOT_SAMPLES.min(scene.samples);
     loop {
-        let per_sample = pilot(scene, samples)?;
+        let Pilot {
+            per_sample,
+            start_per_sample,
+        } = pilot(scene, samples)?;
         if per_sample * samples as f64 >= PILOT_SECONDS || samples == scene.samples {
+            let per_sample = if shared {
+                per_sample - start_per_sample
+            } else {
+                per_sample
+            };
             return Ok((per_sample * scene.samples as f64, samples));
         }
         samples = (2 * samples).min(scene.samples);
     }
+}
+
+/// Wall seconds per sample of a pilot at the scene's scale.
+struct Pilot {
+    /// Everything.
+    per_sample: f64,
+    /// Its forward start from a shared chain at the scene's scale: one thinning (the
+    /// median start) plus the anneal's share `sweeps / starts` (0 without a shared chain).
+    start_per_sample: f64,
 }
 
 /// The wall seconds per sample of a pilot of `samples` samples of `scene` (same seed, all
@@ -376,26 +398,30 @@ fn projected_seconds(scene: &Scene) -> Result<(f64, u64), CliError> {
 /// `sweeps (1 / (samples / 2) - 1 / starts)` sweeps per sample, is taken out at the cost of
 /// a sweep measured in the pilot itself (the median start costs `thinning` sweeps; the
 /// starts are timed by `Observers::start_done`, in CPU seconds, shared by the threads).
-fn pilot(scene: &Scene, samples: u64) -> Result<f64, CliError> {
+fn pilot(scene: &Scene, samples: u64) -> Result<Pilot, CliError> {
     let mut pilot = scene.clone();
     pilot.samples = samples;
-    let mut amortised = None;
+    let mut chain = None;
     if let PreparationSpec::Metropolis(MetropolisParams {
         chain: Some(c),
         sweeps,
         ..
     }) = &mut pilot.start.preparation
     {
-        if samples < scene.samples {
+        let excess = if samples < scene.samples {
             let excess = *sweeps as f64 * (2.0 / samples as f64 - 1.0 / c.starts as f64);
-            amortised = Some(excess / c.thinning as f64);
             c.starts = samples / 2;
-        }
+            excess
+        } else {
+            0.0
+        };
+        let at_scale = 1.0 + *sweeps as f64 / (c.starts as f64 * c.thinning as f64);
+        chain = Some((excess / c.thinning as f64, at_scale));
     }
     let starts = std::sync::Mutex::new(Vec::new());
     let timed = |_: u64, seconds: f64| starts.lock().expect("no panic holding it").push(seconds);
     let observers = Observers {
-        start_done: amortised
+        start_done: chain
             .is_some()
             .then_some(&timed as &(dyn Fn(u64, f64) + Sync)),
         ..Observers::NONE
@@ -404,17 +430,49 @@ fn pilot(scene: &Scene, samples: u64) -> Result<f64, CliError> {
     noneq::shards::run_scene(&pilot, &observers)
         .map_err(|e| format!("scene `{}` (pilot): {e}", scene.name))?;
     let mut per_sample = clock.elapsed().as_secs_f64() / samples as f64;
-    if let Some(starts_of_excess) = amortised {
+    let mut start_per_sample = 0.0;
+    if let Some((starts_of_excess, at_scale)) = chain {
         let mut starts = starts.into_inner().expect("no panic holding it");
         starts.sort_by(f64::total_cmp);
         // The median start is one `thinning` (the anneal's starts are the two slowest).
         let median = starts.get(starts.len() / 2).copied().unwrap_or(0.0);
         // A conjugate companion run draws a second start per sample, from its own chains.
         let starts_per_sample = starts.len() as f64 / samples as f64;
-        per_sample -=
-            starts_of_excess * starts_per_sample * median / rayon::current_num_threads() as f64;
+        let threads = rayon::current_num_threads() as f64;
+        per_sample -= starts_of_excess * starts_per_sample * median / threads;
+        start_per_sample = at_scale * median / threads;
     }
-    Ok(per_sample)
+    Ok(Pilot {
+        per_sample,
+        start_per_sample,
+    })
+}
+
+/// What determines the forward starts of `scene` if they come from shared chains with a
+/// seed of their own (`chain.seed`): the start and the granular system without what the
+/// start does not depend on (dashpot, shear, pair search). Two scenes with the same value
+/// draw the same positions for sample i, which `noneq reproduce` computes once
+/// (`noneq::ensemble::shared_chain::keep_starts`).
+fn shared_starts(scene: &Scene) -> Option<String> {
+    let PreparationSpec::Metropolis(MetropolisParams {
+        chain: Some(chain), ..
+    }) = &scene.start.preparation
+    else {
+        return None;
+    };
+    chain.seed?;
+    let SystemSpec::Granular(g) = &scene.system else {
+        return None;
+    };
+    let mut g = g.clone();
+    g.zeta = 0.0;
+    g.shear = noneq::protocol::ShearSchedule {
+        gdot0: 0.0,
+        t0: 0.0,
+        gdot1: 0.0,
+    };
+    g.pair_search = None;
+    serde_json::to_string(&(g, &scene.start)).ok()
 }
 
 /// Print the projected time of every scene and of the whole reproduce; returns the scenes'.
@@ -424,15 +482,31 @@ fn project(scenes: &[Scene]) -> Result<Vec<f64>, CliError> {
         rayon::current_num_threads()
     );
     let mut each = Vec::with_capacity(scenes.len());
+    // The starts earlier runs keep: their key, how many, and the first scene that ran them.
+    let mut kept: Vec<(String, u64, &str)> = Vec::new();
     for s in scenes {
-        let (secs, pilot) = projected_seconds(s)?;
+        let key = shared_starts(s);
+        let from = key.as_ref().and_then(|k| {
+            kept.iter()
+                .find(|(j, n, _)| j == k && *n >= s.samples)
+                .map(|&(_, _, name)| name)
+        });
+        let (secs, pilot) = projected_seconds(s, from.is_some())?;
         each.push(secs);
         eprintln!(
-            "  {:34} {:>9} samples {:>12}   (pilot {pilot})",
+            "  {:34} {:>9} samples {:>12}   (pilot {pilot}){}",
             s.name,
             s.samples,
-            duration(secs)
+            duration(secs),
+            from.map(|f| format!(" starts kept from {f}"))
+                .unwrap_or_default()
         );
+        if let Some(k) = key {
+            match kept.iter_mut().find(|(j, _, _)| *j == k) {
+                Some((_, n, _)) => *n = (*n).max(s.samples),
+                None => kept.push((k, s.samples, &s.name)),
+            }
+        }
     }
     let total: f64 = each.iter().sum();
     eprintln!("  {:34} {:>9}         {:>12}", "total", "", duration(total));
@@ -578,6 +652,9 @@ fn reproduce(
     if project_only {
         return Ok(());
     }
+    // Scenes with the same canonical starts (the paper scale's, `scenes::PAPER_CHAIN`)
+    // compute them once.
+    noneq::ensemble::shared_chain::keep_starts(START_STORE_BYTES);
     ensure_dir(out)?;
     let whole = std::time::Instant::now();
     let mut runs = Vec::new();

@@ -62,10 +62,21 @@ pub const BUILTIN: &[(&str, &str)] = &[
 /// start 10x cheaper but cost 2.4-3x more paths per independent sample, and a path
 /// (1667-5000 steps) costs far more than 90 sweeps. The anneal (4000 sweeps) is amortised
 /// over the chain: 120 sweeps per start instead of 4000.
+///
+/// The chains have their own seed, [`PAPER_CHAIN_SEED`], so the paper scenes that start
+/// from the canonical ensemble of the same system (all four) draw the same positions for
+/// sample i, each with its own momenta: `noneq reproduce` keeps the positions the first
+/// scene computed ([`crate::ensemble::shared_chain::keep_starts`]) and the others take them
+/// from there.
 pub const PAPER_CHAIN: SharedChain = SharedChain {
     starts: 200,
     thinning: 100,
+    seed: Some(PAPER_CHAIN_SEED),
 };
+
+/// The seed of [`PAPER_CHAIN`]'s chains (any fixed number: it is the paper scale's one
+/// canonical ensemble of starts).
+pub const PAPER_CHAIN_SEED: u64 = 1;
 
 /// How `--scale paper` runs one of the paper's scenes ([`paper_scale`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -117,10 +128,10 @@ pub const PAPER_SCALE_FIG2_INTERVAL: f64 = 0.06;
 ///   strain difference at eps = 1e-6 whose contact-event noise (jump / eps with probability
 ///   ~eps) differs between two steps, so its bias is bounded at the companion tilts 1e-3 and
 ///   1e-2 (`output.strain_response_tilt`), where that noise is small, and carried to 1e-6 by
-///   the mean's linear dependence on the tilt (tests/paper_scale.rs: 0.053 of the paper-scale
+///   the mean's linear dependence on the tilt (tests/paper_scale.rs: 0.049 of the paper-scale
 ///   standard error). The noise itself widens X_LE's per-sample spread by 2e-4 at dt = 0.01
-///   (1.4961e-2 against 1.4958e-2 at 0.003, the same 400 starts). Its output grid, on which
-///   its TTCF integrals are trapezoids, stays.
+///   (1.4961e-2 against 1.4958e-2 at 0.003, the same 400 starts of the chains before
+///   `PAPER_CHAIN_SEED`). Its output grid, on which its TTCF integrals are trapezoids, stays.
 pub fn paper_scale_of(name: &str) -> Option<PaperScale> {
     let (samples, output_interval, information_stride) = match name {
         "paper-fig1" | "paper-fig5-t0" | "paper-fig5-t5" => (800_000, None, None),

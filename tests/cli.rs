@@ -343,11 +343,12 @@ fn reproduce_projects_the_papers_scale() {
         .expect("runs");
     let text = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{text}");
-    for (scene, samples) in [
-        ("paper-fig1", "800000"),
-        ("paper-fig2", "24000"),
-        ("paper-fig5-t0", "800000"),
-        ("paper-fig5-t5", "800000"),
+    // The scenes after paper-fig1 take its starts (`scenes::PAPER_CHAIN` has one seed).
+    for (scene, samples, starts) in [
+        ("paper-fig1", "800000", ""),
+        ("paper-fig2", "24000", " starts kept from paper-fig1"),
+        ("paper-fig5-t0", "800000", " starts kept from paper-fig1"),
+        ("paper-fig5-t5", "800000", " starts kept from paper-fig1"),
     ] {
         let line = text.lines().find(|l| l.trim_start().starts_with(scene));
         let line = line.unwrap_or_else(|| panic!("{scene} missing:\n{text}"));
@@ -355,7 +356,9 @@ fn reproduce_projects_the_papers_scale() {
         let (time, pilot) = line.split_once("(pilot ").expect("the pilot is named");
         let time = time.trim_end();
         assert!(time.ends_with(" h") || time.ends_with(" min"), "{line}");
-        assert!(pilot.trim_end_matches(')').parse::<u64>().is_ok(), "{line}");
+        let (pilot, rest) = pilot.split_once(')').expect("closed");
+        assert!(pilot.parse::<u64>().is_ok(), "{line}");
+        assert_eq!(rest, starts, "{line}");
     }
     assert!(text.contains("total"), "{text}");
     // Each change besides the samples and the chains, per scene (`scenes::paper_scale_of`).

@@ -102,6 +102,7 @@ fn metropolis_start(sampler: Sampler) -> Preparation {
             Sampler::Shared => Some(SharedChain {
                 starts: SHARED_STARTS,
                 thinning: SHARED_THINNING,
+                seed: None,
             }),
         },
     })
@@ -409,6 +410,7 @@ fn chain_series(thinning: u64, seed: u64) -> Vec<Vec<(f64, f64)>> {
         chain: Some(SharedChain {
             starts: CORRELATION_STARTS,
             thinning,
+            seed: None,
         }),
     });
     (0..CORRELATION_CHAINS)
@@ -508,6 +510,7 @@ fn shared_chain_starts_depend_on_seed_and_index_only() {
         chain: Some(SharedChain {
             starts: 5,
             thinning: 3,
+            seed: None,
         }),
     });
     let one = |i: u64| prepare_sample(&sys, &prep, BETA, 0.1, 7, i).config;

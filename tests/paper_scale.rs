@@ -71,6 +71,21 @@ use rstest::rstest;
 /// Samples per run: two of the paper scale's shared chains (`scenes::PAPER_CHAIN`, 200
 /// starts each), the least a chained run takes.
 const SAMPLES: u64 = 400;
+/// Samples per run of paper-fig5-t5, eight chains. Its TTCF estimate's paired difference
+/// has se(d) = 0.082 paper-scale standard errors at 400 samples (measured on the chains of
+/// `scenes::PAPER_CHAIN_SEED`), so the noise floor NOISE_Z se(d) = 0.25 alone fills the
+/// budget and the gate cannot decide. The floor is at most half the budget from
+/// 400 (0.082 NOISE_Z / (BIAS_FRACTION / 2))^2 = 1550 samples on.
+const FIG5_T5_SAMPLES: u64 = 1600;
+
+/// Samples per run of (b) for the scene `name`.
+fn samples_of(name: &str) -> u64 {
+    if name == "paper-fig5-t5" {
+        FIG5_T5_SAMPLES
+    } else {
+        SAMPLES
+    }
+}
 /// The companion tilt of `stress_xy_ttcf_le` (paper-fig5-t0) in both runs of (b), instead of
 /// the production `STRAIN_RESPONSE_TILT` = 1e-6. A contact event that happens on one path of
 /// the pair (the sample's own and its tilted companion) and not on the other adds jump / eps
@@ -164,12 +179,12 @@ struct Run {
     paper_samples: f64,
 }
 
-/// `name` as the paper scale runs it, cut to SAMPLES, with `edit` applied to the scene.
+/// `name` as the paper scale runs it, cut to [`samples_of`], with `edit` applied to the scene.
 fn paper_scale_run(name: &str, edit: impl Fn(&mut noneq::scene::Scene)) -> Run {
     let mut scene = noneq::scenes::load(name).expect("built-in");
     noneq::scenes::paper_scale(&mut scene);
     let paper_samples = scene.samples as f64;
-    scene.samples = SAMPLES;
+    scene.samples = samples_of(name);
     edit(&mut scene);
     let which = scene.output.observables.clone();
     let prepared = match &scene.system {

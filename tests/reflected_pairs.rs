@@ -127,6 +127,7 @@ fn fig5(gdot1: f64, pairs: bool, samples: u64, seed: u64, duration: f64) -> Scen
         m.chain = Some(noneq::ensemble::granular::SharedChain {
             starts: 2,
             thinning: 100,
+            seed: None,
         });
     }
     s

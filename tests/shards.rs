@@ -40,6 +40,7 @@ fn small(name: &str) -> Scene {
                 m.chain = Some(SharedChain {
                     starts: 6,
                     thinning: 20,
+                    seed: None,
                 });
             }
             return s;

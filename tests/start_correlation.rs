@@ -61,6 +61,7 @@ fn scene(seed: u64, thinning: u64, chains: u64) -> Scene {
         m.chain = Some(SharedChain {
             starts: STARTS,
             thinning,
+            seed: None,
         });
     }
     s

@@ -120,6 +120,7 @@ fn spheres(
             m.chain = Some(noneq::ensemble::granular::SharedChain {
                 starts: CHAIN_STARTS as u64,
                 thinning: 100,
+                seed: None,
             });
         }
     }
