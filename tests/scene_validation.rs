@@ -141,6 +141,12 @@ fn every_builtin_scene_is_valid() {
     "\"anneal_from_beta\": 10.0, \"chain\": { \"starts\": 0, \"thinning\": 100 }",
     "start.preparation.metropolis.chain.starts"
 )]
+#[case::shared_chain_negative_seed(
+    PAPER,
+    "\"anneal_from_beta\": 10.0",
+    "\"anneal_from_beta\": 10.0, \"chain\": { \"starts\": 32, \"thinning\": 100, \"seed\": -1 }",
+    "start.preparation.metropolis.chain.seed"
+)]
 #[case::zero_duration(OSC, "\"duration\": 5.0", "\"duration\": 0.0", "duration")]
 #[case::zero_samples(OSC, "\"samples\": 1000", "\"samples\": 0", "samples")]
 // The sizes and costs of issue 11 that used to panic, abort on allocation or hang
