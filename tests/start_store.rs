@@ -8,7 +8,7 @@
 //!     the key (thinning, chain seed, beta, anneal sweeps) take none and keep their own
 //!     checksums; a run that differs only in its scene seed takes them all (its momenta are
 //!     its own). Negative control: the chains that differ give other checksums, so the
-//!     comparison sees a wrong start.
+//!     comparison sees a wrong start. A store without room keeps nothing.
 //! (b) `chain.seed` fixes the positions of sample i whatever the scene's seed; the momenta
 //!     stay the sample's own. Without it the positions follow the scene's seed.
 //! (c) (ignored, timing) The paper scale's scenes after paper-fig1 take its starts: shards of
@@ -104,6 +104,11 @@ fn the_start_store_changes_no_bit_and_shares_only_equal_chains() {
     }
     keep_starts(0);
     assert_eq!(start_store_counts().1, 0, "turned off, emptied");
+    // A store without room for one state keeps nothing and changes nothing.
+    keep_starts(1);
+    let (full, taken) = hits_of(|| checksum(&a));
+    assert_eq!((full, taken, start_store_counts().1), (off, 0, 0), "no room");
+    keep_starts(0);
 }
 
 /// (b) A chain seed gives sample i the same positions under scene seeds 1 and 2, and other
