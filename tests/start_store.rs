@@ -107,7 +107,11 @@ fn the_start_store_changes_no_bit_and_shares_only_equal_chains() {
     // A store without room for one state keeps nothing and changes nothing.
     keep_starts(1);
     let (full, taken) = hits_of(|| checksum(&a));
-    assert_eq!((full, taken, start_store_counts().1), (off, 0, 0), "no room");
+    assert_eq!(
+        (full, taken, start_store_counts().1),
+        (off, 0, 0),
+        "no room"
+    );
     keep_starts(0);
 }
 
