@@ -349,7 +349,8 @@ fn scaled_scenes(scale: Scale) -> Vec<Scene> {
 }
 
 /// Room of the start store `noneq reproduce` keeps its scenes' starts in: the paper
-/// scale's 800,000 starts of 18 particles take 0.35 GB of positions and ~0.15 GB of keys.
+/// scale's 800,000 starts of 18 particles count 0.45 GB (0.35 GB of positions, 0.11 GB of
+/// keys and statistics; the map's own nodes come on top).
 const START_STORE_BYTES: usize = 1 << 30;
 
 /// Wall seconds a projection's pilot runs at least: it doubles its samples (from
@@ -408,6 +409,8 @@ fn pilot(scene: &Scene, samples: u64) -> Result<Pilot, CliError> {
         ..
     }) = &mut pilot.start.preparation
     {
+        // Sweeps of a start at the scene's scale, in thinnings (before the pilot's chains).
+        let at_scale = 1.0 + *sweeps as f64 / (c.starts as f64 * c.thinning as f64);
         let excess = if samples < scene.samples {
             let excess = *sweeps as f64 * (2.0 / samples as f64 - 1.0 / c.starts as f64);
             c.starts = samples / 2;
@@ -415,7 +418,6 @@ fn pilot(scene: &Scene, samples: u64) -> Result<Pilot, CliError> {
         } else {
             0.0
         };
-        let at_scale = 1.0 + *sweeps as f64 / (c.starts as f64 * c.thinning as f64);
         chain = Some((excess / c.thinning as f64, at_scale));
     }
     let starts = std::sync::Mutex::new(Vec::new());
