@@ -9,20 +9,28 @@
 //!     checksums; a run that differs only in its scene seed takes them all (its momenta are
 //!     its own). Negative control: the chains that differ give other checksums, so the
 //!     comparison sees a wrong start. A store without room keeps nothing.
-//! (b) `chain.seed` fixes the positions of sample i whatever the scene's seed; the momenta
-//!     stay the sample's own. Without it the positions follow the scene's seed.
+//! (b) Sample i's positions are state i mod B of chain i / B (B starts per chain), that chain
+//!     run by hand on the stream of the chain seed. `chain.seed` fixes the positions of
+//!     sample i whatever the scene's seed; the momenta stay the sample's own. Without it the
+//!     positions follow the scene's seed.
 //! (c) (ignored, timing) The paper scale's scenes after paper-fig1 take its starts: shards of
 //!     fig1, fig5-t0 and fig5-t5 with the store off and on, interleaved.
 //!
-//! (a) toggles the process-wide store, so it is one test function (the harness runs a
-//! binary's tests on parallel threads); (b) does not depend on it.
+//! The store and its counts are process-wide and the harness runs a binary's tests on
+//! parallel threads, so each test holds [`SERIAL`] (a test of (b) drawing starts while (a)
+//! counts would add to (a)'s count).
 
 use noneq::engine::dispatch::Observers;
 use noneq::engine::reducer::ShardSpec;
-use noneq::ensemble::granular::{prepare_sample, MetropolisParams, Preparation, SharedChain};
-use noneq::ensemble::shared_chain::{keep_starts, start_store_counts};
+use noneq::ensemble::granular::{
+    prepare_sample, uniform_positions, MetropolisChain, MetropolisParams, Preparation, SharedChain,
+};
+use noneq::ensemble::shared_chain::{keep_starts, start_store_counts, CHAIN_SEED_SALT};
 use noneq::scene::{PreparationSpec, Scene};
 use noneq::shards::run_shard;
+
+/// Held by each test: one at a time in this binary (module docs).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Room for every state of (a) (16 samples of 18 particles, well under 1 MB).
 const ROOM: usize = 1 << 24;
@@ -71,6 +79,7 @@ fn chain_of(m: &mut MetropolisParams) -> &mut SharedChain {
 /// while a run differing only in its scene seed shares all its positions.
 #[test]
 fn the_start_store_changes_no_bit_and_shares_only_equal_chains() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let a = small(|_, _| {});
     keep_starts(0);
     let off = checksum(&a);
@@ -115,10 +124,12 @@ fn the_start_store_changes_no_bit_and_shares_only_equal_chains() {
     keep_starts(0);
 }
 
-/// (b) A chain seed gives sample i the same positions under scene seeds 1 and 2, and other
-/// momenta; without one the positions follow the scene's seed.
+/// (b) Sample i's positions are state i mod B of chain i / B, run by hand from the chain
+/// seed's stream; a chain seed gives sample i the same positions under scene seeds 1 and 2,
+/// and other momenta; without one the positions follow the scene's seed.
 #[test]
 fn a_chain_seed_fixes_the_positions_whatever_the_scenes_seed() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let sys = noneq::granular::paper::system(
         noneq::granular::options::LinearDashpot {
             zeta: noneq::granular::paper::ZETA,
@@ -137,6 +148,23 @@ fn a_chain_seed_fixes_the_positions_whatever_the_scenes_seed() {
         })
     };
     let beta = noneq::granular::paper::BETA;
+    // Sample i takes state i mod 4 of chain i / 4, the chain on its own stream from the
+    // chain seed: uniform positions, the anneal, then 5 sweeps per state.
+    for index in [0, 1, 3, 4, 6] {
+        let mut rng = noneq::ensemble::sample_rng(7 ^ CHAIN_SEED_SALT, index / 4);
+        let config = noneq::granular::Configuration {
+            r: uniform_positions(&mut rng, sys.n, sys.length),
+            p: Vec::new(),
+            strain: 0.0,
+        };
+        let mut chain = MetropolisChain::new(&sys, config);
+        let stats = chain.anneal(beta, 100, 10.0, &mut rng);
+        for _ in 0..(index % 4) * 5 {
+            chain.sweep(beta, stats.step_size, &mut rng);
+        }
+        let start = prepare_sample(&sys, &prep(Some(7)), beta, 0.0, 1, index).config;
+        assert_eq!(start.r, chain.config().r, "sample {index}: its chain state");
+    }
     for index in [0, 3, 5] {
         let start = |chain_seed, seed| {
             prepare_sample(&sys, &prep(chain_seed), beta, 0.0, seed, index).config
@@ -170,6 +198,7 @@ fn a_chain_seed_fixes_the_positions_whatever_the_scenes_seed() {
 #[test]
 #[ignore = "timing (about a minute): cargo test --test start_store -- --ignored --nocapture"]
 fn the_paper_scenes_after_fig1_take_its_starts() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let scenes: Vec<Scene> = ["paper-fig1", "paper-fig5-t0", "paper-fig5-t5"]
         .iter()
         .map(|name| {
