@@ -74,8 +74,8 @@ pub const PAPER_CHAIN: SharedChain = SharedChain {
     seed: Some(PAPER_CHAIN_SEED),
 };
 
-/// The seed of [`PAPER_CHAIN`]'s chains (any fixed number: it is the paper scale's one
-/// canonical ensemble of starts).
+/// The seed of [`PAPER_CHAIN`]'s chains: paper-fig1's scene seed, so fig1's starts are the
+/// ones it drew before the chains had a seed of their own (the other scenes' changed).
 pub const PAPER_CHAIN_SEED: u64 = 1;
 
 /// How `--scale paper` runs one of the paper's scenes ([`paper_scale`]).

@@ -5,7 +5,7 @@
 //!
 //! (a) A run with the store on gives the checksum of the same run with the store off, and a
 //!     second run takes every start from the store. Runs whose chains differ in one field of
-//!     the key (thinning, chain seed, beta, anneal sweeps) take none and keep their own
+//!     the key (k(0), cell, thinning, chain seed, beta, anneal sweeps) take none and keep their own
 //!     checksums; a run that differs only in its scene seed takes them all (its momenta are
 //!     its own). Negative control: the chains that differ give other checksums, so the
 //!     comparison sees a wrong start. A store without room keeps nothing.
@@ -70,12 +70,20 @@ fn hits_of(f: impl FnOnce() -> String) -> (String, u64) {
     (c, start_store_counts().0 - before)
 }
 
+fn granular(s: &mut Scene) -> &mut noneq::scene::GranularSpec {
+    match &mut s.system {
+        noneq::scene::SystemSpec::Granular(g) => g,
+        noneq::scene::SystemSpec::Oscillator(_) => panic!("paper-fig1 is granular"),
+    }
+}
+
 fn chain_of(m: &mut MetropolisParams) -> &mut SharedChain {
     m.chain.as_mut().expect("chained")
 }
 
 /// (a) The store changes no bit, a second run takes every start from it, and chains that
-/// differ in one field of the key (thinning, chain seed, beta, anneal sweeps) share nothing,
+/// differ in one field of the key (k(0), cell, thinning, chain seed, beta, anneal sweeps)
+/// share nothing,
 /// while a run differing only in its scene seed shares all its positions.
 #[test]
 fn the_start_store_changes_no_bit_and_shares_only_equal_chains() {
@@ -92,7 +100,13 @@ fn the_start_store_changes_no_bit_and_shares_only_equal_chains() {
     assert_eq!(again, off);
     assert_eq!(taken, SAMPLES, "the second run sweeps nothing");
 
-    let variants: [(&str, Scene, u64); 5] = [
+    let variants: [(&str, Scene, u64); 7] = [
+        ("k(0)", small(|s, _| granular(s).stiffness *= 1.1), 0),
+        (
+            "cell",
+            small(|s, _| granular(s).volume_fraction = Some(0.6)),
+            0,
+        ),
         ("thinning", small(|_, m| chain_of(m).thinning = 6), 0),
         ("chain seed", small(|_, m| chain_of(m).seed = Some(8)), 0),
         ("beta", small(|s, _| s.start.beta = 200.0), 0),
@@ -196,7 +210,7 @@ fn a_chain_seed_fixes_the_positions_whatever_the_scenes_seed() {
 /// Prints the wall times; asserts the checksums equal and that the second and third scene
 /// take all their starts from the store.
 #[test]
-#[ignore = "timing (about a minute): cargo test --test start_store -- --ignored --nocapture"]
+#[ignore = "timing (about 30 s): cargo test --test start_store -- --ignored --nocapture"]
 fn the_paper_scenes_after_fig1_take_its_starts() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let scenes: Vec<Scene> = ["paper-fig1", "paper-fig5-t0", "paper-fig5-t5"]
