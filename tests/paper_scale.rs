@@ -13,8 +13,9 @@
 //!     (`scenes::paper_scale`), cut to SAMPLES samples (paper-fig5-t5: FIG5_T5_SAMPLES), is
 //!     run against the same scene at the paper's step with the exact information (stride 1),
 //!     with the same seed, hence the same starts (common random numbers). For each gated
-//!     quantity q and each output time (after the switch for a prepared start), the paired differences d of q between the two runs
-//!     give the bound |mean d| + NOISE_Z se(d) on the bias. This bound is divided by the
+//!     quantity q and each output time (after the switch for a prepared start), the paired
+//!     differences d of q between the two runs give the bound |mean d| + NOISE_Z se(d) on
+//!     the bias. This bound is divided by the
 //!     paper-scale standard error sd(q) / sqrt(n_paper) (800,000; fig2 24,000), where sd(q)
 //!     is the per-sample spread at the paper's step. The largest such fraction over times
 //!     and quantities must stay below BIAS_FRACTION (`common::worst_bias_fraction`).
