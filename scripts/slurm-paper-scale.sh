@@ -16,7 +16,11 @@
 # "Speed", 2026-12-24, last round); CPU time scales with the samples per shard, and
 # paper-fig2 costs ~28x more per sample, paper-fig5-t5 ~1.9x. The limit below leaves a wide
 # margin.
-# Build first: cargo build --release (the jobs run target/release/noneq).
+# Build first: cargo build --release (the jobs run target/release/noneq). The project's
+# .cargo/config.toml builds for the CPU it is built on; where the compute nodes are older than
+# the node that builds, build for the oldest of them instead, e.g.
+# RUSTFLAGS="-C target-cpu=x86-64-v2" cargo build --release (the same results bit for bit,
+# scripts/instruction-set-check.sh; only slower).
 set -euo pipefail
 
 SCENE=${SCENE:-paper-fig1}

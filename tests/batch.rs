@@ -14,7 +14,10 @@
 //! (c) Negative controls: the same comparison fails for a replica whose Lees-Edwards image
 //!     shift is wrong (strain off by 1/2, i.e. the image above displaced by L/2) and for a
 //!     start one ulp away (the comparison is exact and the dynamics chaotic, so it can fail).
-//! (d) The instruction set (baseline SSE2, AVX2, AVX-512 by runtime dispatch) changes no bit.
+//! (d) The instruction set (the build's baseline, AVX2, AVX-512 by runtime dispatch) changes no
+//!     bit. The baseline is SSE2 in a portable build (`RUSTFLAGS="-C target-cpu=x86-64"`) and
+//!     the build host's CPU with the project's .cargo/config.toml; the whole engine's bits
+//!     across builds are compared by scripts/instruction-set-check.sh.
 //!
 //! Two systems: the paper's (N = 18, phi = 0.66, zeta = 0.00045, gdot = 0.2) from canonical
 //! starts of their own seeds (`ensemble::granular::prepare`), and a strongly damped
@@ -279,7 +282,7 @@ fn c_the_comparison_fails_for_a_wrong_batch(#[case] ulp: bool) {
 }
 
 /// (d) The instruction set does not change a bit: the batch run compiled for AVX2 and for
-/// AVX-512 (runtime dispatch, `Batch::run`) equals the baseline (SSE2) run, every lane, at
+/// AVX-512 (runtime dispatch, `Batch::run`) equals the build's baseline run, every lane, at
 /// widths 4 and 8. Where the CPU lacks a set, `Batch::run` falls back to the baseline and
 /// the case compares the baseline with itself (the test prints which sets ran).
 #[test]

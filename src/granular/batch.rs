@@ -386,14 +386,16 @@ fn total_forces<T: Lanes, D: Dashpot, S: Shear, K: SpringLaw>(
     }
 }
 
-/// The instruction set a batch's steps run with ([`Batch::run`]). The default build targets
-/// baseline x86-64 (SSE2: two f64 lanes per instruction); the wider sets are chosen at run
-/// time where the CPU has them. The operations are the same IEEE additions, multiplications,
+/// The instruction set a batch's steps run with ([`Batch::run`]). The project's builds target
+/// the CPU they are built on (.cargo/config.toml); a portable build targets baseline x86-64
+/// (SSE2: two f64 lanes per instruction). The wider sets are chosen at run time where the
+/// CPU has them. The operations are the same IEEE additions, multiplications,
 /// divisions and square roots in every set (Rust never fuses a multiply-add on its own, and
 /// the kernel asks for none), so the bits do not depend on it (tests/batch.rs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum InstructionSet {
-    /// What the build targets (SSE2 for the default x86-64 target).
+    /// What the build targets (the build host's CPU with the project's .cargo/config.toml;
+    /// SSE2 for a portable x86-64 build).
     Baseline,
     /// AVX2: four f64 lanes per instruction.
     Avx2,
