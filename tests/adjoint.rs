@@ -316,3 +316,86 @@ fn a_coarser_backward_lattice_does_not_take_the_carried_gradient() {
     assert_eq!(coarse_here.to_bits(), coarse_there.to_bits());
     assert_ne!(exact_here.to_bits(), exact_there.to_bits(), "control");
 }
+
+/// A non-finite cotangent stops the transposed step with `SimError::BlowUp` naming the
+/// transposed implicit kick and a non-finite momentum, whichever particle carries it: the
+/// kick's largest change is NaN as soon as one component is (`Granular::triangular_update`),
+/// so it cannot pass the stopping rule, and the kick stops at that sweep. NaN is planted in
+/// p_x of each particle in turn at one step of a backward path; after one sweep it has
+/// spread to the particle's contacts, so the particle named (the first non-finite one) is
+/// the planted one or a partner of it at the step's end. Control: the same cotangent without
+/// the NaN steps fine. Caught (planted by hand): the transposed kick's former update, which
+/// took the largest change with `f64::max` and so dropped a NaN met before the last
+/// particle, returned Ok with NaN in the cotangent (NaN planted at particle 0); iterating on to the sweep limit instead of
+/// stopping at the NaN lets it spread over the contact network, and the particle named is
+/// then the network's first (NaN planted at particle 2, particle 0 named); the former error,
+/// which did not look at the iterate ("did not converge in 50 sweeps: dt zeta/m is too
+/// large"), fails on the cause.
+#[test]
+fn a_non_finite_cotangent_is_a_blow_up_of_the_transposed_kick() {
+    let prep = preparation(0.3);
+    let first = dynamics(prep.gdot);
+    let conj = first.conjugate();
+    let gamma0 = run(
+        &common::paper_canonical(96, 0),
+        &prep,
+        &mut noneq::integrators::Leapfrog::new(),
+    );
+    let x = first.time_reversal(&gamma0);
+    let dt = paper::DT;
+    let mut next = x.clone();
+    noneq::integrators::Leapfrog::new()
+        .step(&conj, &mut next, 0.0, dt)
+        .expect("stable");
+    let (c_start, c_end) = (conj.contacts(&x), conj.contacts(&next));
+    let step = BackwardStep {
+        start: BackwardPoint {
+            r: &x.r,
+            p: &x.p,
+            strain: x.strain,
+            contacts: &c_start,
+            contraction_bound: None,
+        },
+        end: BackwardPoint {
+            r: &next.r,
+            p: &next.p,
+            strain: next.strain,
+            contacts: &c_end,
+            contraction_bound: None,
+        },
+        tau: 0.0,
+        dt,
+    };
+    let lambda_end = random_like(&x, &mut noneq::ensemble::seeded(97));
+    let mut scratch = AdjointScratch::default();
+    let mut control = lambda_end.clone();
+    conj.transposed_tangent_step(&step, -1.0, &mut control, &mut scratch)
+        .expect("a finite cotangent steps");
+    assert!(control.coordinates().iter().all(|v| v.is_finite()));
+    for k in 0..x.p.len() {
+        let mut lambda = lambda_end.clone();
+        lambda.p[k].x = f64::NAN;
+        let mut scratch = AdjointScratch::default();
+        let err = conj
+            .transposed_tangent_step(&step, -1.0, &mut lambda, &mut scratch)
+            .expect_err("NaN in the cotangent must stop the step");
+        let noneq::error::SimError::BlowUp {
+            particle, cause, ..
+        } = &err
+        else {
+            panic!("a blow-up, got {err}")
+        };
+        assert!(
+            cause.contains("the adjoint of the implicit dashpot kick met a non-finite momentum"),
+            "{err}"
+        );
+        let partners = c_end
+            .iter()
+            .filter(|c| c.i == k || c.j == k)
+            .flat_map(|c| [c.i, c.j]);
+        assert!(
+            *particle == k || partners.into_iter().any(|p| p == *particle),
+            "NaN planted at {k}, named {particle}: {err}"
+        );
+    }
+}

@@ -91,11 +91,26 @@
 //!    change is exactly 0 after the first sweep). The kick tracks the particle only in its
 //!    last allowed sweep; planted, not committed: tracking it in no sweep names particle 0
 //!    and fails.
+//! 9. A non-finite momentum stops an implicit kick at once, named as such
+//!    (`a_non_finite_momentum_stops_the_implicit_kick`): NaN in p_x of a touching particle
+//!    of the paper's state (the state's kick) or of the tangent carried along it (the
+//!    tangent's kick) stops the step with "... met a non-finite momentum", naming the
+//!    particle or a partner of it (the NaN reaches the partners through the contact forces
+//!    before the kick sees it; the tangent's, three pair passes on, may name any particle of
+//!    the network), not with "did not converge: dt zeta/m is too large" after
+//!    50 sweeps. The adjoint's kick: tests/adjoint.rs. Control: the same step without the
+//!    NaN. Planted, not committed: the former error, which did not look at the iterate
+//!    ("did not converge in 50 sweeps: dt zeta/m is too large", the particle that changed
+//!    most), fails both cases and the adjoint's. The stop at the first NaN change saves the
+//!    other 49 sweeps; the state's NaN positions touch nothing, so there it does not change
+//!    the particle named (planted: both cases still pass without it), while in the adjoint's
+//!    kick, whose contact list is the forward path's, it keeps the NaN from spreading over
+//!    the network (tests/adjoint.rs: without it a NaN planted at 2 names 0).
 
 mod common;
 
 use nalgebra::{DMatrix, Matrix3, Vector3};
-use noneq::dynamics::{Model, PhasePoint};
+use noneq::dynamics::{LeapfrogTangent, Model, PhasePoint};
 use noneq::engine::dispatch::Observers;
 use noneq::engine::path::{run_path, run_steps, EveryStep, FixedSteps};
 use noneq::error::{RunError, SimError};
@@ -880,4 +895,101 @@ fn a_diverging_kick_names_a_touching_particle() {
         }
         other => panic!("the kick diverges, got {other:?}"),
     }
+}
+
+/// Item 9: a non-finite momentum (of the state, or of the tangent carried along it) stops the
+/// implicit kick at once, named as such, with a particle within `hops` contacts of the
+/// planted one: the state's NaN reaches the partners through the start's dashpot forces
+/// (the explicit half kick) and no further (the drifted NaN positions touch nothing); the
+/// tangent's passes three pair passes before the kick's first change (the explicit kick's
+/// dashpot Jacobian, the implicit kick's linearised forces of the drifted tangent, its
+/// first sweep), which at phi = 0.66 covers the network, so that case checks the cause. The
+/// planted particle is the last one that touches with no partner below it, so a particle
+/// named from further away than its partners would be a lower one.
+#[rstest]
+#[case::state(false, 1, "implicit dashpot kick met a non-finite momentum")]
+#[case::tangent(
+    true,
+    3,
+    "the tangent of the implicit dashpot kick met a non-finite momentum"
+)]
+fn a_non_finite_momentum_stops_the_implicit_kick(
+    #[case] in_tangent: bool,
+    #[case] hops: usize,
+    #[case] cause: &str,
+) {
+    let model = common::paper_model(
+        LinearDashpot {
+            zeta: common::ZETA_PAPER,
+        },
+        Sheared {
+            gdot: common::GDOT_PAPER,
+        },
+    );
+    let s0 = common::random_configuration(&model, common::TEMPERATURE_PAPER, &mut common::rng(48));
+    let step = |planted: Option<usize>| {
+        let mut s = s0.clone();
+        let mut delta = s0.clone();
+        if let Some(k) = planted {
+            if in_tangent {
+                delta.p[k].x = f64::NAN;
+            } else {
+                s.p[k].x = f64::NAN;
+            }
+        }
+        let result = if in_tangent {
+            model
+                .tangent_leapfrog::<true>(delta)
+                .step(&model, &mut s, 0.0, paper::DT)
+        } else {
+            Leapfrog::new().step(&model, &mut s, 0.0, paper::DT)
+        };
+        result.map(|()| s)
+    };
+    let end = step(None).expect("the control steps");
+    // The pairs that touch at the step's start or end.
+    let mut pairs: Vec<(usize, usize)> = model
+        .contacts(&s0)
+        .iter()
+        .chain(&model.contacts(&end))
+        .map(|c| (c.i, c.j))
+        .collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    let partners_of = |k: usize| -> Vec<usize> {
+        pairs
+            .iter()
+            .filter(|&&(i, j)| i == k || j == k)
+            .map(|&(i, j)| i + j - k)
+            .collect()
+    };
+    let k = (1..s0.r.len())
+        .rev()
+        .find(|&k| {
+            let p = partners_of(k);
+            !p.is_empty() && p.iter().all(|&j| j > k)
+        })
+        .expect("such a particle");
+    let mut near = vec![k];
+    for _ in 0..hops {
+        let next: Vec<usize> = near.iter().flat_map(|&i| partners_of(i)).collect();
+        near.extend(next);
+        near.sort_unstable();
+        near.dedup();
+    }
+    let err = step(Some(k)).expect_err("NaN must stop the step");
+    eprintln!("NaN planted at particle {k}, within {hops} contacts {near:?}: {err}");
+    let SimError::BlowUp {
+        particle,
+        cause: what,
+        ..
+    } = &err
+    else {
+        panic!("a blow-up, got {err}")
+    };
+    assert!(what.contains(cause), "{err}");
+    assert!(
+        near.contains(particle),
+        "NaN planted at {k} (within {hops} contacts: {near:?}), named {particle}: {err}"
+    );
 }

@@ -25,7 +25,7 @@ use super::contact::viscous_force;
 use super::lees_edwards::image_index;
 use super::options::{Dashpot, Shear, SpringLaw};
 use super::tangent::{changed_windows, for_each_event};
-use super::{Configuration, Contact, Granular, GranularRate, IMPLICIT_MAX_SWEEPS};
+use super::{Configuration, Contact, Granular, GranularRate, PairSums, IMPLICIT_MAX_SWEEPS};
 use crate::dynamics::{Model, PhasePoint, PreparedGradient};
 use crate::error::SimError;
 use crate::integrators::Integrator;
@@ -256,11 +256,10 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         deferred.clone_from(&lam.p);
         let (inv_m, zeta) = (1.0 / self.mass(), self.dashpot.zeta());
         if D::ACTIVE {
+            let mut sums = PairSums::new(&mut lam.p);
             for c in start.contacts {
                 let u = deferred[c.i] - deferred[c.j];
-                let a_dp = viscous_force(&c.geometry, &u, zeta) * (h * inv_m);
-                lam.p[c.i] += a_dp;
-                lam.p[c.j] -= a_dp;
+                sums.add(c.i, c.j, viscous_force(&c.geometry, &u, zeta) * (h * inv_m));
             }
         }
         for (l, u) in lam.p.iter_mut().zip(deferred.iter()) {
@@ -322,7 +321,6 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         lam: &mut Configuration,
         scratch: &mut AdjointScratch,
     ) -> Result<(), SimError> {
-        let gdot = self.shear.gdot();
         let (inv_m, zeta) = (1.0 / self.mass(), self.dashpot.zeta());
         let q = end.contraction_bound.unwrap_or_else(|| {
             self.implicit_contraction(end.contacts, h, &mut scratch.coordination)
@@ -330,26 +328,11 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         std::mem::swap(&mut scratch.rhs, &mut lam.p);
         let y = &mut lam.p;
         let f = &mut scratch.forces;
-        let update = |y: &mut [Vector3<f64>], b: &[Vector3<f64>], f: &[Vector3<f64>]| {
-            let (mut change, mut scale, mut worst) = (0.0f64, f64::MIN_POSITIVE, 0);
-            for (i, ((y, b), f)) in y.iter_mut().zip(b).zip(f).enumerate() {
-                let x = b.x + h * f.x;
-                let new = Vector3::new(x, b.y + h * (f.y - gdot * x), b.z + h * f.z);
-                let c = (new - *y).amax();
-                if c > change || c.is_nan() {
-                    worst = i;
-                }
-                change = if c.is_nan() { f64::NAN } else { change.max(c) };
-                scale = scale.max(new.amax());
-                *y = new;
-            }
-            (change, scale, worst)
-        };
         y.clone_from(&scratch.rhs);
         if D::ACTIVE {
             f.clear();
             f.extend((0..self.n).map(|i| scratch.viscous.guess(i)));
-            update(y, &scratch.rhs, f);
+            self.triangular_update::<_, false, true>(&scratch.rhs, f, h, true, y);
         }
         let mut previous = f64::INFINITY;
         let mut converged = false;
@@ -358,16 +341,21 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             f.clear();
             f.resize(self.n, Vector3::zeros());
             if D::ACTIVE {
+                let mut sums = PairSums::new(f);
                 for c in end.contacts {
                     let v = viscous_force(&c.geometry, &((y[c.i] - y[c.j]) * inv_m), zeta);
-                    f[c.i] += v;
-                    f[c.j] -= v;
+                    sums.add(c.i, c.j, v);
                 }
             }
-            let (change, scale, particle) = update(y, &scratch.rhs, f);
-            worst = particle;
+            let (change, particle, scale) =
+                self.sweep_update::<_, true>(&scratch.rhs, f, h, true, y, sweep);
+            worst = particle as usize;
             if !D::ACTIVE || Self::implicit_converged(q, change, previous, scale, sweep) {
                 converged = true;
+                break;
+            }
+            if change.is_nan() {
+                // A non-finite input: stop before it spreads along further contacts.
                 break;
             }
             previous = change;
@@ -377,6 +365,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                 t,
                 h,
                 worst,
+                y.iter().copied(),
                 "the adjoint of the implicit dashpot kick",
             ));
         }

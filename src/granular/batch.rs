@@ -326,7 +326,7 @@ impl<T: Lanes> Batch<T> {
             for (i, (f, e)) in forces.iter_mut().zip(&rate.elastic).enumerate() {
                 *f = e + rate.viscous.guess(i);
             }
-            sys.triangular_update::<_, false>(&rate.start, &forces, h, all, &mut self.p);
+            sys.triangular_update::<_, false, false>(&rate.start, &forces, h, all, &mut self.p);
         }
         let mut previous = T::splat(f64::INFINITY);
         let mut active = all;
@@ -337,7 +337,7 @@ impl<T: Lanes> Batch<T> {
                 *f = select3(active, *x, *f);
             }
             let (change, particle, scale) =
-                sys.sweep_update(&rate.start, &forces, h, active, &mut self.p, sweep);
+                sys.sweep_update::<_, false>(&rate.start, &forces, h, active, &mut self.p, sweep);
             worst = T::blend(active, particle, worst);
             if !D::ACTIVE {
                 active = !all;
@@ -356,6 +356,7 @@ impl<T: Lanes> Batch<T> {
                 t,
                 h,
                 worst.extract(lane) as usize,
+                self.p.iter().map(|p| extract3(p, lane)),
                 &format!("implicit dashpot kick of batch replica {lane}"),
             ));
         }

@@ -514,7 +514,9 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     }
 
     /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
-    /// p'_z = p_z + h F_z. Exact for the shear term, which is triangular in (p_x, p_y).
+    /// p'_z = p_z + h F_z. Exact for the shear term, which is triangular in (p_x, p_y). With
+    /// `TRANSPOSED` the transpose of that triangle, x first: p'_x = p_x + h F_x, then
+    /// p'_y = p_y + h (F_y - gdot p'_x) (the adjoint's kick, `super::adjoint`).
     /// Returns the largest change of any component (NaN if a change is NaN), the particle it
     /// belongs to if `NAME_WORST` (else 0: only a kick's last allowed sweep names it, for its
     /// error), and the largest component of p' (at least the smallest normal float), per
@@ -527,7 +529,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// serial chain, about a tenth of the paper's step (0.90 of it without, 2026-12-24;
     /// VERIFICATION.md "Speed").
     #[inline(always)]
-    fn triangular_update<T: Lanes, const NAME_WORST: bool>(
+    fn triangular_update<T: Lanes, const NAME_WORST: bool, const TRANSPOSED: bool>(
         &self,
         start: &[Vector3<T>],
         f: &[Vector3<T>],
@@ -540,8 +542,13 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         let mut not_a_number = T::zero().simd_ne(T::zero());
         let mut scale = T::splat(f64::MIN_POSITIVE);
         for (i, ((pi, s), fi)) in p.iter_mut().zip(start).zip(f).enumerate() {
-            let y = s.y + h * fi.y;
-            let new = Vector3::new(s.x + h * (fi.x - gdot * y), y, s.z + h * fi.z);
+            let new = if TRANSPOSED {
+                let x = s.x + h * fi.x;
+                Vector3::new(x, s.y + h * (fi.y - gdot * x), s.z + h * fi.z)
+            } else {
+                let y = s.y + h * fi.y;
+                Vector3::new(s.x + h * (fi.x - gdot * y), y, s.z + h * fi.z)
+            };
             let c = (new - *pi).amax();
             if NAME_WORST {
                 let worse = c.simd_gt(change) | c.simd_ne(c);
@@ -560,7 +567,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// the particle that changed most only in the last allowed sweep (the one a kick that
     /// does not converge reports).
     #[inline(always)]
-    fn sweep_update<T: Lanes>(
+    fn sweep_update<T: Lanes, const TRANSPOSED: bool>(
         &self,
         start: &[Vector3<T>],
         f: &[Vector3<T>],
@@ -570,9 +577,9 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         sweep: usize,
     ) -> (T, T, T) {
         if sweep + 1 == IMPLICIT_MAX_SWEEPS {
-            self.triangular_update::<T, true>(start, f, h, active, p)
+            self.triangular_update::<T, true, TRANSPOSED>(start, f, h, active, p)
         } else {
-            self.triangular_update::<T, false>(start, f, h, active, p)
+            self.triangular_update::<T, false, TRANSPOSED>(start, f, h, active, p)
         }
     }
 
@@ -606,23 +613,43 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
 impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// The error of an implicit kick (`what`, e.g. of one batch replica) whose fixed point
-    /// did not converge in [`IMPLICIT_MAX_SWEEPS`] sweeps at time `t` with half step `h`,
-    /// naming the particle that changed most in the last sweep and dt zeta / m.
+    /// did not converge at time `t` with half step `h`, from the last iterate `p` (of that
+    /// replica): if a component of `p` is not finite (the scalar kicks stop at the first
+    /// sweep whose change is NaN, the batch after [`IMPLICIT_MAX_SWEEPS`]), the first
+    /// particle whose momentum is not (a non-finite input spreads along the contacts in the
+    /// sweeps: the planted particle or a partner of it after one sweep); else, after
+    /// [`IMPLICIT_MAX_SWEEPS`] sweeps, `particle`, the one that changed most in the last
+    /// sweep, and dt zeta / m.
     pub(crate) fn implicit_kick_diverged(
         &self,
         t: f64,
         h: f64,
         particle: usize,
+        p: impl IntoIterator<Item = Vector3<f64>>,
         what: &str,
     ) -> SimError {
+        let non_finite = p
+            .into_iter()
+            .enumerate()
+            .find(|(_, p)| !p.iter().all(|x| x.is_finite()));
+        let (particle, cause) = match non_finite {
+            Some((i, p)) => (
+                i,
+                format!("{what} met a non-finite momentum {p:?} (a non-finite input)"),
+            ),
+            None => (
+                particle,
+                format!(
+                    "{what} did not converge in {IMPLICIT_MAX_SWEEPS} sweeps: dt zeta/m = {} is too large",
+                    2.0 * h * self.dashpot.zeta().abs() / self.mass()
+                ),
+            ),
+        };
         SimError::BlowUp {
             step: 0,
             time: t,
             particle,
-            cause: format!(
-                "{what} did not converge in {IMPLICIT_MAX_SWEEPS} sweeps: dt zeta/m = {} is too large",
-                2.0 * h * self.dashpot.zeta().abs() / self.mass()
-            ),
+            cause,
         }
     }
 
@@ -957,7 +984,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             for (i, (f, e)) in forces.iter_mut().zip(&rate.elastic).enumerate() {
                 *f = e + rate.viscous.guess(i);
             }
-            self.triangular_update::<_, false>(&rate.start, &forces, h, true, &mut s.p);
+            self.triangular_update::<_, false, false>(&rate.start, &forces, h, true, &mut s.p);
         }
         let mut previous = f64::INFINITY;
         let mut converged = false;
@@ -967,7 +994,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             rate.sweeps += 1;
             self.total_forces(&rate.contacts, &rate.elastic, &s.p, &mut forces);
             let (change, particle, scale) =
-                self.sweep_update(&rate.start, &forces, h, true, &mut s.p, sweep);
+                self.sweep_update::<_, false>(&rate.start, &forces, h, true, &mut s.p, sweep);
             worst = particle as usize;
             if !D::ACTIVE {
                 converged = true;
@@ -977,10 +1004,20 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
                 converged = true;
                 break;
             }
+            if change.is_nan() {
+                // A non-finite input: stop before it spreads along further contacts.
+                break;
+            }
             previous = change;
         }
         if !converged {
-            return Err(self.implicit_kick_diverged(t, h, worst, "implicit dashpot kick"));
+            return Err(self.implicit_kick_diverged(
+                t,
+                h,
+                worst,
+                s.p.iter().copied(),
+                "implicit dashpot kick",
+            ));
         }
         // The rate at the new point, minus the shear term. `forces` holds F(r', p) at the
         // last iterate before p'; it differs from F(r', p') by at most (q/h) |p' - p|, i.e.

@@ -251,7 +251,13 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                     .enumerate()
                     .map(|(i, e)| e + guess.guess(i)),
             );
-            self.triangular_update::<_, false>(&scratch.start, &forces, h, true, &mut delta.p);
+            self.triangular_update::<_, false, false>(
+                &scratch.start,
+                &forces,
+                h,
+                true,
+                &mut delta.p,
+            );
         }
         let mut previous = f64::INFINITY;
         let mut converged = false;
@@ -265,11 +271,21 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                     sums.add(c.i, c.j, viscous_force(&c.geometry, &dg, zeta));
                 }
             }
-            let (change, particle, scale) =
-                self.sweep_update(&scratch.start, &forces, h, true, &mut delta.p, sweep);
+            let (change, particle, scale) = self.sweep_update::<_, false>(
+                &scratch.start,
+                &forces,
+                h,
+                true,
+                &mut delta.p,
+                sweep,
+            );
             worst = particle as usize;
             if !D::ACTIVE || Self::implicit_converged(q, change, previous, scale, sweep) {
                 converged = true;
+                break;
+            }
+            if change.is_nan() {
+                // A non-finite input: stop before it spreads along further contacts.
                 break;
             }
             previous = change;
@@ -292,6 +308,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                 t,
                 h,
                 worst,
+                delta.p.iter().copied(),
                 "the tangent of the implicit dashpot kick",
             ))
         }
