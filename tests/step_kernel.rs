@@ -17,7 +17,9 @@
 //!     O((omega dt)^3) the first change is already below the bound except where a contact
 //!     opens or closes. Gate: at most KICK_SWEEPS_MAX sums per kick along the paper's run;
 //!     the fixed point itself is (c)'s. Planted: the guess with the last value alone gives
-//!     2.00 and fails.
+//!     2.00 and fails. At the paper-scale dt = 0.01 (second case) the extrapolated guess
+//!     takes 2.35 sums, and the gate is against a guess without the dashpot's memory (3.00);
+//!     there the last value alone would take 2.11 (KICK_SWEEPS_MAX_PAPER_SCALE).
 //! (d) The phase functions remembered per thread (`Granular::phase_functions_at`: the path
 //!     loop and the recorder ask for the same output point up to three times) are bitwise
 //!     those evaluated afresh (`Granular::evaluate_phase_functions`), at every step of a
@@ -169,17 +171,38 @@ const KICK_RESIDUAL_EPS: f64 = 8.0;
 /// without the dashpot's memory 3.
 const KICK_SWEEPS_MAX: f64 = 1.6;
 
+/// The same at the paper-scale step dt = 0.01 (`noneq::scenes::PAPER_SCALE_DT`): measured
+/// 2.35 (printed; 900 kicks). The guess's error grows like dt^3 and the stopping bound
+/// 2 eps |p| (1 - q)/q tightens like 1/dt (q ~ h zeta z/m), so at 3.3x the step the first
+/// change is ~120x further from the bound and most kicks take a second sum. 2.6 leaves 10 %
+/// for the spread between runs (each kick is one sum plus one per change above the bound,
+/// and the fraction of either moves by a few hundredths between starts) and fails a guess
+/// without the dashpot's memory (planted, F_vis guessed 0: 3.00 here, 2.00 at the paper's
+/// dt). It does not fail the last value alone, which at this step takes fewer sums than the
+/// extrapolation (planted: 2.11; the linear extrapolation 2.19): the three-point
+/// extrapolation amplifies the jumps of the dashpot forces at contact events (coefficients
+/// 3, -3, 1), and at dt = 0.01 those outweigh the smooth part it gains on (VERIFICATION.md
+/// "Speed", fourth round).
+const KICK_SWEEPS_MAX_PAPER_SCALE: f64 = 2.6;
+
 /// (e) Along the paper's sheared run (three canonical starts at beta = 250, gdot = 0.2,
-/// 1000 steps each) the implicit kick needs at most KICK_SWEEPS_MAX dashpot sums on average.
-#[test]
-fn the_extrapolated_guess_saves_dashpot_sums() {
+/// `steps` steps of `dt` each) the implicit kick needs at most `max` dashpot sums on
+/// average, at the paper's dt and at the paper-scale one.
+#[rstest]
+#[case::paper_dt(paper::DT, 1000, KICK_SWEEPS_MAX)]
+#[case::paper_scale_dt(noneq::scenes::PAPER_SCALE_DT, 300, KICK_SWEEPS_MAX_PAPER_SCALE)]
+fn the_extrapolated_guess_saves_dashpot_sums(
+    #[case] dt: f64,
+    #[case] steps: u32,
+    #[case] max: f64,
+) {
     let sys = paper::system(LinearDashpot { zeta: paper::ZETA }, Sheared { gdot: 0.2 });
     let (mut kicks, mut sweeps) = (0, 0);
     for i in 0..3 {
         let mut c = common::paper_canonical(83, i);
         let mut lf = Leapfrog::new();
-        for k in 0..1000u32 {
-            lf.step(&sys, &mut c, f64::from(k) * paper::DT, paper::DT)
+        for k in 0..steps {
+            lf.step(&sys, &mut c, f64::from(k) * dt, dt)
                 .expect("stable");
         }
         let (k, s) = lf.rate().expect("stepped").implicit_sweeps();
@@ -187,8 +210,8 @@ fn the_extrapolated_guess_saves_dashpot_sums() {
         sweeps += s;
     }
     let mean = sweeps as f64 / kicks as f64;
-    println!("{mean:.3} dashpot sums per implicit kick ({kicks} kicks)");
-    assert!(mean <= KICK_SWEEPS_MAX, "{mean}");
+    println!("dt = {dt}: {mean:.3} dashpot sums per implicit kick ({kicks} kicks)");
+    assert!(mean <= max, "{mean}");
 }
 
 /// (c) The implicit dashpot kick converges to its fixed point: along the leapfrog's own run

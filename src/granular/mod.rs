@@ -979,8 +979,9 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
             // last three kicks, `ViscousHistory`): the dashpot force is smooth between
             // contact events, so the first sweep's change is already at round-off in most
             // steps (1.21 dashpot sums per kick at the paper's parameters, against 2.00 from
-            // the last kick's F_vis and 3 from p_start; tests/step_kernel.rs (e)). The fixed
-            // point is the same; only the path to it changes.
+            // the last kick's F_vis and 3 from p_start; tests/step_kernel.rs (e); at the
+            // paper-scale dt = 0.01 2.35, where the last F_vis alone would take 2.11). The
+            // fixed point is the same; only the path to it changes.
             for (i, (f, e)) in forces.iter_mut().zip(&rate.elastic).enumerate() {
                 *f = e + rate.viscous.guess(i);
             }
