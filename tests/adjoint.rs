@@ -30,7 +30,7 @@ use noneq::dynamics::{LeapfrogTangent, Model, PhasePoint, TangentIntegrator};
 use noneq::engine::path::{run_path, FixedSteps, LastPoint};
 use noneq::granular::adjoint::{AdjointLeapfrog, AdjointScratch, BackwardPoint, BackwardStep};
 use noneq::granular::options::{LinearDashpot, Sheared};
-use noneq::granular::{paper, Configuration, Granular};
+use noneq::granular::{paper, Configuration, Contact, Granular};
 use noneq::identities::information::BetaH;
 use noneq::identities::prepared_start::PointwiseRate;
 use noneq::identities::{dissipation_function, PreparedStart};
@@ -109,6 +109,29 @@ fn dot(a: &Configuration, b: &Configuration) -> f64 {
         .sum()
 }
 
+/// One step of a backward path from `start` to `end` (each a point and its touching pairs)
+/// at time `tau`, the contraction bounds computed from the contacts.
+fn backward_step<'a>(
+    start: (&'a Configuration, &'a [Contact]),
+    end: (&'a Configuration, &'a [Contact]),
+    tau: f64,
+    dt: f64,
+) -> BackwardStep<'a> {
+    let point = |(x, contacts): (&'a Configuration, &'a [Contact])| BackwardPoint {
+        r: &x.r,
+        p: &x.p,
+        strain: x.strain,
+        contacts,
+        contraction_bound: None,
+    };
+    BackwardStep {
+        start: point(start),
+        end: point(end),
+        tau,
+        dt,
+    }
+}
+
 /// A random phase-space vector shaped like `like` (components uniform in [-1, 1]).
 fn random_like(like: &Configuration, rng: &mut impl Rng) -> Configuration {
     let mut c = like.clone();
@@ -184,24 +207,7 @@ fn one_transposed_step_is_the_transpose_of_one_tangent_step() {
                     .any(|(a, b)| (a.y - b.y).abs() > 0.5 * conj.length),
             );
             let mut lambda = lambda_end.clone();
-            let step = BackwardStep {
-                start: BackwardPoint {
-                    r: &x.r,
-                    p: &x.p,
-                    strain: x.strain,
-                    contacts: &c_start,
-                    contraction_bound: None,
-                },
-                end: BackwardPoint {
-                    r: &next.r,
-                    p: &next.p,
-                    strain: next.strain,
-                    contacts: &c_end,
-                    contraction_bound: None,
-                },
-                tau,
-                dt,
-            };
+            let step = backward_step((&x, &c_start), (&next, &c_end), tau, dt);
             conj.transposed_tangent_step(&step, -1.0, &mut lambda, &mut scratch)
                 .expect("converges");
             let forward = dot(&lambda_end, &delta_end) - jump;
@@ -348,24 +354,7 @@ fn a_non_finite_cotangent_is_a_blow_up_of_the_transposed_kick() {
         .step(&conj, &mut next, 0.0, dt)
         .expect("stable");
     let (c_start, c_end) = (conj.contacts(&x), conj.contacts(&next));
-    let step = BackwardStep {
-        start: BackwardPoint {
-            r: &x.r,
-            p: &x.p,
-            strain: x.strain,
-            contacts: &c_start,
-            contraction_bound: None,
-        },
-        end: BackwardPoint {
-            r: &next.r,
-            p: &next.p,
-            strain: next.strain,
-            contacts: &c_end,
-            contraction_bound: None,
-        },
-        tau: 0.0,
-        dt,
-    };
+    let step = backward_step((&x, &c_start), (&next, &c_end), 0.0, dt);
     let lambda_end = random_like(&x, &mut noneq::ensemble::seeded(97));
     let mut scratch = AdjointScratch::default();
     let mut control = lambda_end.clone();
