@@ -617,7 +617,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// replica): if a component of `p` is not finite (the scalar kicks stop at the first
     /// sweep whose change is NaN, the batch after [`IMPLICIT_MAX_SWEEPS`]), the first
     /// particle whose momentum is not (a non-finite input spreads along the contacts in the
-    /// sweeps: the planted particle or a partner of it after one sweep); else, after
+    /// sweeps: after one sweep it is the particle that carried it or a partner); else, after
     /// [`IMPLICIT_MAX_SWEEPS`] sweeps, `particle`, the one that changed most in the last
     /// sweep, and dt zeta / m.
     pub(crate) fn implicit_kick_diverged(
@@ -632,16 +632,18 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             .into_iter()
             .enumerate()
             .find(|(_, p)| !p.iter().all(|x| x.is_finite()));
+        let dt_zeta_m = 2.0 * h * self.dashpot.zeta().abs() / self.mass();
         let (particle, cause) = match non_finite {
             Some((i, p)) => (
                 i,
-                format!("{what} met a non-finite momentum {p:?} (a non-finite input)"),
+                format!(
+                    "{what} met a non-finite momentum {p:?}: a non-finite input, or dt zeta/m = {dt_zeta_m} so large that the iteration overflowed"
+                ),
             ),
             None => (
                 particle,
                 format!(
-                    "{what} did not converge in {IMPLICIT_MAX_SWEEPS} sweeps: dt zeta/m = {} is too large",
-                    2.0 * h * self.dashpot.zeta().abs() / self.mass()
+                    "{what} did not converge in {IMPLICIT_MAX_SWEEPS} sweeps: dt zeta/m = {dt_zeta_m} is too large"
                 ),
             ),
         };
