@@ -19,7 +19,9 @@
 //! Planted by hand in src/granular/adjoint.rs, each caught by both gates (the step gate's
 //! relative miss): the image correction's transpose dropped (0.45), the
 //! jump's sign flipped (0.17), the stiffening term dropped (3.3e-3), the drift's shear term
-//! dropped (1.2e-3), the transposed implicit kick's shear term dropped (6.8e-4); seen only
+//! dropped (1.2e-3), the transposed implicit kick's shear term dropped (6.8e-4), the
+//! transposed kick run with the forward triangle (`triangular_update` untransposed: 6.9e-4,
+//! and the whole-path gate 2.8e-2, 8.7e-2, 0.81 at t0 = 0.3, 1, 5); seen only
 //! along whole paths: the deferred explicit-kick pass not summed into the next step's (0.11)
 //! or not flushed at the switch (3.4e-3). A wrong starting guess of the transposed kick
 //! (x 1.5) passes, as it must: it changes only the path to the fixed point.
@@ -332,11 +334,11 @@ fn a_coarser_backward_lattice_does_not_take_the_carried_gradient() {
 /// the planted one or a partner of it at the step's end. Control: the same cotangent without
 /// the NaN steps fine. Caught (planted by hand): the transposed kick's former update, which
 /// took the largest change with `f64::max` and so dropped a NaN met before the last
-/// particle, returned Ok with NaN in the cotangent (NaN planted at particle 0); iterating on to the sweep limit instead of
-/// stopping at the NaN lets it spread over the contact network, and the particle named is
-/// then the network's first (NaN planted at particle 2, particle 0 named); the former error,
-/// which did not look at the iterate ("did not converge in 50 sweeps: dt zeta/m is too
-/// large"), fails on the cause.
+/// particle, returned Ok with NaN in the cotangent (NaN planted at particle 0); iterating on
+/// to the sweep limit instead of stopping at the NaN lets it spread over the contact
+/// network, and the particle named is then the network's first (NaN planted at particle 2,
+/// particle 0 named); the former error, which did not look at the iterate ("did not
+/// converge in 50 sweeps: dt zeta/m is too large"), fails on the cause.
 #[test]
 fn a_non_finite_cotangent_is_a_blow_up_of_the_transposed_kick() {
     let prep = preparation(0.3);

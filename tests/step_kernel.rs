@@ -174,11 +174,12 @@ const KICK_SWEEPS_MAX: f64 = 1.6;
 /// The same at the paper-scale step dt = 0.01 (`noneq::scenes::PAPER_SCALE_DT`): measured
 /// 2.35 (printed; 900 kicks). The guess's error grows like dt^3 and the stopping bound
 /// 2 eps |p| (1 - q)/q tightens like 1/dt (q ~ h zeta z/m), so at 3.3x the step the first
-/// change is ~120x further from the bound and most kicks take a second sum. 2.6 leaves 10 %
-/// for the spread between runs (each kick is one sum plus one per change above the bound,
-/// and the fraction of either moves by a few hundredths between starts) and fails a guess
-/// without the dashpot's memory (planted, F_vis guessed 0: 3.00 here, 2.00 at the paper's
-/// dt). It does not fail the last value alone, which at this step takes fewer sums than the
+/// change is ~120x further from the bound and most kicks take a second sum. 2.6 is 0.25
+/// above the measured mean, against a spread of 2.28-2.38 per start over 300 steps (eight
+/// starts, streams (83, 0..7), measured once; the mean of three then varies by ~0.03), and
+/// fails a guess without the dashpot's memory (planted: F_vis guessed 0 with F_el kept,
+/// 3.00 here and 2.00 at the paper's dt, where KICK_SWEEPS_MAX's 3 is the guess p_start
+/// without F_el either). It does not fail the last value alone, which at this step takes fewer sums than the
 /// extrapolation (planted: 2.11; the linear extrapolation 2.19): the three-point
 /// extrapolation amplifies the jumps of the dashpot forces at contact events (coefficients
 /// 3, -3, 1), and at dt = 0.01 those outweigh the smooth part it gains on (VERIFICATION.md
