@@ -18,6 +18,14 @@
 //!     bit. The baseline is SSE2 in a portable build (`RUSTFLAGS="-C target-cpu=x86-64"`) and
 //!     the build host's CPU with the project's .cargo/config.toml; the whole engine's bits
 //!     across builds are compared by scripts/instruction-set-check.sh.
+//! (e) A non-finite momentum in one replica stops the batch's implicit kick at the sweep that
+//!     meets it, as the scalar kick does (tests/stability.rs item 9): the error names that
+//!     replica and the particle the scalar step of the same start names, with the scalar
+//!     cause ("met a non-finite momentum"), and the replica's state is the scalar step's
+//!     last iterate bit for bit. Control: the same batch without the NaN steps. Planted, not
+//!     committed: without the stop the batch iterates the NaN lane for all 50 sweeps; it named
+//!     the same particle here, but its state after the step differed from the scalar one's,
+//!     which fails (e).
 //!
 //! Two systems: the paper's (N = 18, phi = 0.66, zeta = 0.00045, gdot = 0.2) from canonical
 //! starts of their own seeds (`ensemble::granular::prepare`), and a strongly damped
@@ -310,4 +318,70 @@ fn d_the_instruction_set_does_not_change_a_bit() {
             "{isa:?}, 8 lanes"
         );
     }
+}
+
+/// (e) A NaN in p_x of one particle of replica 2 of a batch of four stops the step in its
+/// implicit kick, naming replica 2 and the particle the scalar step names. The particle is
+/// the last one that touches (at the step's start or end) with no partner below it: the
+/// scalar kick stops when the NaN has reached its partners only, so it names that particle,
+/// and a NaN iterated further would reach a lower one.
+#[test]
+fn e_a_non_finite_momentum_stops_the_batch_naming_its_replica() {
+    let (sys, starts) = system(false, PairSearch::AllPairs);
+    let mut replicas = starts[..4].to_vec();
+    let mut control = Batch::<AutoF64x4>::load(&replicas);
+    control
+        .step(&sys, 0.0, paper::DT)
+        .expect("the control steps");
+    let mut pairs: Vec<(usize, usize)> = sys
+        .contacts(&replicas[2])
+        .iter()
+        .chain(&sys.contacts(&control.replica(2)))
+        .map(|c| (c.i, c.j))
+        .collect();
+    pairs.sort_unstable();
+    let planted = (1..replicas[2].r.len())
+        .rev()
+        .find(|&k| {
+            let mut partners = pairs.iter().filter(|&&(i, j)| i == k || j == k);
+            partners.clone().next().is_some() && partners.all(|&(i, j)| i + j - k > k)
+        })
+        .expect("such a particle");
+    replicas[2].p[planted].x = f64::NAN;
+    let mut alone = replicas[2].clone();
+    let scalar = Leapfrog::new()
+        .step(&sys, &mut alone, 0.0, paper::DT)
+        .expect_err("NaN stops the scalar step");
+    let mut batch = Batch::<AutoF64x4>::load(&replicas);
+    let batched = batch
+        .step(&sys, 0.0, paper::DT)
+        .expect_err("NaN stops the batch step");
+    eprintln!("NaN planted at particle {planted}\nscalar: {scalar}\nbatch: {batched}");
+    let (
+        noneq::error::SimError::BlowUp {
+            particle: scalar_particle,
+            ..
+        },
+        noneq::error::SimError::BlowUp {
+            particle, cause, ..
+        },
+    ) = (&scalar, &batched)
+    else {
+        panic!("two blow-ups, got {scalar} and {batched}")
+    };
+    assert_eq!(*scalar_particle, planted, "{scalar}");
+    assert!(cause.contains("batch replica 2"), "{batched}");
+    assert!(cause.contains("met a non-finite momentum"), "{batched}");
+    assert_eq!(particle, scalar_particle, "{batched} against {scalar}");
+    // Stopped at the same sweep: the replica's momenta, NaN where the scalar's are, are the
+    // scalar kick's last iterate bit for bit (a kick that went on would spread the NaN).
+    let nan_at = |c: &Configuration| -> Vec<usize> {
+        (0..c.p.len()).filter(|&i| c.p[i].x.is_nan()).collect()
+    };
+    eprintln!(
+        "NaN momenta: scalar {:?}, batch {:?}",
+        nan_at(&alone),
+        nan_at(&batch.replica(2))
+    );
+    assert_eq!(bits(&batch.replica(2)), bits(&alone));
 }

@@ -303,7 +303,8 @@ impl<T: Lanes> Batch<T> {
 
     /// The implicit half kick p' = p + h [F(r, p') - gdot p'_y xhat] at time `t`
     /// ([`crate::dynamics::Split::implicit_kick`] of [`Granular`]), lane by lane to the
-    /// scalar stopping rule; a lane that stopped is frozen.
+    /// scalar stopping rule; a lane that stopped is frozen. A NaN change in any lane stops
+    /// the kick at that sweep, as in the scalar kick, and the error names that lane.
     #[inline(always)]
     fn implicit_kick<D: Dashpot, S: Shear, K: SpringLaw>(
         &mut self,
@@ -330,6 +331,7 @@ impl<T: Lanes> Batch<T> {
         }
         let mut previous = T::splat(f64::INFINITY);
         let mut active = all;
+        let mut non_finite = !all;
         let mut worst = T::zero();
         for sweep in 0..IMPLICIT_MAX_SWEEPS {
             total_forces(sys, &rate.contacts, &rate.elastic, &self.p, &mut rate.trial);
@@ -346,12 +348,16 @@ impl<T: Lanes> Batch<T> {
             let converged =
                 Granular::<D, S, K>::implicit_converged(q, change, previous, scale, sweep);
             active = active & !converged;
-            if !active.any() {
+            // A lane whose change is NaN met a non-finite input: stop before it spreads along
+            // further contacts, as the scalar kick does (its error names the lane).
+            non_finite = active & change.simd_ne(change);
+            if !active.any() || non_finite.any() {
                 break;
             }
             previous = change;
         }
-        if let Some(lane) = (0..self.replicas).find(|&k| active.bitmask() & (1 << k) != 0) {
+        let failed = if non_finite.any() { non_finite } else { active };
+        if let Some(lane) = (0..self.replicas).find(|&k| failed.bitmask() & (1 << k) != 0) {
             return Err(sys.implicit_kick_diverged(
                 t,
                 h,
