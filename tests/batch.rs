@@ -323,8 +323,10 @@ fn d_the_instruction_set_does_not_change_a_bit() {
 /// (e) A NaN in p_x of one particle of replica 2 of a batch of four stops the step in its
 /// implicit kick, naming replica 2 and the particle the scalar step names. The particle is
 /// the last one that touches (at the step's start or end) with no partner below it: the
-/// scalar kick stops when the NaN has reached its partners only, so it names that particle,
-/// and a NaN iterated further would reach a lower one.
+/// scalar kick stops when the NaN has reached its partners only, so it names that particle.
+/// Here that is particle 1, so a kick that went on could name only particle 0 instead, and
+/// the batch without the stop named 1 too: the comparison of the states after the failed
+/// step (bit for bit, NaN included) is what tells a kick that went on.
 #[test]
 fn e_a_non_finite_momentum_stops_the_batch_naming_its_replica() {
     let (sys, starts) = system(false, PairSearch::AllPairs);
