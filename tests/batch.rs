@@ -335,20 +335,8 @@ fn e_a_non_finite_momentum_stops_the_batch_naming_its_replica() {
     control
         .step(&sys, 0.0, paper::DT)
         .expect("the control steps");
-    let mut pairs: Vec<(usize, usize)> = sys
-        .contacts(&replicas[2])
-        .iter()
-        .chain(&sys.contacts(&control.replica(2)))
-        .map(|c| (c.i, c.j))
-        .collect();
-    pairs.sort_unstable();
-    let planted = (1..replicas[2].r.len())
-        .rev()
-        .find(|&k| {
-            let mut partners = pairs.iter().filter(|&&(i, j)| i == k || j == k);
-            partners.clone().next().is_some() && partners.all(|&(i, j)| i + j - k > k)
-        })
-        .expect("such a particle");
+    let pairs = common::touching_pairs(&sys, &replicas[2], &control.replica(2));
+    let planted = common::last_without_lower_partner(&pairs);
     replicas[2].p[planted].x = f64::NAN;
     let mut alone = replicas[2].clone();
     let scalar = Leapfrog::new()

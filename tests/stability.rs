@@ -948,28 +948,9 @@ fn a_non_finite_momentum_stops_the_implicit_kick(
     };
     let end = step(None).expect("the control steps");
     // The pairs that touch at the step's start or end.
-    let mut pairs: Vec<(usize, usize)> = model
-        .contacts(&s0)
-        .iter()
-        .chain(&model.contacts(&end))
-        .map(|c| (c.i, c.j))
-        .collect();
-    pairs.sort_unstable();
-    pairs.dedup();
-    let partners_of = |k: usize| -> Vec<usize> {
-        pairs
-            .iter()
-            .filter(|&&(i, j)| i == k || j == k)
-            .map(|&(i, j)| i + j - k)
-            .collect()
-    };
-    let k = (1..s0.r.len())
-        .rev()
-        .find(|&k| {
-            let p = partners_of(k);
-            !p.is_empty() && p.iter().all(|&j| j > k)
-        })
-        .expect("such a particle");
+    let pairs = common::touching_pairs(&model, &s0, &end);
+    let partners_of = |k: usize| common::partners(&pairs, k);
+    let k = common::last_without_lower_partner(&pairs);
     let mut near = vec![k];
     for _ in 0..hops {
         let next: Vec<usize> = near.iter().flat_map(|&i| partners_of(i)).collect();

@@ -249,6 +249,51 @@ pub fn distance<D: Dashpot, S: Shear>(
     (dr, dp)
 }
 
+/// The pairs (i, j), i < j, that touch in `a` or in `b` (a step's start and end), sorted and
+/// without repeats.
+pub fn touching_pairs<D: Dashpot, S: Shear>(
+    model: &Granular<D, S>,
+    a: &Configuration,
+    b: &Configuration,
+) -> Vec<(usize, usize)> {
+    let mut pairs: Vec<(usize, usize)> = model
+        .contacts(a)
+        .iter()
+        .chain(&model.contacts(b))
+        .map(|c| (c.i, c.j))
+        .collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    pairs
+}
+
+/// The partners of particle `k` among `pairs`.
+pub fn partners(pairs: &[(usize, usize)], k: usize) -> Vec<usize> {
+    pairs
+        .iter()
+        .filter(|&&(i, j)| i == k || j == k)
+        .map(|&(i, j)| i + j - k)
+        .collect()
+}
+
+/// The last particle that touches with no partner below it among `pairs`: a NaN planted in
+/// its momentum that has reached its partners only is named by that particle (a kick names
+/// the first non-finite one); one that spread further can be named by a lower particle.
+pub fn last_without_lower_partner(pairs: &[(usize, usize)]) -> usize {
+    let last = pairs
+        .iter()
+        .map(|&(_, j)| j)
+        .max()
+        .expect("a touching pair");
+    (1..=last)
+        .rev()
+        .find(|&k| {
+            let p = partners(pairs, k);
+            !p.is_empty() && p.iter().all(|&j| j > k)
+        })
+        .expect("such a particle")
+}
+
 /// Least-squares slope of y against x.
 pub fn slope(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len() as f64;
