@@ -6,8 +6,9 @@
 //!
 //! Gates (deterministic: fixed seeds, no randomness after the starts):
 //! - one transposed step is the transpose of one tangent step: for random tangents delta
-//!   and cotangents lambda, <lambda, B delta> - jump = <B^T lambda, delta> to round-off, at
-//!   every step of a path with contact events and face crossings (STEP_TRANSPOSE_TOL);
+//!   and cotangents lambda, <lambda, B delta> - jump = <B^T lambda, delta> to the linearised
+//!   kicks' tolerance, at every step of a path with contact events and face crossings
+//!   (STEP_TRANSPOSE_TOL);
 //! - along the whole preparation (t0 = 0.3, 1, 5; four starts each) the carried dI . w
 //!   equals the backward run's within CARRIED_TOL, and the pointwise Omega(0) the
 //!   information returns from the carried gradient equals, to the same tolerance, the one a
@@ -42,19 +43,31 @@ use rand::Rng;
 
 type Paper = Granular<LinearDashpot, Sheared>;
 
-/// Relative agreement of <lambda, B delta> - jump with <B^T lambda, delta> for one step:
-/// both sides are sums of ~10^3 products of O(1) terms rounded at eps = 2.2e-16, and the
-/// implicit kick's two fixed points (the tangent's and the transposed one) each stop at
-/// round-off by the kick's rule, so a few 1e-14 relative; 1e-11 leaves a factor ~100 and is
-/// far below any wrong term (a dropped or mis-signed term changes the product by O(h k) or
-/// O(h zeta / m) ~ 1e-3 to 1e-6 relative).
-const STEP_TRANSPOSE_TOL: f64 = 1e-11;
+/// Relative agreement of <lambda, B delta> - jump with <B^T lambda, delta> for one step.
+/// Both sides are sums of ~10^3 products of O(1) terms rounded at eps = 2.2e-16 (a few
+/// 1e-14 relative), but the dominant term is the implicit kicks' own: the tangent's and the
+/// transposed kick each stop within LINEAR_KICK_TOLERANCE = 1e-9 of their vector's largest
+/// component (`noneq::granular::LINEAR_KICK_TOLERANCE`), an error e that enters the inner
+/// product as <lambda, e>, at most |lambda|_1 |e|_inf: with the 108 components of the
+/// random lambda and delta (O(1) each, scale at least 1) at most ~100 x 1e-9 per side, so
+/// 2 x 1e-7 in the worst case (measured 1.2e-10; 5.0e-15 when both kicks stopped at
+/// round-off). 1e-7 is still far below any wrong term: a dropped or mis-signed term
+/// changes the product by O(h k) or O(h zeta / m), 6.8e-4 to 0.45 relative in the
+/// plants of the file doc.
+const STEP_TRANSPOSE_TOL: f64 = 1e-7;
 
 /// Agreement of the carried dI . w with the backward run's, relative to max(1, |dI . w|):
 /// both are the same linear functional of the same discrete map, taken at points that differ
 /// by the backward path's round-off (1e-13 relative after t0 = 5, PREPARED_START_ROUNDOFF),
-/// amplified along the tangent like e^{lambda t0} (~12 at t0 = 5); 1e-8 is ~10^3 above that
-/// and far below the event terms the controls drop (1e-4 to 1e-1 of dI . w).
+/// amplified along the tangent like e^{lambda t0} (~12 at t0 = 5), and each side's
+/// linearised kicks stop within a relative LINEAR_KICK_TOLERANCE = 1e-9
+/// (`noneq::granular::LINEAR_KICK_TOLERANCE`). A kick's actual error is the next sweep's
+/// change, q ~ 1e-4 times its last change (1e-11 to 1e-5 after the guess), so about 1e-11
+/// relative per kick at the paper's zeta; over the 1667 kicks of t0 = 5, with signs of
+/// either kind, sqrt(1667) 1e-11 e^{lambda t0} ~ 5e-9 on each side. 1e-8 is above that
+/// (measured 3.8e-12, 7.5e-12, 2.5e-11 at t0 = 0.3, 1, 5; 4.4e-15 to 6.7e-13 with
+/// round-off kicks) and far below the event terms the controls drop (1e-3 to 5e-2 of
+/// dI . w).
 const CARRIED_TOL: f64 = 1e-8;
 
 /// A negative control must miss by more than this many CARRIED_TOL.

@@ -7,7 +7,7 @@
 //! series bitwise (the same paths), the TTCF series within TTCF_CARRIED_TOL, since the
 //! TTCF-only run takes Omega(0) from the gradient carried along the preparation
 //! (`granular::adjoint`, docs/physics.md 3.7(g)) and the tracked run from the backward run
-//! at the switch (tests/adjoint.rs: the two agree to 7e-13 relative per sample at t0 = 5).
+//! at the switch (tests/adjoint.rs: the two agree to 1e-11 relative per sample at t0 = 5).
 //!
 //! Negative control (planted by hand): the recorder never evaluating Omega at the switch
 //! makes the TTCF value NaN and the run stops naming `stress_xy_ttcf`.
@@ -18,7 +18,7 @@ use noneq::plan::Plan;
 use noneq::shards::run_scene;
 
 /// Relative agreement of the TTCF series of the two runs: each sample's Omega(0) agrees to
-/// tests/adjoint.rs's CARRIED_TOL = 1e-8 (measured 7e-13), and the TTCF mean is a sum of
+/// tests/adjoint.rs's CARRIED_TOL = 1e-8 (measured 1.0e-11), and the TTCF mean is a sum of
 /// Omega(0) sigma(s) over samples and times, so the same relative bound holds for it.
 const TTCF_CARRIED_TOL: f64 = 1e-8;
 

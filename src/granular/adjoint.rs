@@ -25,7 +25,10 @@ use super::contact::viscous_force;
 use super::lees_edwards::image_index;
 use super::options::{Dashpot, Shear, SpringLaw};
 use super::tangent::{changed_windows, for_each_event};
-use super::{Configuration, Contact, Granular, GranularRate, PairSums, IMPLICIT_MAX_SWEEPS};
+use super::{
+    Configuration, Contact, Granular, GranularRate, PairSums, IMPLICIT_MAX_SWEEPS,
+    LINEAR_KICK_TOLERANCE,
+};
 use crate::dynamics::{Model, PhasePoint, PreparedGradient};
 use crate::error::SimError;
 use crate::integrators::Integrator;
@@ -350,7 +353,16 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             let (change, particle, scale) =
                 self.sweep_update::<_, true>(&scratch.rhs, f, h, true, y, sweep);
             worst = particle as usize;
-            if !D::ACTIVE || Self::implicit_converged(q, change, previous, scale, sweep) {
+            if !D::ACTIVE
+                || Self::implicit_converged(
+                    q,
+                    change,
+                    previous,
+                    scale,
+                    sweep,
+                    LINEAR_KICK_TOLERANCE,
+                )
+            {
                 converged = true;
                 break;
             }

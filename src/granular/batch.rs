@@ -30,7 +30,9 @@ use super::contact::{elastic_force, pair_geometry, touching, viscous_force, Cont
 use super::lanes::{extract3, replace3, select3, Lanes};
 use super::lees_edwards::{minimum_image, LeesEdwards};
 use super::options::{Dashpot, Shear, SpringLaw};
-use super::{Configuration, Granular, PairSums, ViscousHistory, IMPLICIT_MAX_SWEEPS};
+use super::{
+    Configuration, Granular, PairSums, ViscousHistory, IMPLICIT_MAX_SWEEPS, STATE_KICK_TOLERANCE,
+};
 use crate::error::SimError;
 use nalgebra::Vector3;
 use simba::simd::SimdBool;
@@ -345,8 +347,14 @@ impl<T: Lanes> Batch<T> {
                 active = !all;
                 break;
             }
-            let converged =
-                Granular::<D, S, K>::implicit_converged(q, change, previous, scale, sweep);
+            let converged = Granular::<D, S, K>::implicit_converged(
+                q,
+                change,
+                previous,
+                scale,
+                sweep,
+                STATE_KICK_TOLERANCE,
+            );
             active = active & !converged;
             // A lane whose change is NaN met a non-finite input: stop before it spreads along
             // further contacts, as the scalar kick does (its error names the lane).

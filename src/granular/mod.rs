@@ -228,6 +228,36 @@ impl<T: Lanes> ViscousHistory<T> {
 /// dt zeta / m is far too large.
 pub const IMPLICIT_MAX_SWEEPS: usize = 50;
 
+/// Relative error at which the state's implicit kick stops: the a-priori bound
+/// q/(1-q) |dp| of the fixed point's error within 2 eps of the largest momentum component,
+/// i.e. the fixed point to round-off. The state's path must be the symmetric, reversible
+/// map of the leapfrog: the backward runs of I and the conjugate dynamics retrace it to
+/// round-off (docs/physics.md 3.4, 3.7; tests/time_reversal.rs).
+pub const STATE_KICK_TOLERANCE: f64 = 2.0 * f64::EPSILON;
+
+/// Relative error at which the linearised implicit kicks stop: the tangent's
+/// ([`tangent`]) and its transpose, the adjoint's ([`adjoint`]); the a-priori bound
+/// q/(1-q) |d delta| within 1e-9 of the largest component of the tangent (cotangent).
+///
+/// A tangent or cotangent never feeds back into the path: it only gives the derivatives of
+/// I (the pointwise Omega of a prepared start, docs/physics.md 3.7(f, g)), so the paths and
+/// every result that does not read those derivatives keep their bits. Each kick is linear,
+/// so its error is at most a relative 1e-9 of the vector it returns. The errors of a
+/// preparation's kicks are carried like the tangent itself, so after n kicks at most
+/// n 1e-9 e^{lambda t0} relative in the worst case (2e-5 after the 1667 kicks of t0 = 5 at
+/// dt = 0.003); a kick's actual error, the next sweep's change, is q ~ 1e-4 times its last
+/// change, and the carried dI . w agrees with the backward run's to 2.5e-11 at t0 = 5
+/// (tests/adjoint.rs). The paper-scale results of paper-fig2 and paper-fig5-t5 move by at
+/// most 7e-10 relative against kicks stopped at round-off, their standard errors are 1e-3
+/// relative and more. `granular::tangent::tests::the_tangent_kick_reaches_its_fixed_point`
+/// holds the kick to this tolerance (a looser constant fails it). At round-off (2 eps) the
+/// kicks took a second and third sweep in most kicks at the paper-scale dt = 0.01, where
+/// the first sweep after the extrapolated guess changes the tangent by 1e-11 to 1e-5 of it
+/// and the bound is q times that: the tangent's implicit kick was 31 % of a paper-fig2
+/// shard's instructions, and is 25 % with this tolerance (VERIFICATION.md "Speed",
+/// 2026-12-25, sixth round).
+pub const LINEAR_KICK_TOLERANCE: f64 = 1e-9;
+
 /// Largest distance, in diameters, a particle may move in one step (checked at output
 /// times). Two particles approaching at speed v close their gap by 2 v dt per step; past
 /// d/2 per particle a pair can go from touching to coincident centres in one step, where
@@ -493,8 +523,9 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// The implicit kick's stopping rule after sweep `sweep` with largest change `change`
     /// (the previous sweep's `previous`) and largest momentum component `scale`: the
-    /// a-priori error bound q/(1-q) * change of a contraction with constant q is at
-    /// round-off; or the change itself is; or it stalled there. Per lane.
+    /// a-priori error bound q/(1-q) * change of a contraction with constant q is within
+    /// `tolerance` of `scale` ([`STATE_KICK_TOLERANCE`], [`LINEAR_KICK_TOLERANCE`]); or the
+    /// change itself is at round-off; or it stalled there. Per lane.
     #[inline(always)]
     fn implicit_converged<T: Lanes>(
         q: T,
@@ -502,10 +533,11 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         previous: T,
         scale: T,
         sweep: usize,
+        tolerance: f64,
     ) -> T::SimdBool {
         let eps = T::splat(f64::EPSILON);
         let bound = q.simd_lt(T::splat(0.5))
-            & (change * q / (T::one() - q)).simd_le(T::splat(2.0) * eps * scale);
+            & (change * q / (T::one() - q)).simd_le(T::splat(tolerance) * scale);
         let at_round_off = change.simd_le(T::splat(4.0) * eps * scale);
         let stalled = T::splat(sweep as f64).simd_ge(T::splat(2.0))
             & change.simd_ge(previous)
@@ -1003,7 +1035,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Split for Granular<D, S, K> {
                 converged = true;
                 break;
             }
-            if Self::implicit_converged(q, change, previous, scale, sweep) {
+            if Self::implicit_converged(q, change, previous, scale, sweep, STATE_KICK_TOLERANCE) {
                 converged = true;
                 break;
             }

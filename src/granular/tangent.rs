@@ -26,7 +26,7 @@ use super::lees_edwards::image_index;
 use super::options::{Dashpot, Shear, SpringLaw};
 use super::{
     inside_cell, Configuration, Contact, Granular, GranularRate, PairSums, ViscousHistory,
-    IMPLICIT_MAX_SWEEPS,
+    IMPLICIT_MAX_SWEEPS, LINEAR_KICK_TOLERANCE,
 };
 use crate::dynamics::{LeapfrogTangent, Split, TangentIntegrator};
 use crate::error::SimError;
@@ -280,7 +280,16 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                 sweep,
             );
             worst = particle as usize;
-            if !D::ACTIVE || Self::implicit_converged(q, change, previous, scale, sweep) {
+            if !D::ACTIVE
+                || Self::implicit_converged(
+                    q,
+                    change,
+                    previous,
+                    scale,
+                    sweep,
+                    LINEAR_KICK_TOLERANCE,
+                )
+            {
                 converged = true;
                 break;
             }
@@ -678,19 +687,28 @@ mod tests {
         assert!(worst < PAIR_JACOBIAN_TOL, "worst relative error {worst:e}");
     }
 
-    /// The residual allowed, in eps |dp'|: as the state's kick (tests/step_kernel.rs
-    /// KICK_RESIDUAL_EPS), the stopping rule leaves q/(1-q) |change| <= 2 eps |dp'|, the last
+    /// The residual allowed, in eps |dp'|. The stopping rule leaves the fixed point's error
+    /// e within q/(1-q) |change| <= LINEAR_KICK_TOLERANCE |dp'| (a relative 1e-9, not the
+    /// state's round-off: [`super::LINEAR_KICK_TOLERANCE`]), and the residual of dp' is
+    /// e - h M e, at most (1 + q) |e| with q < 1/2 (the rule's own condition). On top of that
+    /// the rounding of the state's kick (tests/step_kernel.rs KICK_RESIDUAL_EPS): the last
     /// update rounds each component (<= 1 eps |dp'| plus h |F| eps) and the residual computed
-    /// here rounds the same terms again; 8 leaves a factor 2 for the x component's shear term.
-    const RESIDUAL_EPS: f64 = 8.0;
+    /// here rounds the same terms again, 8 eps with a factor 2 for the x component's shear
+    /// term. 1.5 LINEAR_KICK_TOLERANCE / eps + 8 = 6.8e6. The tolerance is written here as
+    /// the number its doc promises, 1e-9, not read from the constant, so that a looser
+    /// constant fails this test (planted: the constant at 1e-8, 1e-7 and 1e-3 gives
+    /// residuals of 7.4e6, 6.6e7 and 3.5e8 eps, each caught).
+    const RESIDUAL_EPS: f64 = 1.5 * 1e-9 / f64::EPSILON + 8.0;
 
     /// The tangent's implicit kick reaches its fixed point: along an event-timed tangent run
     /// (the paper's cell at zeta = 0.05, gdot = 0.2, so that the dashpot matters; 1000 steps
     /// from a canonical start, delta the phase-space velocity), after every step without a
     /// contact event dp' satisfies dp' = dp_start + h [F_fixed + F_vis(dp') - gdot dp'_y xhat]
-    /// (F_fixed the kick's own spring and streaming part, F_vis of dg = (dp_i - dp_j)/m) to
-    /// round-off, whatever the extrapolated guess. Negative control: one sweep from dp_start
-    /// (no guess) misses it by orders of magnitude at the same steps. Planted once: the
+    /// (F_fixed the kick's own spring and streaming part, F_vis of dg = (dp_i - dp_j)/m)
+    /// within RESIDUAL_EPS, whatever the extrapolated guess (measured 3.95e5 eps, 8.8e-11
+    /// relative, at LINEAR_KICK_TOLERANCE = 1e-9; 0.48 eps when the kick stopped at
+    /// round-off). Negative control: one sweep from dp_start (no guess) misses it by more
+    /// than 100 RESIDUAL_EPS at the same steps (at least 2.2e9 eps). Planted once: the
     /// state's kick leaving q = 0 in the rate (the tangent's kick then stops after one sweep
     /// from its guess) gives a residual of 3.5e8 eps, caught; the gates of
     /// tests/pointwise_omega.rs and tests/prepared_start.rs all pass with it.
