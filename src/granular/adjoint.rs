@@ -313,7 +313,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
     /// y = (1 - h M^T)^{-1} lam_p by the fixed point y = lam_p + h M^T y (F_vis is
     /// symmetric, the shear term's transpose moves y_x into the y component, so x first),
     /// from a guess extrapolated from the dashpot sums of the last steps (as the kicks'
-    /// guess, [`super::ViscousHistory`]), stopped by the kicks' rule; then lam_p = y and
+    /// guess, [`super::ViscousHistory`]), stopped by the kicks' rule at
+    /// [`super::LINEAR_KICK_TOLERANCE`]; then lam_p = y and
     /// lam_(r, s) += h F_fixed^T y, in one pass with the previous step's deferred explicit
     /// kick at the same point (u = h (y + deferred)).
     fn transposed_implicit_kick(

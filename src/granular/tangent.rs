@@ -153,7 +153,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
 
     /// The tangent of the explicit half kick: dp += h J(Gamma) delta. J(Gamma) delta is the
     /// one the implicit kick of the previous step left in `jv` (at its last iterate, as the
-    /// state's rate: the difference is below round-off by its stopping rule) unless a contact
+    /// state's rate: h times the difference is at most q |change| <= (1 - q)
+    /// LINEAR_KICK_TOLERANCE of the tangent by the kick's stopping rule) unless a contact
     /// event changed delta since (`jv_current` false), when it is summed afresh.
     fn linearised_kick(
         &self,
@@ -241,7 +242,8 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             // the first sweep's change, ~q times that, is mostly already at round-off (1.27
             // sweeps per kick at the paper's parameters, against 2 from the last kick's
             // forces and 2.6 from dp + h J(Gamma) delta, whose spring part changes by O(dt)).
-            // Only the path to the fixed point changes; the stopping rule is the state's.
+            // Only the path to the fixed point changes; the stopping rule is the state's, at
+            // the linearised kicks' tolerance (`LINEAR_KICK_TOLERANCE`).
             forces.clear();
             let guess = &scratch.viscous;
             forces.extend(
