@@ -25,10 +25,7 @@ use super::contact::viscous_force;
 use super::lees_edwards::image_index;
 use super::options::{Dashpot, Shear, SpringLaw};
 use super::tangent::{changed_windows, for_each_event};
-use super::{
-    Configuration, Contact, Granular, GranularRate, PairSums, IMPLICIT_MAX_SWEEPS,
-    LINEAR_KICK_TOLERANCE,
-};
+use super::{Configuration, Contact, Granular, GranularRate, PairSums, IMPLICIT_MAX_SWEEPS};
 use crate::dynamics::{Model, PhasePoint, PreparedGradient};
 use crate::error::SimError;
 use crate::integrators::Integrator;
@@ -354,16 +351,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
             let (change, particle, scale) =
                 self.sweep_update::<_, true>(&scratch.rhs, f, h, true, y, sweep);
             worst = particle as usize;
-            if !D::ACTIVE
-                || Self::implicit_converged(
-                    q,
-                    change,
-                    previous,
-                    scale,
-                    sweep,
-                    LINEAR_KICK_TOLERANCE,
-                )
-            {
+            if Self::linear_kick_converged(q, change, previous, scale, sweep) {
                 converged = true;
                 break;
             }

@@ -545,6 +545,14 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
         bound | at_round_off | stalled
     }
 
+    /// The stopping rule of the linearised kicks (the tangent's and the adjoint's,
+    /// [`LINEAR_KICK_TOLERANCE`]); without a dashpot a kick is explicit, done in one sweep.
+    #[inline(always)]
+    fn linear_kick_converged(q: f64, change: f64, previous: f64, scale: f64, sweep: usize) -> bool {
+        !D::ACTIVE
+            || Self::implicit_converged(q, change, previous, scale, sweep, LINEAR_KICK_TOLERANCE)
+    }
+
     /// p' from p_start and forces F: p'_y = p_y + h F_y, then p'_x = p_x + h (F_x - gdot p'_y),
     /// p'_z = p_z + h F_z. Exact for the shear term, which is triangular in (p_x, p_y). With
     /// `TRANSPOSED` the transpose of that triangle, x first: p'_x = p_x + h F_x, then

@@ -26,7 +26,7 @@ use super::lees_edwards::image_index;
 use super::options::{Dashpot, Shear, SpringLaw};
 use super::{
     inside_cell, Configuration, Contact, Granular, GranularRate, PairSums, ViscousHistory,
-    IMPLICIT_MAX_SWEEPS, LINEAR_KICK_TOLERANCE,
+    IMPLICIT_MAX_SWEEPS,
 };
 use crate::dynamics::{LeapfrogTangent, Split, TangentIntegrator};
 use crate::error::SimError;
@@ -282,16 +282,7 @@ impl<D: Dashpot, S: Shear, K: SpringLaw> Granular<D, S, K> {
                 sweep,
             );
             worst = particle as usize;
-            if !D::ACTIVE
-                || Self::implicit_converged(
-                    q,
-                    change,
-                    previous,
-                    scale,
-                    sweep,
-                    LINEAR_KICK_TOLERANCE,
-                )
-            {
+            if Self::linear_kick_converged(q, change, previous, scale, sweep) {
                 converged = true;
                 break;
             }
