@@ -48,10 +48,15 @@ type Paper = Granular<LinearDashpot, Sheared>;
 /// 1e-14 relative), but the dominant term is the implicit kicks' own: the tangent's and the
 /// transposed kick each stop within LINEAR_KICK_TOLERANCE = 1e-9 of their vector's largest
 /// component (`noneq::granular::LINEAR_KICK_TOLERANCE`), an error e that enters the inner
-/// product as <lambda, e>, at most |lambda|_1 |e|_inf: with the 108 components of the
-/// random lambda and delta (O(1) each, scale at least 1) at most ~100 x 1e-9 per side, so
-/// 2 x 1e-7 in the worst case (measured 1.2e-10; 5.0e-15 when both kicks stopped at
-/// round-off). 1e-7 is still far below any wrong term: a dropped or mis-signed term
+/// product as <lambda, e>, at most |lambda|_1 |e|_inf, ~100 |e|_inf with the 108
+/// components of the random lambda and delta (O(1) each, scale at least 1). The rule's
+/// bound alone, |e|_inf <= 1e-9, would allow 2 x 1e-7 over both sides. A kick's actual
+/// error is the next sweep's change, at most q times its last one: q = h (zeta/m) 2 sqrt(3)
+/// z_max (1 + h gdot) ~ 2e-5 here (dt = 0.003, the paper's zeta, z_max ~ 8), and the last
+/// change after the extrapolated guess at most ~1e-5 of the vector (measured at dt = 0.01,
+/// VERIFICATION.md "Speed"), so |e|_inf <~ 2e-10 and the two sides ~4e-8. 1e-7 is 2.5x above
+/// that (measured 1.2e-10; 5.0e-15 when both kicks stopped at round-off) and still far
+/// below any wrong term: a dropped or mis-signed term
 /// changes the product by O(h k) or O(h zeta / m), 6.8e-4 to 0.45 relative in the
 /// plants of the file doc.
 const STEP_TRANSPOSE_TOL: f64 = 1e-7;
@@ -62,8 +67,9 @@ const STEP_TRANSPOSE_TOL: f64 = 1e-7;
 /// amplified along the tangent like e^{lambda t0} (~12 at t0 = 5), and each side's
 /// linearised kicks stop within a relative LINEAR_KICK_TOLERANCE = 1e-9
 /// (`noneq::granular::LINEAR_KICK_TOLERANCE`). A kick's actual error is the next sweep's
-/// change, q ~ 1e-4 times its last change (1e-11 to 1e-5 after the guess), so about 1e-11
-/// relative per kick at the paper's zeta; over the 1667 kicks of t0 = 5, with signs of
+/// change, q ~ 2e-5 times its last change (STEP_TRANSPOSE_TOL; the last change is 1e-11 to
+/// 1e-5 after the guess, mostly small), so about 1e-11 relative per kick at the paper's
+/// zeta and dt; over the 1667 kicks of t0 = 5, with signs of
 /// either kind, sqrt(1667) 1e-11 e^{lambda t0} ~ 5e-9 on each side. 1e-8 is above that
 /// (measured 3.8e-12, 7.5e-12, 2.5e-11 at t0 = 0.3, 1, 5; 4.4e-15 to 6.7e-13 with
 /// round-off kicks) and far below the event terms the controls drop (1e-3 to 5e-2 of

@@ -249,7 +249,8 @@ fn the_event_tangent_along_the_first_dynamics_is_the_il0_identity() {
 /// CONTROL_FACTOR EVENT_TANGENT_TOL at some start.
 #[test]
 fn the_naive_tangent_is_the_derivative_of_the_discrete_map() {
-    /// Measured 2.2e-7 (four starts, t0 = 1; h = 1e-5 and 1e-7 differ by 1e-6), times ~50.
+    /// Measured 2.0e-7 (2026-12-25; four starts, t0 = 1; h = 1e-5 and 1e-7 differ by 1e-6),
+    /// times ~50.
     const LINEARISATION_TOL: f64 = 1e-5;
     let prep = preparation(1.0);
     let info = info(&prep, 1, PointwiseRate::NaiveTangent);
